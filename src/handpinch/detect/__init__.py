@@ -1,0 +1,1 @@
+"""Pinch detectors: pure functions on arrays of phalanx points (hand frame, hand lengths)."""
