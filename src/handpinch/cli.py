@@ -160,7 +160,7 @@ def _cmd_evaluate(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from .report.reproduce import run_reproduce_command
+    from .report.writer import run_reproduce_command
 
     return run_reproduce_command(args)
 

@@ -1,0 +1,123 @@
+"""Tables as data, rendered as terminal text, Markdown or HTML (formatting only, no algorithm)."""
+
+from __future__ import annotations
+
+import html
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+from ..results import PINCH_TITLES, Evaluation
+
+
+@dataclass(frozen=True)
+class Table:
+    """A titled table of already-formatted cells.
+
+    Attributes
+    ----------
+    title : heading; columns : column names; rows : rows of cell strings.
+    note : a sentence under the table (settings, units, readings).
+    mismatches : row indices whose ours/paper values differ (highlighted in HTML).
+    """
+
+    title: str
+    columns: Sequence[str]
+    rows: Sequence[Sequence[str]]
+    note: str = ""
+    mismatches: frozenset[int] = field(default_factory=frozenset)
+
+    def to_text(self) -> str:
+        """Aligned plain text for the terminal."""
+        widths = [max(len(str(c)), *(len(r[k]) for r in self.rows)) if self.rows else len(str(c))
+                  for k, c in enumerate(self.columns)]
+        def line(cells):
+            return "  ".join(c.ljust(w) if k == 0 else c.rjust(w) for k, (c, w) in enumerate(zip(cells, widths, strict=True)))
+        out = [self.title, line(self.columns), "  ".join("-" * w for w in widths)]
+        out += [line(r) for r in self.rows]
+        if self.note:
+            out.append(self.note)
+        return "\n".join(out)
+
+    def to_markdown(self) -> str:
+        """A GitHub-flavoured Markdown table with its title and note."""
+        out = [f"### {self.title}", "", "| " + " | ".join(self.columns) + " |",
+               "|" + "|".join("---" if k == 0 else "---:" for k in range(len(self.columns))) + "|"]
+        out += ["| " + " | ".join(r) + " |" for r in self.rows]
+        if self.note:
+            out += ["", self.note]
+        return "\n".join(out) + "\n"
+
+    def to_html(self) -> str:
+        """An HTML table with its title and note; mismatching rows get class ``diff``."""
+        head = "".join(f"<th>{html.escape(c)}</th>" for c in self.columns)
+        diff = ' class="diff"'
+        body = "".join(
+            f"<tr{diff if i in self.mismatches else ''}>"
+            + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
+            for i, r in enumerate(self.rows)
+        )
+        note = f"<p class='note'>{html.escape(self.note)}</p>" if self.note else ""
+        return f"<h3>{html.escape(self.title)}</h3><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{note}"
+
+
+def fmt_count(x: float | int | None) -> str:
+    """Thousands separators; a dash for missing values."""
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    return f"{int(round(x)):,}"
+
+
+def fmt_percent(x: float | None, digits: int = 2) -> str:
+    """A percentage with fixed decimals; a dash for missing values."""
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    return f"{x:.{digits}f}"
+
+
+def comparison_table(
+    title: str,
+    paper: Mapping[str, Mapping[str, float]],
+    ours: Mapping[str, Mapping[str, float]],
+    *,
+    percent: bool = False,
+    note: str = "",
+    tolerance: float = 0.0,
+) -> Table:
+    """Paper vs ours, cell by cell: one row per (case, digit) with the difference.
+
+    Parameters
+    ----------
+    paper, ours : ``case -> digit -> value`` (counts, or percentages with ``percent``).
+    tolerance : differences up to this are not flagged as mismatches.
+    """
+    rows, bad = [], set()
+    fmt = fmt_percent if percent else fmt_count
+    for case, digits in paper.items():
+        for digit, p in digits.items():
+            o = ours.get(case, {}).get(digit)
+            diff = None if o is None else o - p
+            if diff is not None and abs(diff) > tolerance:
+                bad.add(len(rows))
+            dtxt = "-" if diff is None else (f"{diff:+.2f}" if percent else f"{int(round(diff)):+,}")
+            match = "" if diff is None else ("yes" if abs(diff) <= tolerance else "no")
+            rows.append([case, digit, fmt(p), fmt(o), dtxt, match])
+    unit = " (%)" if percent else ""
+    columns = ["case", "digit", f"paper{unit}", f"ours{unit}", "difference", "match"]
+    return Table(title, columns, rows, note, frozenset(bad))
+
+
+def evaluation_table(ev: Evaluation) -> str:
+    """Terminal summary of an Evaluation: per pinch and digit, evaluated, detected and ratio."""
+    settings = ev.settings
+    res = settings.get("resolution") or f"step {settings.get('step_deg')} deg"
+    parts = [f"hand {ev.hand}  grid {res}  eps {settings.get('eps')}  ({ev.timing_s.get('total', 0):.1f} s)"]
+    for name, p in ev.pinches.items():
+        title = f"{name}: {PINCH_TITLES.get(name, name)}"
+        if p.not_applicable:
+            parts.append(f"{title}\n  not applicable: {p.not_applicable}")
+            continue
+        rows = [[d, fmt_count(r.evaluated), fmt_count(r.detected), fmt_percent(100 * r.ratio)]
+                for d, r in p.digits.items()]
+        parts.append(Table(title, ["digit", "evaluated", "detected", "ratio (%)"], rows).to_text())
+    return "\n\n".join(parts)
