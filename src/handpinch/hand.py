@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +11,9 @@ import pinocchio as pin
 
 from . import paper
 from .errors import ModelError, NotFoundError, SpecError
-from .spec import DigitSpec, HandSpec, spec_from_names
+from .autodetect import detect
+from .loaders import build_model, open_model
+from .spec import DigitSpec, HandSpec, read_spec, spec_from_names, with_name
 
 # Joint origins closer than this (in model units) are one phalanx point.
 _SAME_POINT = 1e-9
@@ -59,6 +61,9 @@ class Hand:
     hand_length : hand length HL in model units (1.0 for the paper's normalised hands).
     q0 : configuration used for every joint outside the digits' grids (neutral by default).
     source : the file the model came from, if any; package_dirs : where meshes are looked up.
+    spec : the complete spec the hand was built from (detected items filled in).
+    handedness : ``right`` (thumb on +y_o) or ``left`` (thumb on -y_o; the frame stays
+        right-handed, so a left hand is not mirrored).
     """
 
     name: str
@@ -69,6 +74,8 @@ class Hand:
     q0: np.ndarray
     source: Path | None = None
     package_dirs: tuple[str, ...] = field(default_factory=tuple)
+    spec: HandSpec | None = None
+    handedness: str = "right"
 
     def digit(self, name: str) -> Digit:
         """The digit called ``name``; raises NotFoundError listing the hand's digits."""
@@ -86,7 +93,7 @@ class Hand:
         """Pinocchio frame id of ``name``; raises NotFoundError listing frames."""
         if not self.model.existFrame(name):
             raise NotFoundError("frame", name, [f.name for f in self.model.frames], where=self.name)
-        return self.model.getFrameId(name)
+        return _point_frame(self.model, name)
 
 
 def load_hand(
@@ -95,57 +102,203 @@ def load_hand(
     *,
     package_dirs: tuple[str, ...] | list[str] = (),
     xacro_args: dict[str, str] | None = None,
+    root: str | None = None,
 ) -> Hand:
     """Load a hand from a paper case name or a model file.
 
     Parameters
     ----------
-    source : ``case1`` .. ``case4`` (the paper's hands) or a path to a ``.urdf`` file.
-    spec : a HandSpec, or a path to a YAML hand spec; None to read digits from the model.
-    package_dirs : folders in which ``package://`` mesh paths are resolved.
+    source : ``case1`` .. ``case4`` (the paper's hands) or a path to a ``.urdf``, ``.xacro`` or
+        MuJoCo MJCF ``.xml`` file.
+    spec : a HandSpec, or a path to a YAML hand spec (``docs/hand-spec.md``); None to detect
+        the digits and the hand frame (``handpinch.autodetect``). A spec overrides detection
+        item by item.
+    package_dirs : folders in which ``package://`` mesh paths are resolved (meshes are only
+        read from these and from the model's own folder).
     xacro_args : arguments for a ``.xacro`` source.
+    root : a link at which the hand is cut out of a larger robot: joints that do not move that
+        link's subtree are locked at their neutral value (overrides the spec's ``root``).
 
     Raises
     ------
     ModelError
-        The file is missing or malformed; the message names it.
+        The file is missing, malformed, unsafe or unusable; the message names it.
     SpecError, NotFoundError
-        The spec names joints or frames the model does not have.
+        The spec is malformed or names joints, links or frames the model does not have.
     """
     text = str(source)
     if text in paper.CASES:
         path = paper.case_urdf(text)
-        model = _build_urdf(path)
+        model = pin.buildModelFromUrdf(str(path), mimic=True)
         hand_spec = spec_from_names(model)
         assert hand_spec is not None, f"{path} does not follow handpinch naming"
         hand_spec = HandSpec(digits=hand_spec.digits, hand_length=paper.HAND_LENGTH, name=text)
         return build_hand(model, hand_spec, source=path, package_dirs=tuple(package_dirs))
+    given = spec if isinstance(spec, HandSpec) or spec is None else read_spec(spec)
     path = Path(source)
-    if not path.exists():
-        raise ModelError(f"{path}: no such file (expected a URDF, or one of {', '.join(paper.CASES)})")
-    model = _build_urdf(path)
-    if spec is None:
-        hand_spec = spec_from_names(model)
-        if hand_spec is None:
-            raise SpecError(f"{path}: cannot tell which joints form which digit; give a hand spec")
-    elif isinstance(spec, HandSpec):
-        hand_spec = spec
-    else:
-        raise SpecError(f"{spec}: hand spec files are not supported yet")
-    if hand_spec.name is None:
-        hand_spec = HandSpec(**{**hand_spec.__dict__, "name": path.stem})
+    mf = open_model(path, tuple(package_dirs), xacro_args)
+    where = str(path)
+    model = build_model(mf)
+    couplings = {**mf.couplings, **(given.couplings if given else {})}
+    model = apply_couplings(model, couplings, where)
+    cut = root or (given.root if given else None)
+    model = lock_outside(model, cut, where)
+    hand_spec = _complete_spec(model, mf, given, where)
+    hand_spec = with_name(replace(hand_spec, root=cut, couplings=couplings), path.stem)
+    model = _add_tip_frames(model, hand_spec, where)
     dirs = tuple(package_dirs) or (str(path.parent),)
     return build_hand(model, hand_spec, source=path, package_dirs=dirs)
 
 
-def _build_urdf(path: Path) -> pin.Model:
-    if path.is_dir():
-        raise ModelError(f"{path}: is a folder, not a URDF file")
+def apply_couplings(
+    model: pin.Model, couplings: dict[str, tuple[str, float, float]], where: str
+) -> pin.Model:
+    """Turn ``joint follows other`` relations into Pinocchio mimic joints.
+
+    Pinocchio needs the followed joint to come first in the model; a relation written the
+    other way round (MJCF ``joint1`` proximal to ``joint2``) is inverted, which describes the
+    same motions with the distal joint following.
+    """
+    names = [model.names[j] for j in range(1, model.njoints)]
+    for joint, (follows, multiplier, offset) in couplings.items():
+        for name in (joint, follows):
+            if not model.existJointName(name):
+                raise NotFoundError("joint", name, names, where=f"{where} (coupling of '{joint}')")
+        dep, ind = model.getJointId(joint), model.getJointId(follows)
+        for jid in (dep, ind):
+            if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
+                raise SpecError(f"{where}: coupling '{joint}' follows '{follows}': "
+                                f"'{model.names[jid]}' is not an independent 1-DoF joint")
+        if ind > dep:
+            if abs(multiplier) < 1e-12:
+                raise SpecError(f"{where}: coupling of '{joint}' has multiplier 0 and cannot be "
+                                "expressed (it follows a joint further down the model)")
+            dep, ind, multiplier, offset = ind, dep, 1.0 / multiplier, -offset / multiplier
+        try:
+            model = pin.transformJointIntoMimic(model, ind, dep, float(multiplier), float(offset))
+        except Exception as exc:  # Pinocchio's own checks, e.g. mismatched joint types
+            raise SpecError(f"{where}: cannot couple '{joint}' to '{follows}': {exc}") from None
+    return model
+
+
+def lock_outside(model: pin.Model, root: str | None, where: str) -> pin.Model:
+    """Lock multi-DoF joints (free, spherical, planar) and, given ``root``, every joint that
+    does not move the root link's subtree, at their neutral values."""
+    keep_below = None
+    if root is not None:
+        bodies = [f.name for f in model.frames if f.type == pin.BODY]
+        if root not in bodies:
+            raise NotFoundError("link", root, bodies, where=f"{where} (root)")
+        keep_below = model.frames[model.getFrameId(root, pin.BODY)].parentJoint
+    lock = []
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        multi = joint.nv > 1 or joint.nq > 2
+        outside = keep_below is not None and (jid == keep_below or keep_below not in model.supports[jid])
+        if multi or outside:
+            lock.append(jid)
+    if not lock:
+        return model
     try:
-        return pin.buildModelFromUrdf(str(path), mimic=True)
-    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with urdfdom's text
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ModelError(f"{path}: not a valid URDF: {reason}") from None
+        return pin.buildReducedModel(model, lock, pin.neutral(model))
+    except Exception as exc:  # a locked joint still mimicked by a kept one, for instance
+        raise ModelError(f"{where}: cannot lock the joints outside the hand: {exc}") from None
+
+
+def _complete_spec(model: pin.Model, mf, given: HandSpec | None, where: str) -> HandSpec:
+    """The given spec, with whatever it leaves out taken from detection."""
+    named = spec_from_names(model)
+    if given is None and named is not None and _covers(model, named):
+        return named  # handpinch's own naming: the model frame is the hand frame
+    needs_detection = (
+        given is None
+        or not given.digits_given
+        or any(not d.joints or (d.tip is None and d.tip_offset is None) for d in given.digits.values())
+        or (given.hand_frame is None and given.hand_rotation is None)
+    )
+    found = detect(model, mf, where) if needs_detection else None
+    if given is None:
+        given = HandSpec(digits={}, digits_given=False)
+    digits = {}
+    if given.digits_given:
+        for name, d in given.digits.items():
+            if not d.joints or (d.tip is None and d.tip_offset is None):
+                chain = found.digits.get(name) if found else None
+                if chain is None:
+                    valid = found.digits if found else ()
+                    raise NotFoundError("digit", name, valid, where=f"{where} (detected digits)")
+                if not d.joints:
+                    d = replace(d, joints=chain.independent)
+                if d.tip is None and d.tip_offset is None:
+                    d = replace(d, tip=chain.tip_frame or f"{name}_tip", tip_offset=chain.tip_offset)
+            digits[name] = d
+    else:
+        for name, chain in found.digits.items():
+            digits[name] = DigitSpec(name=name, joints=chain.independent,
+                                     tip=chain.tip_frame or f"{name}_tip", tip_offset=chain.tip_offset)
+    joint_names = [model.names[j] for j in range(1, model.njoints)]
+    for joint in given.ranges:
+        if not model.existJointName(joint):
+            raise NotFoundError("joint", joint, joint_names, where=f"{where} (ranges)")
+    digits = {
+        n: replace(d, ranges={**{j: r for j, r in given.ranges.items() if j in d.joints}, **d.ranges})
+        for n, d in digits.items()
+    }
+    rotation, origin = given.hand_rotation, given.hand_origin
+    handedness = found.handedness if found is not None else "right"
+    if given.hand_frame is None and rotation is None and found is not None:
+        rotation = tuple(tuple(float(v) for v in row) for row in found.rotation)
+        if origin is None:
+            origin = tuple(float(v) for v in found.origin)
+    _HANDEDNESS[id(model)] = handedness
+    return replace(given, digits=digits, hand_rotation=rotation, hand_origin=origin,
+                   digits_given=True)
+
+
+# Handedness found by detection, passed from _complete_spec to build_hand by model identity.
+_HANDEDNESS: dict[int, str] = {}
+
+
+def _point_frame(model: pin.Model, name: str) -> int:
+    """Frame id of a digit point: MJCF models often name a body and its joint alike, and digit
+    points are joint frames, so a joint frame wins."""
+    for kind in (pin.FrameType.JOINT, pin.FrameType.BODY, pin.FrameType.OP_FRAME):
+        if model.existFrame(name, kind):
+            return model.getFrameId(name, kind)
+    return model.getFrameId(name)
+
+
+def frame_by_name(model: pin.Model, name: str) -> int:
+    """Frame id of ``name``, preferring a link (body) frame when a joint has the same name."""
+    for kind in (pin.FrameType.BODY, pin.FrameType.JOINT, pin.FrameType.OP_FRAME,
+                 pin.FrameType.FIXED_JOINT, pin.FrameType.SENSOR):
+        if model.existFrame(name, kind):
+            return model.getFrameId(name, kind)
+    return model.getFrameId(name)
+
+
+def _covers(model: pin.Model, spec: HandSpec) -> bool:
+    """True when a name-based spec accounts for every independent joint of the model."""
+    used = {j for d in spec.digits.values() for j in d.joints}
+    free = {model.names[j] for j in range(1, model.njoints) if model.joints[j].nq > 0}
+    return free <= used
+
+
+def _add_tip_frames(model: pin.Model, spec: HandSpec, where: str) -> pin.Model:
+    """Add a frame for every tip given as an offset from a link or joint frame."""
+    for d in spec.digits.values():
+        if d.tip_offset is None or model.existFrame(d.tip):
+            continue
+        parent, xyz = d.tip_offset
+        if not model.existFrame(parent):
+            valid = [f.name for f in model.frames]
+            raise NotFoundError("frame", parent, valid, where=f"{where} (tip of {d.name})")
+        pf = frame_by_name(model, parent)
+        frame = model.frames[pf]
+        offset = pin.SE3(np.eye(3), np.asarray(xyz, dtype=float))
+        joint, placement = frame.parentJoint, frame.placement * offset
+        model.addFrame(pin.Frame(d.tip, joint, pf, placement, pin.FrameType.OP_FRAME))
+    return model
 
 
 def build_hand(
@@ -179,6 +332,8 @@ def build_hand(
         q0=q0,
         source=source,
         package_dirs=package_dirs,
+        spec=spec,
+        handedness=_HANDEDNESS.pop(id(model), "right"),
     )
 
 
@@ -186,7 +341,7 @@ def _hand_placement(model: pin.Model, data: pin.Data, spec: HandSpec, where: str
     if spec.hand_frame is not None:
         if not model.existFrame(spec.hand_frame):
             raise NotFoundError("frame", spec.hand_frame, [f.name for f in model.frames], where)
-        return data.oMf[model.getFrameId(spec.hand_frame)].homogeneous.copy()
+        return data.oMf[frame_by_name(model, spec.hand_frame)].homogeneous.copy()
     placement = np.eye(4)
     if spec.hand_rotation is not None:
         rotation = np.asarray(spec.hand_rotation, dtype=float)
@@ -215,7 +370,7 @@ def _resolve_digit(model: pin.Model, data: pin.Data, spec: DigitSpec, where: str
     frame_names = [f.name for f in model.frames]
     if not model.existFrame(spec.tip):
         raise NotFoundError("frame", spec.tip, frame_names, where=f"{where} (tip of {spec.name})")
-    tip_joint = model.frames[model.getFrameId(spec.tip)].parentJoint
+    tip_joint = model.frames[_point_frame(model, spec.tip)].parentJoint
     supports = list(model.supports[tip_joint])
     for joint, jid in zip(spec.joints, ids, strict=True):
         if jid not in supports:
@@ -286,12 +441,14 @@ def _default_points(model: pin.Model, chain: tuple[int, ...], tip: str) -> tuple
 def _estimate_hand_length(
     model: pin.Model, data: pin.Data, digits: dict[str, Digit], world_from_hand: np.ndarray
 ) -> float:
-    """HL: the largest fingertip distance from the hand-frame origin at the reference posture."""
+    """HL: the largest fingertip height along z_o above the hand-frame origin, zero posture.
+
+    Fingers only (the thumb is excluded); with no finger, the thumb tip is used.
+    """
     hand_from_world = np.linalg.inv(world_from_hand)
     lengths = []
-    for name, digit in digits.items():
-        if name == "thumb":
-            continue
-        p = data.oMf[model.getFrameId(digit.tip)].translation
-        lengths.append(np.linalg.norm(hand_from_world[:3, :3] @ p + hand_from_world[:3, 3]))
+    names = [n for n in digits if n != "thumb"] or list(digits)
+    for name in names:
+        p = data.oMf[frame_by_name(model, digits[name].tip)].translation
+        lengths.append(float((hand_from_world[:3, :3] @ p + hand_from_world[:3, 3])[2]))
     return max(lengths) if lengths else float("nan")

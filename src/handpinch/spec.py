@@ -6,11 +6,24 @@ hand model. ``docs/hand-spec.md`` documents the YAML form.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import pinocchio as pin
+import yaml
 
+from .errors import SpecError
 from .paper import DIGITS
+
+if TYPE_CHECKING:
+    from .hand import Hand
+
+#: Keys a spec file may have at the top level and per digit.
+TOP_KEYS = ("name", "root", "hand_length", "hand_frame", "digits", "ranges", "couplings")
+DIGIT_KEYS = ("joints", "tip", "distal", "points", "ranges")
 
 
 @dataclass(frozen=True)
@@ -20,8 +33,12 @@ class DigitSpec:
     Attributes
     ----------
     name : digit name (``thumb``, ``index``, ``middle``, ``ring``, ``little`` or the hand's own).
-    joints : the independent joints its grid spans, root to tip (mimic joints follow them).
-    tip : frame of the fingertip point.
+    joints : the independent joints its grid spans, root to tip (mimic joints follow them);
+        empty to take them from detection.
+    tip : frame of the fingertip point; None to detect it.
+    tip_offset : ``(parent frame, (x, y, z))``: the tip is a new frame at this offset in the
+        parent frame (a link or joint frame); it is added to the model and named ``tip``
+        (default ``<digit>_tip``).
     distal : frame of the distal joint (start of the distal phalanx); default: the joint frame of
         the tip frame's parent joint.
     points : frames of the phalanx points root to tip (knuckle, PIP, DIP, tip) for lateral
@@ -32,10 +49,11 @@ class DigitSpec:
 
     name: str
     joints: tuple[str, ...]
-    tip: str
+    tip: str | None
     distal: str | None = None
     points: tuple[str, ...] | None = None
     ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    tip_offset: tuple[str, tuple[float, float, float]] | None = None
 
 
 @dataclass(frozen=True)
@@ -53,6 +71,11 @@ class HandSpec:
     hand_origin : origin of the hand frame in the world frame, used when ``hand_frame`` is None.
     hand_length : hand length HL in model units; None to estimate it.
     name : hand name shown in reports.
+    root : link at which the hand is cut out of a larger robot (joints above it are locked).
+    ranges : joint range overrides for any digit ``joint -> (lower, upper)``.
+    couplings : ``joint -> (follows, multiplier, offset)``: ``q_joint = multiplier * q_follows
+        + offset``, for couplings the model does not express (MJCF tendons, linkages).
+    digits_given : True when the spec lists digits (detection does not add or drop any).
     """
 
     digits: dict[str, DigitSpec]
@@ -61,6 +84,10 @@ class HandSpec:
     hand_origin: tuple[float, float, float] | None = None
     hand_length: float | None = None
     name: str | None = None
+    root: str | None = None
+    ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    couplings: dict[str, tuple[str, float, float]] = field(default_factory=dict)
+    digits_given: bool = True
 
 
 def spec_from_names(model: pin.Model) -> HandSpec | None:
@@ -86,3 +113,184 @@ def spec_from_names(model: pin.Model) -> HandSpec | None:
     if "thumb" not in digits or len(digits) < 2:
         return None
     return HandSpec(digits=digits)
+
+
+# --------------------------------------------------------------------------- YAML
+
+
+def read_spec(path: str | os.PathLike) -> HandSpec:
+    """Read a YAML hand spec (``docs/hand-spec.md``); only plain YAML is accepted (safe_load).
+
+    Raises
+    ------
+    SpecError
+        The file is missing, is not plain YAML, or has unknown keys or bad values; the message
+        names the file and the key.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise SpecError(f"{path}: no such hand spec file")
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        first = " ".join(str(exc).split())
+        raise SpecError(f"{path}: not a valid YAML hand spec: {first}") from None
+    if data is None:
+        data = {}
+    return spec_from_dict(data, str(path))
+
+
+def spec_from_dict(data: Any, where: str) -> HandSpec:
+    """A HandSpec from the plain data of a spec file (see ``read_spec``)."""
+    _mapping(data, where, "the spec")
+    _known(data, TOP_KEYS, where, "top level")
+    frame = data.get("hand_frame")
+    hand_frame = rotation = origin = None
+    if isinstance(frame, str):
+        hand_frame = frame
+    elif frame is not None:
+        _mapping(frame, where, "hand_frame")
+        _known(frame, ("rotation", "origin"), where, "hand_frame")
+        if "rotation" in frame:
+            rotation = tuple(tuple(_num(v, where, "hand_frame.rotation") for v in row)
+                             for row in _seq(frame["rotation"], where, "hand_frame.rotation", 3))
+        if "origin" in frame:
+            origin = _vec3(frame["origin"], where, "hand_frame.origin")
+    digits = {}
+    raw_digits = data.get("digits")
+    if raw_digits is not None:
+        _mapping(raw_digits, where, "digits")
+        for name, d in raw_digits.items():
+            d = {} if d is None else d
+            _mapping(d, where, f"digits.{name}")
+            _known(d, DIGIT_KEYS, where, f"digits.{name}")
+            tip, tip_offset = d.get("tip"), None
+            if isinstance(tip, dict):
+                _known(tip, ("parent", "xyz", "name"), where, f"digits.{name}.tip")
+                if "parent" not in tip:
+                    raise SpecError(f"{where}: digits.{name}.tip needs 'parent' (a link or frame)")
+                tip_offset = (str(tip["parent"]), _vec3(tip.get("xyz", [0, 0, 0]), where, f"digits.{name}.tip.xyz"))
+                tip = str(tip.get("name", f"{name}_tip"))
+            digits[str(name)] = DigitSpec(
+                name=str(name),
+                joints=tuple(str(j) for j in (d.get("joints") or ())),
+                tip=None if tip is None else str(tip),
+                distal=d.get("distal"),
+                points=tuple(d["points"]) if d.get("points") else None,
+                ranges=_ranges(d.get("ranges"), where, f"digits.{name}.ranges"),
+                tip_offset=tip_offset,
+            )
+    couplings = {}
+    for joint, c in (data.get("couplings") or {}).items():
+        _mapping(c, where, f"couplings.{joint}")
+        _known(c, ("follows", "multiplier", "offset"), where, f"couplings.{joint}")
+        if "follows" not in c:
+            raise SpecError(f"{where}: couplings.{joint} needs 'follows: <joint>'")
+        couplings[str(joint)] = (str(c["follows"]), _num(c.get("multiplier", 1.0), where, f"couplings.{joint}.multiplier"),
+                                 _num(c.get("offset", 0.0), where, f"couplings.{joint}.offset"))
+    hl = data.get("hand_length")
+    if hl is not None:
+        hl = _num(hl, where, "hand_length")
+        if hl <= 0:
+            raise SpecError(f"{where}: hand_length must be positive, got {hl}")
+    return HandSpec(
+        digits=digits,
+        hand_frame=hand_frame,
+        hand_rotation=rotation,
+        hand_origin=origin,
+        hand_length=hl,
+        name=data.get("name"),
+        root=data.get("root"),
+        ranges=_ranges(data.get("ranges"), where, "ranges"),
+        couplings=couplings,
+        digits_given=raw_digits is not None,
+    )
+
+
+def _mapping(value: Any, where: str, what: str) -> None:
+    if not isinstance(value, dict):
+        raise SpecError(f"{where}: {what} must be a mapping, got {type(value).__name__}")
+
+
+def _known(value: dict, keys: tuple[str, ...], where: str, what: str) -> None:
+    unknown = [k for k in value if k not in keys]
+    if unknown:
+        raise SpecError(f"{where}: unknown key '{unknown[0]}' in {what}; valid: {', '.join(keys)}")
+
+
+def _num(value: Any, where: str, what: str) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise SpecError(f"{where}: {what} must be a number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise SpecError(f"{where}: {what} must be finite, got {value!r}")
+    return out
+
+
+def _seq(value: Any, where: str, what: str, n: int) -> list:
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        raise SpecError(f"{where}: {what} must be a list of {n}")
+    return list(value)
+
+
+def _vec3(value: Any, where: str, what: str) -> tuple[float, float, float]:
+    x, y, z = (_num(v, where, what) for v in _seq(value, where, what, 3))
+    return (x, y, z)
+
+
+def _ranges(value: Any, where: str, what: str) -> dict[str, tuple[float, float]]:
+    if value is None:
+        return {}
+    _mapping(value, where, what)
+    out = {}
+    for joint, pair in value.items():
+        lo, hi = (_num(v, where, f"{what}.{joint}") for v in _seq(pair, where, f"{what}.{joint}", 2))
+        if lo > hi:
+            raise SpecError(f"{where}: {what}.{joint} is inverted [{lo}, {hi}]")
+        out[str(joint)] = (lo, hi)
+    return out
+
+
+def spec_to_dict(hand: Hand) -> dict:
+    """The plain data of a spec that reproduces ``hand`` (what ``write_spec`` writes)."""
+    spec = hand.spec
+    digits = {}
+    for name, d in hand.digits.items():
+        entry: dict[str, Any] = {"joints": list(d.joints)}
+        ds = spec.digits.get(name) if spec is not None else None
+        if ds is not None and ds.tip_offset is not None:
+            parent, xyz = ds.tip_offset
+            entry["tip"] = {"parent": parent, "xyz": [round(float(v), 6) for v in xyz], "name": d.tip}
+        else:
+            entry["tip"] = d.tip
+        entry["ranges"] = {j: [float(lo), float(hi)] for j, lo, hi in zip(d.joints, d.lower, d.upper, strict=True)}
+        digits[name] = entry
+    rot = hand.world_from_hand[:3, :3]
+    out: dict[str, Any] = {"name": hand.name}
+    if spec is not None and spec.root:
+        out["root"] = spec.root
+    out["hand_length"] = round(float(hand.hand_length), 6)
+    out["hand_frame"] = {"rotation": [[round(float(v), 6) for v in row] for row in rot],
+                         "origin": [round(float(v), 6) for v in hand.world_from_hand[:3, 3]]}
+    out["digits"] = digits
+    if spec is not None and spec.couplings:
+        out["couplings"] = {j: {"follows": f, "multiplier": m, "offset": o}
+                            for j, (f, m, o) in spec.couplings.items()}
+    return out
+
+
+def write_spec(hand: Hand, path: str | os.PathLike) -> None:
+    """Write the spec of a loaded hand (detected or given) as YAML, a starting point to edit."""
+    header = ("# handpinch hand spec (docs/hand-spec.md). hand_frame.rotation columns are\n"
+              "# x_o (palm side), y_o (toward the thumb), z_o (along the fingers) in the model frame.\n")
+    text = yaml.safe_dump(spec_to_dict(hand), sort_keys=False, default_flow_style=None)
+    try:
+        Path(path).write_text(header + text, encoding="utf-8")
+    except OSError as exc:
+        raise SpecError(f"{path}: cannot write the hand spec: {exc.strerror}") from None
+
+
+def with_name(spec: HandSpec, name: str) -> HandSpec:
+    """A copy of ``spec`` with ``name`` set when it has none."""
+    return spec if spec.name else replace(spec, name=name)
