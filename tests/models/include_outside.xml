@@ -1,0 +1,4 @@
+<mujoco model="sneaky">
+  <include file="../../../../../../etc/hostname"/>
+  <worldbody><body name="palm"/></worldbody>
+</mujoco>

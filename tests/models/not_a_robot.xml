@@ -1,0 +1,1 @@
+<svg xmlns="http://www.w3.org/2000/svg"><rect/></svg>

@@ -1,0 +1,15 @@
+<?xml version="1.0"?>
+<robot name="mini_hand">
+  <link name="base"/>
+  <link name="l0"/>
+  <link name="l1"><collision><origin xyz="0 0 0.015"/><geometry><box size="0.01 0.01 0.03"/></geometry></collision></link>
+  <joint name="j0" type="revolute"><parent link="base"/><child link="l0"/>
+    <origin xyz="0 0.02 0.08" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="0.0" upper="1.5" effort="1" velocity="1"/></joint>
+  <joint name="j1" type="revolute"><parent link="l0"/><child link="l1"/>
+    <origin xyz="0 0 0.04" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="0.0" upper="1.5" effort="1" velocity="1"/></joint>
+  <link name="l2"/>
+  <link name="l3"><collision><origin xyz="0 0 0.015"/><geometry><box size="0.01 0.01 0.03"/></geometry></collision></link>
+  <joint name="j2" type="revolute"><parent link="base"/><child link="l2"/>
+    <origin xyz="0 0.0 0.08" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="0.0" upper="1.5" effort="1" velocity="1"/></joint>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0 0 0.04" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="0.0" upper="1.5" effor

@@ -1,0 +1,2 @@
+digits:
+  thumb: {joints: [j6, j7], tipp: l7}

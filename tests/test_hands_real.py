@@ -1,0 +1,179 @@
+"""Real hand models nobody on this project wrote: detection of digits, thumb, order and frame.
+
+The models live in ``../shared/hands`` beside the repository (absent from a user's clone: those
+tests skip); the Allegro URDF from the ``example-robot-data`` wheel always runs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from handpinch.cli import main
+from handpinch.hand import load_hand
+from handpinch.kinematics import configuration, sample_digit
+
+REPO = Path(__file__).resolve().parents[1]
+HANDS = REPO.parent / "shared" / "hands"
+SPECS = Path(__file__).parent / "specs"
+
+
+def _erd_allegro() -> tuple[Path, Path] | None:
+    """The Allegro URDF shipped in the example-robot-data wheel (data under cmeel.prefix)."""
+    import sysconfig
+
+    rel = "cmeel.prefix/share/example-robot-data/robots/allegro_hand_description/urdf/allegro_right_hand.urdf"
+    for key in ("purelib", "platlib"):
+        urdf = Path(sysconfig.get_paths()[key]) / rel
+        if urdf.is_file():
+            return urdf, urdf.parents[4]
+    return None
+
+
+# name -> (model path under HANDS, spec or None, {digit: first independent joint})
+SHARED = {
+    "shadow": ("shadow_hand_dexurdf/shadow_hand_right.urdf", None,
+               {"thumb": "THJ5", "index": "FFJ4", "middle": "MFJ4", "ring": "RFJ4", "little": "LFJ5"}),
+    "inspire": ("inspire_hand_dexurdf/inspire_hand_right.urdf", None,
+                {"thumb": "thumb_proximal_yaw_joint", "index": "index_proximal_joint",
+                 "middle": "middle_proximal_joint", "ring": "ring_proximal_joint",
+                 "little": "pinky_proximal_joint"}),
+    "leap": ("leap_hand_dexurdf/leap_hand_right.urdf", None,
+             {"thumb": "12", "index": "1", "middle": "5", "ring": "9"}),
+    "ability_urdf": ("ability_hand_psyonic/URDF/ability_hand_right_large.urdf", None,
+                     {"thumb": "thumb_q1", "index": "index_q1", "middle": "middle_q1",
+                      "ring": "ring_q1", "little": "pinky_q1"}),
+    "ability_mjcf": ("ability_hand_psyonic/mjcf/scene.xml", None,
+                     {"thumb": "thumb_cmc", "index": "index_mcp", "middle": "middle_mcp",
+                      "ring": "ring_mcp", "little": "pinky_mcp"}),
+    "allegro_mjcf": ("allegro_hand_menagerie/right_hand.xml", None,
+                     {"thumb": "thj0", "index": "ffj0", "middle": "mfj0", "ring": "rfj0"}),
+    "aero_mjcf": ("aero_hand_open_menagerie/right_hand.xml", None,
+                  {"thumb": "right_thumb_cmc_abd", "index": "right_index_mcp_flex",
+                   "middle": "right_middle_mcp_flex", "ring": "right_ring_mcp_flex",
+                   "little": "right_pinky_mcp_flex"}),
+}
+
+needs_shared = pytest.mark.skipif(not HANDS.is_dir(), reason="../shared/hands is absent")
+
+
+def _load(name: str):
+    rel, spec, _ = SHARED[name]
+    path = HANDS / rel
+    return load_hand(path, spec=spec, package_dirs=(str(path.parent), str(HANDS / rel.split("/")[0])))
+
+
+def _check_frame(hand) -> None:
+    """Straight posture: tips beyond knuckles along z_o; thumb on +y_o; fingers ordered along -y_o."""
+    model, data = hand.model, hand.model.createData()
+    pin.framesForwardKinematics(model, data, hand.q0)
+    inv = np.linalg.inv(hand.world_from_hand)
+
+    def in_hand(p):
+        return inv[:3, :3] @ p + inv[:3, 3]
+
+    bases = {}
+    for name, d in hand.digits.items():
+        tip = in_hand(data.oMf[hand.frame_id(d.tip)].translation)
+        base = in_hand(data.oMi[d.chain[0]].translation)
+        bases[name] = base
+        if name != "thumb":
+            assert tip[2] > base[2] + 0.3 * hand.hand_length, (name, tip, base)
+    thumb = hand.digit("thumb")
+    thumb_tip = in_hand(data.oMf[hand.frame_id(thumb.tip)].translation)
+    fingers = hand.fingers
+    assert thumb_tip[1] > max(bases[f][1] for f in fingers)
+    ys = [bases[f][1] for f in fingers]
+    assert ys == sorted(ys, reverse=True), ys  # index next to the thumb, little farthest
+    assert np.isclose(np.linalg.det(hand.world_from_hand[:3, :3]), 1.0)
+    assert 0.05 < hand.hand_length < 0.4  # metres: real hands
+
+
+@needs_shared
+@pytest.mark.parametrize("name", sorted(SHARED))
+def test_detects_digits_thumb_order_and_frame(name):
+    hand = _load(name)
+    expected = SHARED[name][2]
+    assert list(hand.digits) == list(expected)
+    for digit, first in expected.items():
+        assert hand.digit(digit).joints[0] == first, (digit, hand.digit(digit).joints)
+    assert hand.handedness == "right"
+    _check_frame(hand)
+    for digit in hand.digits:
+        samples = sample_digit(hand, digit, resolution="res1")
+        assert samples.size > 0 and np.all(np.isfinite(samples.tip))
+
+
+@needs_shared
+@pytest.mark.parametrize("name", sorted(SHARED))
+def test_cli_info(name, capsys):
+    rel = SHARED[name][0]
+    assert main(["info", str(HANDS / rel), "--package-dir", str(HANDS / rel.split("/")[0])]) == 0
+    assert "thumb" in capsys.readouterr().out
+
+
+def test_example_robot_data_allegro():
+    found = _erd_allegro()
+    if found is None:
+        pytest.skip("example-robot-data is not installed")
+    urdf, share = found
+    hand = load_hand(urdf, package_dirs=(str(share),))
+    assert list(hand.digits) == ["thumb", "index", "middle", "ring"]
+    assert hand.digit("thumb").joints[0] == "joint_12.0"
+    assert hand.digit("index").joints[0] == "joint_0.0"
+    assert hand.digit("ring").joints[0] == "joint_8.0"
+    _check_frame(hand)
+    for digit in hand.digits:
+        assert sample_digit(hand, digit, resolution="res1").size > 0
+
+
+@needs_shared
+def test_inspire_mimic_joints_follow_in_the_grid():
+    """The grid spans independent joints only; mimic joints follow exactly as in Pinocchio."""
+    hand = _load("inspire")
+    assert hand.digit("thumb").joints == ("thumb_proximal_yaw_joint", "thumb_proximal_pitch_joint")
+    assert all(hand.digit(f).dof == 1 for f in hand.fingers)
+    model, data = hand.model, hand.model.createData()
+    inv = np.linalg.inv(hand.world_from_hand)
+    rng = np.random.default_rng(0)
+    for name, d in hand.digits.items():
+        assert len(d.chain) > d.dof  # mimic joints are on the chain
+        samples = sample_digit(hand, name, resolution="res1")
+        for i in rng.choice(samples.size, size=min(10, samples.size), replace=False):
+            q = configuration(hand, name, samples.grid.angles(i))
+            pin.framesForwardKinematics(model, data, q)
+            for frame in (d.tip, d.distal):
+                p = inv[:3, :3] @ data.oMf[hand.frame_id(frame)].translation + inv[:3, 3]
+                np.testing.assert_allclose(samples.positions[frame][i], p, atol=1e-12)
+
+
+@needs_shared
+def test_mjcf_equality_constraints_become_couplings():
+    """Aero's PIP=DIP equality constraints: DIP follows PIP, so each finger has 2 grid joints."""
+    hand = _load("aero_mjcf")
+    assert hand.digit("index").joints == ("right_index_mcp_flex", "right_index_pip")
+    model = hand.model
+    dip = model.getJointId("right_index_dip")
+    assert dip in list(model.mimicking_joints)
+
+
+@needs_shared
+def test_ability_mjcf_spec_adds_couplings():
+    rel = SHARED["ability_mjcf"][0]
+    hand = load_hand(HANDS / rel, spec=SPECS / "ability_mjcf.yaml")
+    assert all(hand.digit(f).dof == 1 for f in hand.fingers)
+    assert hand.digit("thumb").dof == 2
+    _check_frame(hand)
+
+
+@needs_shared
+def test_root_cuts_the_hand_out_at_a_link():
+    """Shadow with --root palm: the wrist joints are locked and gone from the model."""
+    rel = SHARED["shadow"][0]
+    hand = load_hand(HANDS / rel, root="palm")
+    assert not hand.model.existJointName("WRJ1") and not hand.model.existJointName("WRJ2")
+    assert len(hand.digits) == 5 and hand.spec.root == "palm"
+    _check_frame(hand)

@@ -1,0 +1,87 @@
+"""Broken and hostile model and spec files give exit code 2 and one clear line, no traceback."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from handpinch.cli import main
+
+HERE = Path(__file__).parent
+MODELS = HERE / "models"
+SPECS = HERE / "specs"
+
+# (arguments after "info", text the message must contain)
+CASES = {
+    "truncated XML": (["truncated.urdf"], "malformed XML"),
+    "billion laughs": (["laughs.urdf"], "DOCTYPE/ENTITY"),
+    "external entity": (["external_entity.urdf"], "DOCTYPE/ENTITY"),
+    "mesh outside the model folder": (["mesh_outside.urdf"], "outside the model folder"),
+    "NaN limit": (["nan_limit.urdf"], "joint 'j3' has a non-finite limit"),
+    "inverted limit": (["inverted_limit.urdf"], "joint 'j0' has an inverted limit"),
+    "mimic of a missing joint": (["mimic_missing.urdf"], "missing joint 'ghost_joint'"),
+    "continuous joint without range": (["continuous.urdf"], "joint 'j1' has no finite range"),
+    "empty file": (["empty.urdf"], "empty file"),
+    "binary file": (["binary.urdf"], "binary"),
+    "not a robot": (["not_a_robot.xml"], "neither URDF <robot> nor MJCF <mujoco>"),
+    "chain without movable joint": (["one_chain.urdf"], "digit chain"),
+    "MJCF unknown include": (["unknown_include.xml"], "include 'hands/not_there.xml' not found"),
+    "MJCF include outside": (["include_outside.xml"], "outside the model folder"),
+    "missing file": (["no_such_hand.urdf"], "no such file"),
+    "unknown extension": (["mini_hand.stl"], "no such file"),
+    "spec names a missing joint": (["mini_hand.urdf", "--spec", "missing_joint.yaml"], "no joint 'no_such_joint'"),
+    "spec with a python tag": (["mini_hand.urdf", "--spec", "python_tag.yaml"], "not a valid YAML hand spec"),
+    "spec with an unknown key": (["mini_hand.urdf", "--spec", "unknown_key.yaml"], "unknown key 'tipp'"),
+    "missing spec file": (["mini_hand.urdf", "--spec", "nope.yaml"], "no such hand spec file"),
+    "unknown root link": (["mini_hand.urdf", "--root", "wrist"], "no link 'wrist'"),
+}
+
+
+def _resolve(args: list[str]) -> list[str]:
+    out = [str(MODELS / args[0])]
+    for i, a in enumerate(args[1:], 1):
+        out.append(str(SPECS / a) if args[i - 1] == "--spec" else a)
+    return out
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_input_exits_2_with_one_line(case, capfd):
+    args, expected = CASES[case]
+    code = main(["info", *_resolve(args)])
+    out, err = capfd.readouterr()
+    assert code == 2, (case, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("handpinch: error: ")
+    assert expected in lines[0]
+    assert "Traceback" not in err and "owned" not in out
+
+
+def test_message_names_the_file(capfd):
+    path = MODELS / "truncated.urdf"
+    main(["info", str(path)])
+    assert str(path) in capfd.readouterr().err
+
+
+def test_directory_is_refused(tmp_path, capfd):
+    assert main(["info", str(tmp_path)]) == 2
+    err = capfd.readouterr().err
+    assert "is a folder" in err and str(tmp_path) in err
+
+
+def test_unknown_extension_is_refused(tmp_path, capfd):
+    bad = tmp_path / "hand.stl"
+    bad.write_bytes(b"solid x\nendsolid x\n")
+    assert main(["info", str(bad)]) == 2
+    assert "unknown model type '.stl'" in capfd.readouterr().err
+
+
+def test_mesh_outside_allowed_with_package_dir(tmp_path):
+    """A folder the user names explicitly is trusted: the same mesh reference then passes."""
+    from handpinch.loaders import ModelFile, resolve_mesh
+
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "m.stl").write_text("solid x\nendsolid x\n")
+    mf = ModelFile(MODELS / "x.urdf", "urdf", None, MODELS.resolve(), (tmp_path.resolve(),))
+    assert resolve_mesh(mf, "package://pkg/m.stl", mf.folder) == (tmp_path / "pkg" / "m.stl").resolve()
