@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from handpinch.detect.geometry import norm3, sample_parameters, spans as make_spans
+from handpinch.detect.lateral import LateralResult
 
 
 def detect_lateral_reference(
@@ -19,7 +20,7 @@ def detect_lateral_reference(
     spans: np.ndarray | None = None,
     eps: float = 1e-5,
     samples: int = 11,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> LateralResult:
     """The masks ``thumb (S, K, N)`` and ``index (S, K, M)`` of Algorithm 2."""
     d_span = make_spans(1.0, 0.1) if spans is None else np.asarray(spans, dtype=float)
     s = sample_parameters(samples)
@@ -43,4 +44,4 @@ def detect_lateral_reference(
                 per_seg = hit.any(axis=2)  # (M, K)
                 thumb[si, :, t] |= per_seg.any(axis=0)
                 index[si] |= per_seg.T
-    return thumb, index
+    return LateralResult(spans=d_span, thumb=thumb, index=index)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from handpinch.detect.geometry import dot3, norm3, spans as make_spans, unit_directions
+from handpinch.detect.tip import TipResult
 
 
 def detect_tip_reference(
@@ -18,11 +19,11 @@ def detect_tip_reference(
     fingers: dict[str, tuple[np.ndarray, np.ndarray]],
     spans: np.ndarray | None = None,
     eps: float = 1e-5,
-) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Per finger, the per-span masks ``(thumb (S, N), finger (S, M))`` of Algorithm 3."""
+) -> TipResult:
+    """Per finger, the per-span masks ``thumb (S, N)`` and ``finger (S, M)`` of Algorithm 3."""
     d_span = make_spans(1.2, 0.1) if spans is None else np.asarray(spans, dtype=float)
     v_t = unit_directions(thumb_distal, thumb_tip)
-    out = {}
+    thumbs, fingers_out = {}, {}
     for name, (f_distal, f_tip) in fingers.items():
         v_f = unit_directions(f_distal, f_tip)
         thumb = np.zeros((d_span.size, thumb_tip.shape[0]), dtype=bool)
@@ -39,5 +40,5 @@ def detect_tip_reference(
                 hit = posture & (np.abs(d_f - d) < eps)
                 thumb[s, t] = hit.any()
                 finger[s] |= hit
-        out[name] = (thumb, finger)
-    return out
+        thumbs[name], fingers_out[name] = thumb, finger
+    return TipResult(spans=d_span, thumb=thumbs, finger=fingers_out)

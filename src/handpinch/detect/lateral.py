@@ -1,0 +1,278 @@
+"""Lateral pinch (Algorithm 2): the thumb's distal segment a span away from an index phalanx.
+
+Sample points ``p_lat = p_jt + s (p_et - p_jt)`` on the thumb's distal segment and
+``p_lai = a_k + s (b_k - a_k)`` on index segment ``k`` (knuckle -> PIP -> (DIP) -> tip) form a
+hit at span ``d`` when
+
+* ``| |p_lat - p_lai| - d | < eps``;
+* ``p_lat[1] >= p_lai[1]`` (the thumb point is on the thumb side in y);
+* ``min(a_k[0], b_k[0]) <= p_lat[0] <= max(a_k[0], b_k[0])`` (the thumb point lies within the
+  segment's x range).
+
+A thumb (index) configuration is detected at ``(d, k)`` when any of its points has a hit.
+
+Three facts keep this fast while the masks stay those of the plain loops
+(``tests/reference/lateral.py``), bit for bit:
+
+* a phalanx depends only on the joints before it, so the index grid has few distinct proximal
+  segments (66 and 594 of 5,346 at Res 1); identical segments, and identical thumb points, are
+  evaluated once;
+* thumb points are sorted by x, so a block of them is a thin slab and the x-range condition
+  leaves about a tenth of the segments as candidates;
+* a matrix product screens every remaining pair for a distance near a span (see
+  ``handpinch.detect.tip._SpanScreen``); the exact test runs on the few survivors only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from handpinch.detect.geometry import norm3, sample_parameters, spans as make_spans
+from handpinch.detect.tip import _TARGET, _check_points, _check_spans, _max_norm, _SpanScreen
+
+__all__ = ["LateralResult", "detect_lateral", "lateral_pairs"]
+
+_CHUNK = 4096  # thumb configurations per progress step
+
+
+@dataclass(frozen=True, eq=False)
+class LateralResult:
+    """Lateral-pinch masks per span and index segment.
+
+    Attributes
+    ----------
+    spans : ndarray, shape (S,)
+        The pinch spans, in hand lengths.
+    thumb : ndarray, shape (S, K, N), bool
+        Thumb configurations detected at each span against each index segment.
+    index : ndarray, shape (S, K, M), bool
+        Index configurations detected at each span on each of their K segments.
+    """
+
+    spans: np.ndarray
+    thumb: np.ndarray
+    index: np.ndarray
+
+    @property
+    def thumb_detected(self) -> np.ndarray:
+        """Thumb configurations detected at any span on any segment, shape (N,)."""
+        return self.thumb.any(axis=(0, 1))
+
+    @property
+    def index_detected(self) -> np.ndarray:
+        """Index configurations detected at any span on any segment, shape (M,)."""
+        return self.index.any(axis=(0, 1))
+
+    @property
+    def thumb_by_span(self) -> np.ndarray:
+        """Thumb configurations detected per span, any segment, shape (S, N)."""
+        return self.thumb.any(axis=1)
+
+    @property
+    def index_by_span(self) -> np.ndarray:
+        """Index configurations detected per span, any segment, shape (S, M)."""
+        return self.index.any(axis=1)
+
+
+def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Representatives and inverse of the rows of ``a`` that are identical bit for bit."""
+    bits = np.ascontiguousarray(a).view(np.uint64)
+    _, first, inverse = np.unique(bits, axis=0, return_index=True, return_inverse=True)
+    return first, inverse.reshape(-1)
+
+
+@dataclass(frozen=True)
+class _Segments:
+    """The distinct segments of one index phalanx, with their sample points."""
+
+    points: np.ndarray  # (U, n_s, 3), the reference's expression for p_lai
+    x_lo: np.ndarray  # (U,)
+    x_hi: np.ndarray
+    y_lo: np.ndarray  # lowest sample y, for a block's cheap y test
+    order: np.ndarray  # segments sorted by x_lo
+    lifted: np.ndarray  # (5, U, n_s), NaN where a point is not finite
+    inverse: np.ndarray  # (M,) configuration -> distinct segment
+
+
+def _segments(index_points: np.ndarray, k: int, s: np.ndarray) -> _Segments:
+    a_all, b_all = index_points[:, k], index_points[:, k + 1]
+    first, inverse = _unique_rows(np.concatenate([a_all, b_all], axis=1))
+    a, b = a_all[first], b_all[first]
+    points = a[:, None, :] + s[None, :, None] * (b - a)[:, None, :]
+    return _Segments(points, np.minimum(a[:, 0], b[:, 0]), np.maximum(a[:, 0], b[:, 0]),
+                     np.nanmin(points[..., 1], axis=1, initial=np.inf), np.argsort(
+                         np.minimum(a[:, 0], b[:, 0]), kind="stable"), np.empty(0), inverse)
+
+
+def _lift(seg: _Segments, screen: _SpanScreen) -> _Segments:
+    flat = seg.points.reshape(-1, 3)
+    lifted = screen.lift_q(np.where(np.isfinite(flat), flat, 0.0))
+    lifted[:, ~np.isfinite(flat).all(axis=1)] = np.nan  # a NaN column is never a candidate
+    u, n_s = seg.points.shape[:2]
+    return _Segments(seg.points, seg.x_lo, seg.x_hi, seg.y_lo, seg.order,
+                     lifted.reshape(5, u, n_s), seg.inverse)
+
+
+def _segment_hits(
+    p: np.ndarray,
+    lifted_p: np.ndarray,
+    seg: _Segments,
+    screen: _SpanScreen,
+    spans: np.ndarray,
+    eps: float,
+) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Yield ``(point_ids, segment_ids, span_ids)`` of the hits; ``p`` is sorted by x."""
+    n_s = seg.points.shape[1]
+    lo_sorted = seg.x_lo[seg.order]
+    pos, block = 0, 64
+    while pos < p.shape[0]:
+        rows = slice(pos, min(pos + block, p.shape[0]))
+        x0, x1 = p[rows.start, 0], p[rows.stop - 1, 0]
+        # Superset of the exact x-range test: segments whose x range meets the slab.
+        head = seg.order[: np.searchsorted(lo_sorted, x1, side="right")]
+        cand = head[(seg.x_hi[head] >= x0) & (seg.y_lo[head] <= p[rows, 1].max())]
+        pos = rows.stop
+        block = int(np.clip(_TARGET // max(cand.size * n_s, 1), 8, 512))
+        if cand.size == 0:
+            continue
+        pi, qi = screen.pairs(lifted_p[rows], seg.lifted[:, cand].reshape(5, -1))
+        if pi.size == 0:
+            continue
+        pid, u, j = rows.start + pi, cand[qi // n_s], qi % n_s
+        p_lat, p_lai = p[pid], seg.points[u, j]
+        # The contract's test, with the reference's expressions.
+        dist = norm3(p_lat - p_lai)
+        posture = (p_lat[:, 1] >= p_lai[:, 1]) & (
+            (seg.x_lo[u] <= p_lat[:, 0]) & (p_lat[:, 0] <= seg.x_hi[u])
+        )
+        for si, d in enumerate(spans):
+            hit = (np.abs(dist - d) < eps) & posture
+            if hit.any():
+                yield pid[hit], u[hit], np.full(int(hit.sum()), si)
+
+
+def _prepare(thumb_distal, thumb_tip, index_points, spans, eps, samples):
+    thumb_distal = _check_points("thumb distal", thumb_distal)
+    thumb_tip = _check_points("thumb tip", thumb_tip)
+    if thumb_distal.shape != thumb_tip.shape:
+        raise ValueError(f"thumb distal {thumb_distal.shape} and tip {thumb_tip.shape} differ")
+    index_points = np.asarray(index_points, dtype=float)
+    if index_points.ndim != 3 or index_points.shape[1] < 2 or index_points.shape[2] != 3:
+        raise ValueError(
+            f"index points must have shape (M, P, 3) with P >= 2 phalanx points, got "
+            f"{index_points.shape}"
+        )
+    values = _check_spans(spans, make_spans(1.0, 0.1), eps)
+    s = sample_parameters(samples)
+    segments = [_segments(index_points, k, s) for k in range(index_points.shape[1] - 1)]
+    thumb_pts = thumb_distal[:, None, :] + s[None, :, None] * (thumb_tip - thumb_distal)[:, None, :]
+    radius = _max_norm(thumb_pts.reshape(-1, 3)) + _max_norm(index_points.reshape(-1, 3))
+    screen = _SpanScreen(values, eps, radius)
+    return thumb_pts, [_lift(g, screen) for g in segments], screen, values
+
+
+def _chunk_points(thumb_pts: np.ndarray, start: int, stop: int, screen: _SpanScreen):
+    """Distinct finite thumb points of configurations ``start:stop``, sorted by x."""
+    pts = thumb_pts[start:stop].reshape(-1, 3)
+    first, inverse = _unique_rows(pts)
+    unique = pts[first]
+    keep = np.flatnonzero(np.isfinite(unique).all(axis=1))
+    keep = keep[np.argsort(unique[keep, 0], kind="stable")]
+    return unique[keep], screen.lift_p(unique[keep]), keep, inverse, first.size
+
+
+def detect_lateral(
+    thumb_distal: np.ndarray,
+    thumb_tip: np.ndarray,
+    index_points: np.ndarray,
+    spans: np.ndarray | None = None,
+    eps: float = 1e-5,
+    samples: int = 11,
+    progress: Callable[[int], None] | None = None,
+) -> LateralResult:
+    """Detect lateral pinches between the thumb's distal segment and the index phalanges.
+
+    Parameters
+    ----------
+    thumb_distal, thumb_tip : ndarray, shape (N, 3)
+        Thumb distal-joint and tip positions per configuration, hand frame, hand lengths.
+    index_points : ndarray, shape (M, P, 3)
+        Index knuckle, PIP, (DIP,) tip per configuration: ``K = P - 1`` segments.
+    spans : ndarray, shape (S,), optional
+        Pinch spans; default ``spans(1.0, 0.1)`` (0, 0.1, ..., 1.0).
+    eps : float
+        Tolerance on ``| |p_lat - p_lai| - span |``.
+    samples : int
+        Sample points per segment, endpoints included (``sample_parameters(samples)``).
+    progress : callable, optional
+        Called with the number of thumb configurations processed so far.
+
+    Returns
+    -------
+    LateralResult
+        Masks by span and index segment of the thumb and index configurations detected.
+    """
+    thumb_pts, segments, screen, values = _prepare(
+        thumb_distal, thumb_tip, index_points, spans, eps, samples
+    )
+    n, n_s = thumb_pts.shape[:2]
+    k_count = len(segments)
+    thumb = np.zeros((values.size, k_count, n), dtype=bool)
+    index_u = [np.zeros((values.size, g.points.shape[0]), dtype=bool) for g in segments]
+    for start in range(0, n, _CHUNK):
+        stop = min(start + _CHUNK, n)
+        p, lifted_p, keep, inverse, n_unique = _chunk_points(thumb_pts, start, stop, screen)
+        for k, seg in enumerate(segments):
+            hit_p = np.zeros((values.size, n_unique), dtype=bool)
+            for pid, u, si in _segment_hits(p, lifted_p, seg, screen, values, eps):
+                hit_p[si, keep[pid]] = True
+                index_u[k][si, u] = True
+            thumb[:, k, start:stop] = hit_p[:, inverse].reshape(values.size, -1, n_s).any(axis=2)
+        if progress is not None:
+            progress(stop)
+    index = np.stack([m[:, g.inverse] for m, g in zip(index_u, segments)], axis=1)
+    return LateralResult(spans=values, thumb=thumb, index=index.reshape(values.size, k_count, -1))
+
+
+def lateral_pairs(
+    thumb_distal: np.ndarray,
+    thumb_tip: np.ndarray,
+    index_points: np.ndarray,
+    span: float,
+    segment: int,
+    eps: float = 1e-5,
+    samples: int = 11,
+    limit: int = 5,
+) -> np.ndarray:
+    """A few lateral-pinch pairs on one index segment at one span, to show a posture.
+
+    Returns
+    -------
+    ndarray, shape (K, 2), int
+        Rows ``(thumb_index, index_index)``, ``K <= limit``, in the order found.
+    """
+    if limit < 1:
+        raise ValueError(f"limit must be at least 1, got {limit}")
+    thumb_pts, segments, screen, values = _prepare(
+        thumb_distal, thumb_tip, index_points, np.array([span], dtype=float), eps, samples
+    )
+    if not 0 <= segment < len(segments):
+        raise ValueError(f"segment must be in 0..{len(segments) - 1}, got {segment}")
+    seg = segments[segment]
+    n, n_s = thumb_pts.shape[:2]
+    found: list[np.ndarray] = []
+    for start in range(0, n, _CHUNK):
+        stop = min(start + _CHUNK, n)
+        p, lifted_p, keep, inverse, _ = _chunk_points(thumb_pts, start, stop, screen)
+        owner = np.repeat(np.arange(start, stop), n_s)  # chunk point -> thumb configuration
+        for pid, u, _ in _segment_hits(p, lifted_p, seg, screen, values, eps):
+            for point, segment_id in zip(keep[pid], u):
+                thumbs = owner[inverse == point]
+                fingers = np.flatnonzero(seg.inverse == segment_id)
+                found.append(np.stack(np.meshgrid(thumbs, fingers, indexing="ij"), -1).reshape(-1, 2))
+                if sum(len(f) for f in found) >= limit:
+                    return np.concatenate(found)[:limit]
+    return np.concatenate(found)[:limit] if found else np.zeros((0, 2), dtype=np.intp)
