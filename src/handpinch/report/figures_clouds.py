@@ -19,7 +19,15 @@ from ..errors import NotFoundError
 from ..hand import Hand
 from ..kinematics import frame_positions, sample_digit
 from ..results import PINCH_TITLES, Evaluation
-from .figures_base import NEUTRAL, case_label, digit_colour, new_figure, note_axes, ordered_digits, subsample
+from .figures_base import (
+    NEUTRAL,
+    case_label,
+    digit_colour,
+    new_figure,
+    note_axes,
+    ordered_digits,
+    subsample,
+)
 
 _AXIS_LABELS = (r"$x_o$ (HL)", r"$y_o$ (HL)", r"$z_o$ (HL)")
 # Looking into the palm from slightly above, fingers up: each finger's fan stands apart along
@@ -121,7 +129,7 @@ def detected_regions(
     for k, digit in enumerate(digits):
         r = result.digits[digit]
         ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
-        _scatter(ax, everything[digit], NEUTRAL, size=1.0, alpha=0.15)
+        _scatter_evaluated(ax, everything[digit])
         _scatter(ax, detected[digit], digit_colour(digit, digits))
         _frame(ax, bounds, f"{digit}: {100 * r.ratio:.2f} % ({r.detected:,} / {r.evaluated:,})", call_order=True)
     if len(digits) > 1:
@@ -132,8 +140,8 @@ def detected_regions(
     handles = [Line2D([], [], ls="", marker="o", ms=6, color=NEUTRAL, label="evaluated")]
     fig.legend(handles=handles + _legend(digits, suffix=" detected"), loc="outside lower center",
                ncols=len(digits) + 1, fontsize=9, frameon=False)
-    settings = ", ".join(f"{k} {v}" for k, v in result.settings.items() if not isinstance(v, dict | list))
-    fig.suptitle(f"{title}\n({evaluation.settings.get('resolution') or 'custom grid'}; {settings}; "
+    fig.suptitle(f"{title}\n({evaluation.settings.get('resolution') or 'custom grid'}; "
+                 f"{_settings_text(result.settings)}; "
                  f"at most {max_points:,} random tips per set shown)", fontsize=10)
     return fig
 
@@ -177,7 +185,7 @@ def detected_regions_cases(
             continue
         ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
         for digit in every:
-            _scatter(ax, every[digit], NEUTRAL, size=1.0, alpha=0.12)
+            _scatter_evaluated(ax, every[digit])
         for digit in detected:
             _scatter(ax, detected[digit], digit_colour(digit, digits))
         ratios = ", ".join(f"{d} {100 * r.ratio:.1f}" for d, r in result.digits.items())
@@ -206,6 +214,22 @@ def _tip_clouds(hand: Hand, result, max_points: int) -> tuple[dict, dict]:
             out[digit] = (frame_positions(hand, digit, r.grid.angles(idx), frames=[tip])[tip] / hand.hand_length
                           if idx.size else np.empty((0, 3)))
     return everything, detected
+
+
+def _settings_text(settings: dict) -> str:
+    """The tolerances of a pinch result, e.g. 'eps 1e-5, overlap open' or 'eps 1e-5 HL'."""
+    parts = []
+    for key, unit in (("eps", ""), ("eps_hl", " HL")):
+        if isinstance(settings.get(key), float):
+            parts.append(f"eps {settings[key]:g}".replace("e-0", "e-") + unit)
+    if isinstance(settings.get("overlap"), str):
+        parts.append(f"overlap {settings['overlap']}")
+    return ", ".join(parts) or "default settings"
+
+
+def _scatter_evaluated(ax, xyz: np.ndarray) -> None:
+    """Grey cloud of all evaluated tips, faint but visible around the detected ones."""
+    _scatter(ax, xyz, NEUTRAL, size=_marker_size(len(xyz)), alpha=float(np.clip(1500.0 / max(len(xyz), 1), 0.12, 0.5)))
 
 
 def _marker_size(n: int) -> float:
