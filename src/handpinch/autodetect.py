@@ -27,13 +27,15 @@ The rules (``docs/hand-spec.md`` repeats them for designers):
 from __future__ import annotations
 
 import re
+import warnings
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from .errors import SpecError
-from .loaders import distal_points
+from .loaders import ModelFile, resolve_mesh
 
 FINGERS = ("index", "middle", "ring", "little")
 _HINTS = {
@@ -256,3 +258,136 @@ def _flexion(model, q0, chains, fingers) -> np.ndarray:
             pin.forwardKinematics(model, data, q)
             total += data.oMi[c.joints[-1]].act(tip_local) - c.tip
     return total
+
+
+# --------------------------------------------------------------------------- link geometry
+
+
+def distal_points(model: pin.Model, mf: ModelFile | None, joint_id: int) -> np.ndarray | None:
+    """Points of the geometry of the links moved by a joint, in that joint's frame.
+
+    Collision geometry is used when a link has any, else visual geometry. URDF boxes, cylinders,
+    spheres and meshes (read with trimesh) count; MJCF primitives count but MJCF meshes do not
+    (MuJoCo re-centres them at compile time). None when nothing is known.
+    """
+    if mf is None:
+        return None
+    out = []
+    for frame in model.frames:
+        if frame.parentJoint != joint_id or frame.type != pin.BODY:
+            continue
+        local = _urdf_link_points(mf, frame.name) if mf.kind == "urdf" else _mjcf_body_points(mf, frame.name)
+        if local is not None and len(local):
+            out.append(local @ frame.placement.rotation.T + frame.placement.translation)
+    return np.concatenate(out) if out else None
+
+
+def _box(half: np.ndarray) -> np.ndarray:
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    return signs * half
+
+
+def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
+    values = [float(v) for v in (text or "").split()]
+    return np.array((values + [default] * n)[:n], dtype=float)
+
+
+def _urdf_link_points(mf: ModelFile, link_name: str) -> np.ndarray | None:
+    link = next((lk for lk in mf.root.iter("link") if lk.get("name") == link_name), None)
+    if link is None:
+        return None
+    for tag in ("collision", "visual"):
+        pts = []
+        for el in link.findall(tag):
+            geom = el.find("geometry")
+            if geom is None or not len(geom):
+                continue
+            shape = geom[0]
+            local = None
+            if shape.tag == "box":
+                local = _box(_floats(shape.get("size"), 3) / 2)
+            elif shape.tag == "cylinder":
+                r, h = float(shape.get("radius", 0)), float(shape.get("length", 0))
+                local = _box(np.array([r, r, h / 2]))
+            elif shape.tag == "sphere":
+                local = _box(np.full(3, float(shape.get("radius", 0))))
+            elif shape.tag == "mesh":
+                local = _mesh_vertices(mf, shape.get("filename", ""))
+                if local is not None:
+                    local = local * _floats(shape.get("scale"), 3, 1.0) if shape.get("scale") else local
+            if local is None:
+                continue
+            origin = el.find("origin")
+            xyz = _floats(origin.get("xyz") if origin is not None else None, 3)
+            rpy = _floats(origin.get("rpy") if origin is not None else None, 3)
+            pts.append(local @ pin.rpy.rpyToMatrix(*rpy).T + xyz)
+        if pts:
+            return np.concatenate(pts)
+    return None
+
+
+def _mesh_vertices(mf: ModelFile, filename: str) -> np.ndarray | None:
+    path = resolve_mesh(mf, filename, mf.folder)
+    if path is None:
+        warnings.warn(f"{mf.path}: mesh '{filename}' not found; tip estimated without it", stacklevel=3)
+        return None
+    try:
+        import trimesh
+
+        mesh = trimesh.load(str(path), force="mesh", process=False)
+        vertices = np.asarray(mesh.vertices, dtype=float)
+    except Exception as exc:  # trimesh raises many kinds for unreadable meshes
+        warnings.warn(f"{mf.path}: mesh '{filename}' unreadable ({exc}); ignored", stacklevel=3)
+        return None
+    if len(vertices) > 20000:  # the extreme along one direction survives a strided sample well
+        vertices = vertices[:: len(vertices) // 20000 + 1]
+    return vertices
+
+
+def _mjcf_defaults(mf: ModelFile) -> dict[str, dict[str, str]]:
+    """Geom attributes per default class, inherited down the ``<default>`` tree."""
+    out: dict[str, dict[str, str]] = {}
+
+    def walk(node: ET.Element, inherited: dict[str, str]) -> None:
+        geom = node.find("geom")
+        attrs = {**inherited, **(geom.attrib if geom is not None else {})}
+        out[node.get("class", "main")] = attrs
+        for child in node.findall("default"):
+            walk(child, attrs)
+
+    for top in mf.root.findall("default"):
+        walk(top, {})
+    return out
+
+
+def _mjcf_body_points(mf: ModelFile, body_name: str) -> np.ndarray | None:
+    parents = {c: p for p in mf.root.iter() for c in p}
+    body = next((b for b in mf.root.iter("body") if b.get("name") == body_name), None)
+    if body is None:
+        return None
+    defaults = _mjcf_defaults(mf)
+    childclass, node = None, body
+    while node is not None and childclass is None:
+        childclass = node.get("childclass")
+        node = parents.get(node)
+    pts = []
+    for geom in body.findall("geom"):
+        attrs = {**defaults.get("main", {}), **defaults.get(geom.get("class", childclass or "main"), {}),
+                 **geom.attrib}
+        kind, size = attrs.get("type", "sphere"), _floats(attrs.get("size"), 3)
+        if kind == "box":
+            local = _box(size)
+        elif kind in ("capsule", "cylinder"):
+            if attrs.get("fromto"):
+                ends = _floats(attrs["fromto"], 6).reshape(2, 3)
+                pts.append(np.concatenate([ends + d for d in _box(np.full(3, size[0]))]))
+                continue
+            local = _box(np.array([size[0], size[0], size[1] + (size[0] if kind == "capsule" else 0)]))
+        elif kind in ("sphere", "ellipsoid"):
+            local = _box(size if kind == "ellipsoid" else np.full(3, size[0]))
+        else:
+            continue
+        quat = _floats(attrs.get("quat"), 4) if attrs.get("quat") else np.array([1.0, 0, 0, 0])
+        rot = pin.Quaternion(quat[0], quat[1], quat[2], quat[3]).normalized().matrix()
+        pts.append(local @ rot.T + _floats(attrs.get("pos"), 3))
+    return np.concatenate(pts) if pts else None

@@ -10,9 +10,9 @@ import numpy as np
 import pinocchio as pin
 
 from . import paper
-from .errors import ModelError, NotFoundError, SpecError
 from .autodetect import detect
-from .loaders import build_model, open_model
+from .errors import NotFoundError, SpecError
+from .loaders import apply_couplings, build_model, lock_outside, open_model
 from .spec import DigitSpec, HandSpec, read_spec, spec_from_names, with_name
 
 # Joint origins closer than this (in model units) are one phalanx point.
@@ -77,6 +77,14 @@ class Hand:
     spec: HandSpec | None = None
     handedness: str = "right"
 
+    def span_m(self, span: float, unit: str = "hl") -> float:
+        """A length in model units (metres) from hand lengths (``unit="hl"``) or metres."""
+        return float(span) * self.hand_length if _unit(unit) == "hl" else float(span)
+
+    def span_hl(self, span: float, unit: str = "m") -> float:
+        """A length in hand lengths from model units (``unit="m"``) or hand lengths."""
+        return float(span) / self.hand_length if _unit(unit) == "m" else float(span)
+
     def digit(self, name: str) -> Digit:
         """The digit called ``name``; raises NotFoundError listing the hand's digits."""
         try:
@@ -94,6 +102,12 @@ class Hand:
         if not self.model.existFrame(name):
             raise NotFoundError("frame", name, [f.name for f in self.model.frames], where=self.name)
         return _point_frame(self.model, name)
+
+
+def _unit(unit: str) -> str:
+    if unit not in ("hl", "m"):
+        raise ValueError(f"unit must be 'hl' (hand lengths) or 'm' (metres), got {unit!r}")
+    return unit
 
 
 def load_hand(
@@ -148,61 +162,6 @@ def load_hand(
     model = _add_tip_frames(model, hand_spec, where)
     dirs = tuple(package_dirs) or (str(path.parent),)
     return build_hand(model, hand_spec, source=path, package_dirs=dirs)
-
-
-def apply_couplings(
-    model: pin.Model, couplings: dict[str, tuple[str, float, float]], where: str
-) -> pin.Model:
-    """Turn ``joint follows other`` relations into Pinocchio mimic joints.
-
-    Pinocchio needs the followed joint to come first in the model; a relation written the
-    other way round (MJCF ``joint1`` proximal to ``joint2``) is inverted, which describes the
-    same motions with the distal joint following.
-    """
-    names = [model.names[j] for j in range(1, model.njoints)]
-    for joint, (follows, multiplier, offset) in couplings.items():
-        for name in (joint, follows):
-            if not model.existJointName(name):
-                raise NotFoundError("joint", name, names, where=f"{where} (coupling of '{joint}')")
-        dep, ind = model.getJointId(joint), model.getJointId(follows)
-        for jid in (dep, ind):
-            if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
-                raise SpecError(f"{where}: coupling '{joint}' follows '{follows}': "
-                                f"'{model.names[jid]}' is not an independent 1-DoF joint")
-        if ind > dep:
-            if abs(multiplier) < 1e-12:
-                raise SpecError(f"{where}: coupling of '{joint}' has multiplier 0 and cannot be "
-                                "expressed (it follows a joint further down the model)")
-            dep, ind, multiplier, offset = ind, dep, 1.0 / multiplier, -offset / multiplier
-        try:
-            model = pin.transformJointIntoMimic(model, ind, dep, float(multiplier), float(offset))
-        except Exception as exc:  # Pinocchio's own checks, e.g. mismatched joint types
-            raise SpecError(f"{where}: cannot couple '{joint}' to '{follows}': {exc}") from None
-    return model
-
-
-def lock_outside(model: pin.Model, root: str | None, where: str) -> pin.Model:
-    """Lock multi-DoF joints (free, spherical, planar) and, given ``root``, every joint that
-    does not move the root link's subtree, at their neutral values."""
-    keep_below = None
-    if root is not None:
-        bodies = [f.name for f in model.frames if f.type == pin.BODY]
-        if root not in bodies:
-            raise NotFoundError("link", root, bodies, where=f"{where} (root)")
-        keep_below = model.frames[model.getFrameId(root, pin.BODY)].parentJoint
-    lock = []
-    for jid in range(1, model.njoints):
-        joint = model.joints[jid]
-        multi = joint.nv > 1 or joint.nq > 2
-        outside = keep_below is not None and (jid == keep_below or keep_below not in model.supports[jid])
-        if multi or outside:
-            lock.append(jid)
-    if not lock:
-        return model
-    try:
-        return pin.buildReducedModel(model, lock, pin.neutral(model))
-    except Exception as exc:  # a locked joint still mimicked by a kept one, for instance
-        raise ModelError(f"{where}: cannot lock the joints outside the hand: {exc}") from None
 
 
 def _complete_spec(model: pin.Model, mf, given: HandSpec | None, where: str) -> HandSpec:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .errors import ModelError
+from .errors import ModelError, NotFoundError, SpecError
 
 #: File endings load_hand understands.
 MODEL_SUFFIXES = (".urdf", ".xacro", ".xml", ".mjcf")
@@ -212,7 +212,7 @@ def _expand_includes(mf: ModelFile, element: ET.Element, base: Path, depth: int)
             continue
         name = child.get("file", "")
         target = Path(os.path.realpath(mf.folder / name))
-        if not (mf.folder in target.parents):
+        if mf.folder not in target.parents:
             raise ModelError(f"{mf.path}: include '{name}' is outside the model folder; refused")
         if not target.is_file():
             raise ModelError(f"{mf.path}: include '{name}' not found (looked for {target})")
@@ -283,134 +283,59 @@ def _drop_free_joints(root: ET.Element) -> None:
                 body.remove(child)
 
 
-# --------------------------------------------------------------------------- link geometry
+# --------------------------------------------------------------------------- model edits
 
 
-def distal_points(model: pin.Model, mf: ModelFile | None, joint_id: int) -> np.ndarray | None:
-    """Points of the geometry of the links moved by a joint, in that joint's frame.
+def apply_couplings(
+    model: pin.Model, couplings: dict[str, tuple[str, float, float]], where: str
+) -> pin.Model:
+    """Turn ``joint follows other`` relations into Pinocchio mimic joints.
 
-    Collision geometry is used when a link has any, else visual geometry. URDF boxes, cylinders,
-    spheres and meshes (read with trimesh) count; MJCF primitives count but MJCF meshes do not
-    (MuJoCo re-centres them at compile time). None when nothing is known.
+    Pinocchio needs the followed joint to come first in the model; a relation written the
+    other way round (MJCF ``joint1`` proximal to ``joint2``) is inverted, which describes the
+    same motions with the distal joint following.
     """
-    if mf is None:
-        return None
-    out = []
-    for frame in model.frames:
-        if frame.parentJoint != joint_id or frame.type != pin.BODY:
-            continue
-        local = _urdf_link_points(mf, frame.name) if mf.kind == "urdf" else _mjcf_body_points(mf, frame.name)
-        if local is not None and len(local):
-            out.append(local @ frame.placement.rotation.T + frame.placement.translation)
-    return np.concatenate(out) if out else None
+    names = [model.names[j] for j in range(1, model.njoints)]
+    for joint, (follows, multiplier, offset) in couplings.items():
+        for name in (joint, follows):
+            if not model.existJointName(name):
+                raise NotFoundError("joint", name, names, where=f"{where} (coupling of '{joint}')")
+        dep, ind = model.getJointId(joint), model.getJointId(follows)
+        for jid in (dep, ind):
+            if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
+                raise SpecError(f"{where}: coupling '{joint}' follows '{follows}': "
+                                f"'{model.names[jid]}' is not an independent 1-DoF joint")
+        if ind > dep:
+            if abs(multiplier) < 1e-12:
+                raise SpecError(f"{where}: coupling of '{joint}' has multiplier 0 and cannot be "
+                                "expressed (it follows a joint further down the model)")
+            dep, ind, multiplier, offset = ind, dep, 1.0 / multiplier, -offset / multiplier
+        try:
+            model = pin.transformJointIntoMimic(model, ind, dep, float(multiplier), float(offset))
+        except Exception as exc:  # Pinocchio's own checks, e.g. mismatched joint types
+            raise SpecError(f"{where}: cannot couple '{joint}' to '{follows}': {exc}") from None
+    return model
 
 
-def _box(half: np.ndarray) -> np.ndarray:
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
-    return signs * half
-
-
-def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
-    values = [float(v) for v in (text or "").split()]
-    return np.array((values + [default] * n)[:n], dtype=float)
-
-
-def _urdf_link_points(mf: ModelFile, link_name: str) -> np.ndarray | None:
-    link = next((lk for lk in mf.root.iter("link") if lk.get("name") == link_name), None)
-    if link is None:
-        return None
-    for tag in ("collision", "visual"):
-        pts = []
-        for el in link.findall(tag):
-            geom = el.find("geometry")
-            if geom is None or not len(geom):
-                continue
-            shape = geom[0]
-            local = None
-            if shape.tag == "box":
-                local = _box(_floats(shape.get("size"), 3) / 2)
-            elif shape.tag == "cylinder":
-                r, h = float(shape.get("radius", 0)), float(shape.get("length", 0))
-                local = _box(np.array([r, r, h / 2]))
-            elif shape.tag == "sphere":
-                local = _box(np.full(3, float(shape.get("radius", 0))))
-            elif shape.tag == "mesh":
-                local = _mesh_vertices(mf, shape.get("filename", ""))
-                if local is not None:
-                    local = local * _floats(shape.get("scale"), 3, 1.0) if shape.get("scale") else local
-            if local is None:
-                continue
-            origin = el.find("origin")
-            xyz = _floats(origin.get("xyz") if origin is not None else None, 3)
-            rpy = _floats(origin.get("rpy") if origin is not None else None, 3)
-            pts.append(local @ pin.rpy.rpyToMatrix(*rpy).T + xyz)
-        if pts:
-            return np.concatenate(pts)
-    return None
-
-
-def _mesh_vertices(mf: ModelFile, filename: str) -> np.ndarray | None:
-    path = resolve_mesh(mf, filename, mf.folder)
-    if path is None:
-        warnings.warn(f"{mf.path}: mesh '{filename}' not found; tip estimated without it", stacklevel=3)
-        return None
+def lock_outside(model: pin.Model, root: str | None, where: str) -> pin.Model:
+    """Lock multi-DoF joints (free, spherical, planar) and, given ``root``, every joint that
+    does not move the root link's subtree, at their neutral values."""
+    keep_below = None
+    if root is not None:
+        bodies = [f.name for f in model.frames if f.type == pin.BODY]
+        if root not in bodies:
+            raise NotFoundError("link", root, bodies, where=f"{where} (root)")
+        keep_below = model.frames[model.getFrameId(root, pin.BODY)].parentJoint
+    lock = []
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        multi = joint.nv > 1 or joint.nq > 2
+        outside = keep_below is not None and (jid == keep_below or keep_below not in model.supports[jid])
+        if multi or outside:
+            lock.append(jid)
+    if not lock:
+        return model
     try:
-        import trimesh
-
-        mesh = trimesh.load(str(path), force="mesh", process=False)
-        vertices = np.asarray(mesh.vertices, dtype=float)
-    except Exception as exc:  # trimesh raises many kinds for unreadable meshes
-        warnings.warn(f"{mf.path}: mesh '{filename}' unreadable ({exc}); ignored", stacklevel=3)
-        return None
-    if len(vertices) > 20000:  # the extreme along one direction survives a strided sample well
-        vertices = vertices[:: len(vertices) // 20000 + 1]
-    return vertices
-
-
-def _mjcf_defaults(mf: ModelFile) -> dict[str, dict[str, str]]:
-    """Geom attributes per default class, inherited down the ``<default>`` tree."""
-    out: dict[str, dict[str, str]] = {}
-
-    def walk(node: ET.Element, inherited: dict[str, str]) -> None:
-        geom = node.find("geom")
-        attrs = {**inherited, **(geom.attrib if geom is not None else {})}
-        out[node.get("class", "main")] = attrs
-        for child in node.findall("default"):
-            walk(child, attrs)
-
-    for top in mf.root.findall("default"):
-        walk(top, {})
-    return out
-
-
-def _mjcf_body_points(mf: ModelFile, body_name: str) -> np.ndarray | None:
-    parents = {c: p for p in mf.root.iter() for c in p}
-    body = next((b for b in mf.root.iter("body") if b.get("name") == body_name), None)
-    if body is None:
-        return None
-    defaults = _mjcf_defaults(mf)
-    childclass, node = None, body
-    while node is not None and childclass is None:
-        childclass = node.get("childclass")
-        node = parents.get(node)
-    pts = []
-    for geom in body.findall("geom"):
-        attrs = {**defaults.get("main", {}), **defaults.get(geom.get("class", childclass or "main"), {}),
-                 **geom.attrib}
-        kind, size = attrs.get("type", "sphere"), _floats(attrs.get("size"), 3)
-        if kind == "box":
-            local = _box(size)
-        elif kind in ("capsule", "cylinder"):
-            if attrs.get("fromto"):
-                ends = _floats(attrs["fromto"], 6).reshape(2, 3)
-                pts.append(np.concatenate([ends + d for d in _box(np.full(3, size[0]))]))
-                continue
-            local = _box(np.array([size[0], size[0], size[1] + (size[0] if kind == "capsule" else 0)]))
-        elif kind in ("sphere", "ellipsoid"):
-            local = _box(size if kind == "ellipsoid" else np.full(3, size[0]))
-        else:
-            continue
-        quat = _floats(attrs.get("quat"), 4) if attrs.get("quat") else np.array([1.0, 0, 0, 0])
-        rot = pin.Quaternion(quat[0], quat[1], quat[2], quat[3]).normalized().matrix()
-        pts.append(local @ rot.T + _floats(attrs.get("pos"), 3))
-    return np.concatenate(pts) if pts else None
+        return pin.buildReducedModel(model, lock, pin.neutral(model))
+    except Exception as exc:  # a locked joint still mimicked by a kept one, for instance
+        raise ModelError(f"{where}: cannot lock the joints outside the hand: {exc}") from None
