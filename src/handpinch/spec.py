@@ -271,8 +271,8 @@ def spec_to_dict(hand: Hand) -> dict:
     if spec is not None and spec.root:
         out["root"] = spec.root
     out["hand_length"] = round(float(hand.hand_length), 6)
-    out["hand_frame"] = {"rotation": [[round(float(v), 6) for v in row] for row in rot],
-                         "origin": [round(float(v), 6) for v in hand.world_from_hand[:3, 3]]}
+    out["hand_frame"] = {"rotation": [[round(float(v), 9) for v in row] for row in rot],
+                         "origin": [round(float(v), 9) for v in hand.world_from_hand[:3, 3]]}
     out["digits"] = digits
     if spec is not None and spec.couplings:
         out["couplings"] = {j: {"follows": f, "multiplier": m, "offset": o}
