@@ -1,0 +1,390 @@
+"""The hand viewer: the hand's visual geometry, fingertip clouds, detections and example postures.
+
+A :class:`HandViewer` builds its scene into an in-process recorder (no server, no socket), so
+the same scene can be written as a static HTML page, embedded in a notebook, or served live on
+the loopback interface with :meth:`HandViewer.serve`. Everything lives under ``/handpinch``:
+
+``/handpinch/hand``                              the hand (Pinocchio's MeshcatVisualizer)
+``/handpinch/reachable/<digit>``                 reachable fingertips (Fig. 6)
+``/handpinch/detections/<pinch>/<digit>/<set>``  detected fingertips (Figs. 10-13)
+``/handpinch/postures/<example>``                example pinch postures (Fig. 14)
+
+meshcat's control panel gives each path a checkbox. The model's world frame is drawn in the
+hand frame (fingers up, palm toward the camera) by one transform on ``/handpinch``, which also
+moves the hand's centre to the origin: meshcat's camera always looks at the origin.
+"""
+
+from __future__ import annotations
+
+import html
+import warnings
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import meshcat
+import meshcat.geometry as mg
+import numpy as np
+import pinocchio as pin
+import umsgpack
+from pinocchio.visualize import MeshcatVisualizer
+
+from ..errors import HandpinchError
+from ..hand import Hand
+from ..results import Evaluation
+from . import layers as L
+from .pairs import PinchExample, pinch_example
+from .recorder import SceneRecorder, static_html
+from .server import LocalServer
+
+# Direction the camera looks from, in the hand frame: palm side (+x_o), toward the thumb (+y_o)
+# and a little from the fingertips' side (+z_o).
+_VIEW_DIRECTION = np.array([0.75, 1.0, 0.3])
+_HAND_COLOUR = (0.78, 0.78, 0.80, 1.0)
+
+
+class _FlatPointsMaterial(mg.PointsMaterial):
+    """One colour for the whole cloud: no per-point colour array, half the bytes of a point."""
+
+    def lower(self, object_data):
+        return {"uuid": self.uuid, "type": "PointsMaterial", "color": self.color, "size": self.size,
+                "vertexColors": False}
+
+
+def _hex(colour: Iterable[float]) -> int:
+    r, g, b = (int(round(255 * float(c))) for c in list(colour)[:3])
+    return (r << 16) | (g << 8) | b
+
+
+def _css(colour: Iterable[float]) -> str:
+    return f"#{_hex(colour):06x}"
+
+
+class HandViewer:
+    """A meshcat scene of one hand.
+
+    Parameters
+    ----------
+    hand : the hand (``handpinch.load_hand``).
+    max_points : cap on the points drawn per cloud (larger clouds are subsampled at random;
+        the cap is written in the legend).
+    point_size : point size in hand lengths.
+    xacro_args : arguments to expand a ``.xacro`` source for its visual geometry.
+    show_hand : draw the hand's visual geometry.
+
+    Examples
+    --------
+    >>> viewer = HandViewer(load_hand("case4"))
+    >>> viewer.add_reachable()
+    >>> viewer.save_html("case4.html")
+    """
+
+    def __init__(
+        self,
+        hand: Hand,
+        *,
+        max_points: int = L.DEFAULT_MAX_POINTS,
+        point_size: float = 0.012,
+        xacro_args: Mapping[str, str] | None = None,
+        show_hand: bool = True,
+    ) -> None:
+        if int(max_points) <= 0:
+            raise HandpinchError(f"max_points must be positive, got {max_points}")
+        self.hand = hand
+        self.max_points = int(max_points)
+        self.point_size = float(point_size) * hand.hand_length
+        self.recorder = SceneRecorder()
+        self.vis = meshcat.Visualizer(window=self.recorder)
+        self.layers: list[L.PointLayer] = []
+        self.examples: list[PinchExample] = []
+        self.server: LocalServer | None = None
+        self._tips = L.TipCache(hand)
+        self._notes: list[str] = []
+        self._xacro_args = dict(xacro_args or {})
+        self._hand_viz = self._load_hand(f"{L.ROOT}/hand") if show_hand else None
+        # meshcat's grid lies in the world XY plane, which means nothing once the scene is drawn
+        # in the hand frame; a light background keeps dark and bright clouds readable.
+        self.vis["/Grid"].set_property("visible", False)
+        self.vis["/Axes"].set_property("visible", False)
+        self.vis["/Background"].set_property("top_color", [0.98, 0.98, 0.98])
+        self.vis["/Background"].set_property("bottom_color", [0.80, 0.82, 0.86])
+        self.pose(hand.q0)
+        self._frame()
+
+    # ------------------------------------------------------------------ scene content
+
+    def pose(self, q: np.ndarray) -> None:
+        """Put the hand (``/handpinch/hand``) in configuration ``q`` (a full Pinocchio q)."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.hand.model.nq,):
+            raise HandpinchError(f"q must have {self.hand.model.nq} values, got shape {q.shape}")
+        if self._hand_viz is not None:
+            self._hand_viz.display(q)
+
+    def add_layer(self, layer: L.PointLayer) -> None:
+        """Draw one point cloud at its path (replacing whatever was there)."""
+        if layer.shown == 0:
+            return
+        geometry = mg.PointsGeometry(np.ascontiguousarray(layer.points_world.T, dtype=np.float32))
+        # Detected sets are sparse next to the reachable clouds: draw their points larger.
+        size = self.point_size * (1.0 if "/reachable/" in layer.path else 1.6)
+        material = _FlatPointsMaterial(size=size, color=_hex(layer.colour))
+        node = self.vis[layer.path]
+        node.set_object(mg.Points(geometry, material))
+        node.set_property("visible", bool(layer.visible))
+        self.layers = [x for x in self.layers if x.path != layer.path] + [layer]
+
+    def add_reachable(self, grids=None, *, resolution: str = "res1", visible: bool = True) -> list[L.PointLayer]:
+        """Reachable fingertip clouds of every digit (Fig. 6) at ``resolution`` or on ``grids``."""
+        out = L.reachable_layers(self.hand, grids, resolution=resolution, max_points=self.max_points,
+                                 cache=self._tips, visible=visible)
+        for layer in out:
+            self.add_layer(layer)
+        self._frame()
+        return out
+
+    def add_detections(self, evaluation: Evaluation, *, visible: Mapping[str, bool] | None = None) -> list[L.PointLayer]:
+        """Detected fingertips of every pinch type in ``evaluation`` (see ``layers.detection_layers``).
+
+        ``visible`` maps pinch type -> shown when the page opens (default: the first one only).
+        """
+        self._check_results(evaluation)
+        out = L.detection_layers(self.hand, evaluation, max_points=self.max_points, cache=self._tips,
+                                 visible=visible)
+        for layer in out:
+            self.add_layer(layer)
+        return out
+
+    def add_example(
+        self,
+        example: PinchExample | tuple,
+        evaluation: Evaluation | None = None,
+        *,
+        copy: bool = True,
+        visible: bool = True,
+    ) -> PinchExample:
+        """Show both digits of a detected pair posed together (Fig. 14).
+
+        Parameters
+        ----------
+        example : a :class:`PinchExample`, or ``(pinch, finger, span_hl)`` to look one up in
+            ``evaluation`` with :func:`handpinch.viz.pairs.pinch_example`.
+        copy : draw a second hand at ``/handpinch/postures/<name>`` (one checkbox per example);
+            False poses the main hand instead.
+        visible : shown when the page opens.
+        """
+        if not isinstance(example, PinchExample):
+            if evaluation is None:
+                raise HandpinchError("give the evaluation to look an example up in")
+            example = pinch_example(self.hand, evaluation, *example)
+        base = f"{L.ROOT}/postures/{example.name}"
+        if copy and self._hand_viz is not None:
+            viz = self._load_hand(f"{base}/hand")
+            if viz is not None:
+                viz.display(example.q)
+        elif self._hand_viz is not None:
+            self.pose(example.q)
+        radius = 0.035 * self.hand.hand_length
+        for digit, tip in ((example.reference, example.reference_tip_hand), (example.partner, example.partner_tip_hand)):
+            node = self.vis[f"{base}/tips/{digit}"]
+            node.set_object(mg.Sphere(radius), mg.MeshLambertMaterial(color=_hex(L.digit_colour(digit, self.hand.digits))))
+            node.set_transform(_translation(L.to_world(self.hand, tip[None])[0]))
+        self.vis[base].set_property("visible", bool(visible))
+        self.examples = [e for e in self.examples if e.name != example.name] + [example]
+        return example
+
+    def hide(self, path: str, hidden: bool = True) -> None:
+        """Hide (or show) a path, e.g. ``/handpinch/hand``, as its checkbox would."""
+        self.vis[path].set_property("visible", not hidden)
+
+    def note(self, text: str) -> None:
+        """Add a line of text to the legend."""
+        self._notes.append(text)
+
+    # ------------------------------------------------------------------ output
+
+    def paths(self) -> list[str]:
+        """Scene paths that hold an object."""
+        return self.recorder.paths()
+
+    def legend_html(self) -> str:
+        """The legend shown over the page: colours, counts and the subsampling cap."""
+        rows = [f"<b>{html.escape(self.hand.name)}</b> (HL = {self.hand.hand_length:g} model units)"]
+        capped = any(x.total > x.shown for x in self.layers)
+        rows.append(f"clouds subsampled to at most {self.max_points:,} points each"
+                    + ("" if capped else " (none needed it)"))
+        groups: dict[str, list[L.PointLayer]] = {}
+        for layer in self.layers:
+            groups.setdefault(layer.path.split("/")[2], []).append(layer)
+        for group, items in groups.items():
+            rows.append(f"<u>{group}</u>")
+            for x in items:
+                count = f"{x.total:,}" if x.total == x.shown else f"{x.shown:,} of {x.total:,}"
+                rows.append(f'<span class="sw" style="background:{_css(x.colour)}"></span>'
+                            f"{html.escape(x.path[len(L.ROOT) + 1:])}: {count}")
+        for e in self.examples:
+            span = "" if e.span_hl is None else f" at {e.span_hl:g} HL"
+            rows.append(f"posture <i>{html.escape(e.name)}</i>: {e.pinch}, {e.reference} "
+                        f"#{e.reference_index} with {e.partner} #{e.partner_index}{span}")
+        rows += [html.escape(n) for n in self._notes]
+        rows.append("<i>Open Controls</i> (top right) has a checkbox per path.")
+        # <details> lets the reader fold the legend away when it hides the scene.
+        return "<details open><summary>legend</summary>" + "<br>".join(rows) + "</details>"
+
+    def static_html(self) -> str:
+        """The scene as one self-contained HTML page (no network needed to open it)."""
+        return static_html(self.recorder, self.legend_html(), title=f"handpinch: {self.hand.name}")
+
+    def save_html(self, path: str | Path) -> Path:
+        """Write :meth:`static_html` to ``path`` (folders are created)."""
+        path = Path(path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(self.static_html(), encoding="utf-8")
+        except OSError as exc:
+            raise HandpinchError(f"{path}: cannot write the page: {exc.strerror or exc}") from None
+        return path
+
+    def notebook_html(self, height: int = 480):
+        """An ``IPython.display.HTML`` cell embedding the static page (works offline, no server)."""
+        from IPython.display import HTML
+
+        doc = self.static_html().replace("&", "&amp;").replace('"', "&quot;")
+        return HTML(f'<iframe srcdoc="{doc}" style="width:100%;height:{int(height)}px;border:none"></iframe>')
+
+    def serve(self, port: int = 0) -> str:
+        """Serve the scene live on 127.0.0.1 and return the URL; later changes are shown live.
+
+        The server process stops with :meth:`close`, at exit, or on SIGTERM/SIGHUP.
+        """
+        if self.server is None:
+            self.server = LocalServer(port)
+            window = meshcat.visualizer.ViewerWindow(self.server.zmq_url, start_server=False, server_args=[])
+            for packed in self.recorder.commands():  # replay what was built so far
+                data = umsgpack.unpackb(packed)
+                window.zmq_socket.send_multipart([data["type"].encode(), data.get("path", "").encode(), packed])
+                window.zmq_socket.recv()
+            self.recorder.forward = window
+        return self.server.web_url
+
+    def close(self) -> None:
+        """Stop the live server, if any (the recorded scene stays)."""
+        if self.server is not None:
+            window, self.recorder.forward = self.recorder.forward, None
+            if window is not None:
+                window.zmq_socket.close(linger=0)
+            self.server.close()
+            self.server = None
+
+    def __enter__(self) -> HandViewer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ internals
+
+    def _load_hand(self, root: str):
+        visual = _visual_model(self.hand, self._xacro_args)
+        if visual is None:
+            return None
+        viz = MeshcatVisualizer(self.hand.model, None, visual)
+        viz.initViewer(viewer=self.vis)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # unsupported shapes are skipped
+            viz.loadViewerModel(rootNodeName=root)
+        viz.display(self.hand.q0)
+        return viz
+
+    def _check_results(self, evaluation: Evaluation) -> None:
+        if evaluation.hand != self.hand.name:
+            self.note(f"results are for '{evaluation.hand}', shown on '{self.hand.name}'")
+
+    def _frame(self) -> None:
+        """Draw the hand frame upright at the origin and put the camera at a fitting distance."""
+        points = [self._hand_points()] + [L.subsample(_to_hand(self.hand, x.points_world), 2000)
+                                          for x in self.layers]
+        allp = np.concatenate(points)
+        lo, hi = allp.min(axis=0), allp.max(axis=0)
+        centre, radius = (lo + hi) / 2, max(float(np.linalg.norm(hi - lo)) / 2, 0.3 * self.hand.hand_length)
+        shift = np.eye(4)
+        shift[:3, 3] = -centre
+        self.vis[L.ROOT].set_transform(shift @ np.linalg.inv(self.hand.world_from_hand))
+        d = _VIEW_DIRECTION / np.linalg.norm(_VIEW_DIRECTION) * 1.45 * radius
+        # The camera node is Y-up: world (x, y, z) is (x, z, -y) there.
+        self.vis["/Cameras/default/rotated/<object>"].set_property("position", [float(d[0]), float(d[2]), float(-d[1])])
+
+    def _hand_points(self) -> np.ndarray:
+        data = self.hand.model.createData()
+        pin.framesForwardKinematics(self.hand.model, data, self.hand.q0)
+        world = np.array([f.translation for f in data.oMf])
+        return _to_hand(self.hand, world)
+
+
+def _visual_model(hand: Hand, xacro_args: Mapping[str, str]) -> pin.GeometryModel | None:
+    """The hand's visual GeometryModel from its source file, or None (with a warning)."""
+    if hand.source is None:
+        return None
+    src = Path(hand.source)
+    dirs = list(hand.package_dirs) or [str(src.parent)]
+    try:
+        if src.suffix == ".xacro":
+            from ..build import render_xacro
+
+            return pin.buildGeomFromUrdfString(hand.model, render_xacro(src, xacro_args),
+                                               pin.GeometryType.VISUAL, package_dirs=dirs)
+        if src.suffix in (".xml", ".mjcf"):
+            return pin.buildGeomFromMJCF(hand.model, str(src), pin.GeometryType.VISUAL)
+        return pin.buildGeomFromUrdf(hand.model, str(src), pin.GeometryType.VISUAL, package_dirs=dirs)
+    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with urdfdom's or assimp's text
+        warnings.warn(f"{src}: visual geometry not shown ({str(exc).strip().splitlines()[0] if str(exc).strip() else exc})",
+                      stacklevel=3)
+        return None
+
+
+def _to_hand(hand: Hand, points_world: np.ndarray) -> np.ndarray:
+    t = np.linalg.inv(hand.world_from_hand)
+    return points_world @ t[:3, :3].T + t[:3, 3]
+
+
+def _translation(p: np.ndarray) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = p
+    return m
+
+
+def hand_viewer(
+    hand: Hand,
+    evaluation: Evaluation | None = None,
+    *,
+    reachable: bool = True,
+    examples: Iterable[tuple] | str | None = "auto",
+    max_points: int = L.DEFAULT_MAX_POINTS,
+    **kwargs,
+) -> HandViewer:
+    """A viewer with the usual content: reachable clouds, detections and example postures.
+
+    Parameters
+    ----------
+    evaluation : results to draw, or None for the reachable clouds only.
+    reachable : draw the reachable clouds (hidden at first when there are detections).
+    examples : ``(pinch, finger, span_hl)`` tuples, ``"auto"`` for one hidden posture per
+        pinch type (the first finger with detections, its most frequent span), or None.
+    """
+    viewer = HandViewer(hand, max_points=max_points, **kwargs)
+    grids = None
+    if evaluation is not None:  # draw reachability on the grids that were evaluated
+        grids = {d: r.grid for p in ("alignment", "lateral", "no_thumb")
+                 if p in evaluation.pinches for d, r in evaluation.pinches[p].digits.items()}
+    if reachable:
+        viewer.add_reachable(grids, visible=evaluation is None)
+    if evaluation is None:
+        return viewer
+    viewer.add_detections(evaluation)
+    if examples == "auto":
+        examples = [(p,) for p, r in evaluation.pinches.items() if not r.not_applicable and r.digits]
+    for spec in examples or ():
+        try:
+            viewer.add_example(tuple(spec), evaluation, visible=False)
+        except HandpinchError as exc:
+            viewer.note(f"no example for {' '.join(map(str, spec))}: {exc}")
+    return viewer
