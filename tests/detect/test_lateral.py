@@ -1,0 +1,134 @@
+"""Lateral pinch (Algorithm 2): known answers, and the fast detector against its plain twin."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from reference.lateral import detect_lateral_reference
+
+from handpinch.detect.geometry import spans
+from handpinch.detect.lateral import LateralResult, detect_lateral, lateral_pairs
+
+# One straight index phalanx along x: knuckle (0, 0, 0.5), PIP (0.2, 0, 0.5), tip (0.2, 0, 0.7).
+INDEX = np.array([[[0.0, 0.0, 0.5], [0.2, 0.0, 0.5], [0.2, 0.0, 0.7]]])
+
+
+def thumb_at(x: float, y: float = 0.3, z: float = 0.5, length: float = 0.1):
+    """One thumb whose distal segment runs from (x, y, z) along +y."""
+    distal = np.array([[x, y, z]])
+    return distal, distal + np.array([[0.0, length, 0.0]])
+
+
+def assert_same(a: LateralResult, b: LateralResult) -> None:
+    np.testing.assert_array_equal(a.spans, b.spans)
+    np.testing.assert_array_equal(a.thumb, b.thumb)
+    np.testing.assert_array_equal(a.index, b.index)
+
+
+def test_known_hit_on_the_first_segment():
+    # Thumb points (0.1, 0.3 .. 0.4, 0.5); index point (0.1, 0, 0.5) is exactly 0.3 .. 0.4 away.
+    result = detect_lateral(*thumb_at(0.1), INDEX)
+    assert result.thumb.shape == (11, 2, 1) and result.index.shape == (11, 2, 1)
+    assert result.thumb[3, 0, 0] and result.thumb[4, 0, 0]
+    assert not result.thumb[0].any()  # nothing at span 0
+    # The second segment's x range is the single value 0.2: x = 0.1 is outside it.
+    assert not result.thumb[:, 1].any() and not result.index[:, 1].any()
+    assert result.thumb_detected.tolist() == [True]
+    assert result.index_by_span[:, 0].tolist() == result.index[:, 0, 0].tolist()
+
+
+def test_thumb_x_exactly_at_a_segment_x_endpoint_counts():
+    result = detect_lateral(*thumb_at(0.2), INDEX)
+    assert result.thumb[:, 1].any()  # x = 0.2 is the whole x range of segment 2
+    assert result.thumb[3, 0, 0]  # and the end of segment 1's range
+
+
+def test_outside_x_range_or_below_in_y_is_not_detected():
+    assert not detect_lateral(*thumb_at(0.25), INDEX).thumb.any()
+    # Below the index in y: every thumb point has y < 0.
+    assert not detect_lateral(*thumb_at(0.1, y=-0.5), INDEX).thumb.any()
+
+
+def test_equal_y_counts():
+    # Thumb point (0.1, 0, 0.8) and index tip (0.2, 0, 0.7): same y, both >= holds.
+    distal = np.array([[0.2, 0.0, 0.8]])
+    tip = np.array([[0.1, 0.0, 0.8]])
+    result = detect_lateral(distal, tip, INDEX, spans=np.array([0.1]), samples=2)
+    assert result.thumb[0, 1, 0]
+
+
+def test_bad_arguments_raise_value_error():
+    thumb = thumb_at(0.1)
+    with pytest.raises(ValueError, match=r"\(M, P, 3\)"):
+        detect_lateral(*thumb, INDEX[:, :1])
+    with pytest.raises(ValueError, match="shape"):
+        detect_lateral(np.zeros((1, 2)), np.zeros((1, 2)), INDEX)
+    with pytest.raises(ValueError, match="sample points"):
+        detect_lateral(*thumb, INDEX, samples=1)
+    with pytest.raises(ValueError, match="segment"):
+        lateral_pairs(*thumb, INDEX, span=0.3, segment=2)
+
+
+lattice = st.sampled_from([-0.2, -0.1, 0.0, 0.05, 0.1, 0.125, 0.2, 0.25, 0.3, 0.5])
+coordinate = st.one_of(lattice, lattice, st.floats(-0.5, 0.5, allow_nan=False))
+point = st.tuples(coordinate, coordinate, coordinate)
+
+
+@st.composite
+def lateral_case(draw):
+    n, m = draw(st.integers(1, 5)), draw(st.integers(1, 5))
+    p = draw(st.integers(2, 4))
+    distal = np.array(draw(st.lists(point, min_size=n, max_size=n)))
+    tip = np.array(draw(st.lists(point, min_size=n, max_size=n)))
+    index = np.array(draw(st.lists(st.lists(point, min_size=p, max_size=p), min_size=m,
+                                   max_size=m)))
+    if draw(st.booleans()):  # repeated phalanges, as in a joint grid
+        index[::2, :2] = index[0, :2]
+    return distal, tip, index
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=lateral_case(), samples=st.integers(2, 6),
+       eps=st.sampled_from([1e-5, 1e-3, 0.02]),
+       grid=st.sampled_from([None, spans(0.6, 0.05), np.array([0.1, 0.33])]))
+def test_fast_equals_twin(case, samples, eps, grid):
+    fast = detect_lateral(*case, spans=grid, eps=eps, samples=samples)
+    assert_same(fast, detect_lateral_reference(*case, spans=grid, eps=eps, samples=samples))
+
+
+def test_fast_equals_twin_on_a_quantised_grid():
+    rng = np.random.default_rng(5)
+    thumb_distal = np.round(rng.uniform(-0.3, 0.5, (150, 3)), 1)
+    thumb_tip = thumb_distal + np.round(rng.uniform(-0.1, 0.1, (150, 3)), 1)
+    index = np.round(rng.uniform(-0.3, 0.5, (60, 4, 3)), 1)
+    index[:30, :2] = index[0, :2]  # shared proximal phalanx
+    fast = detect_lateral(thumb_distal, thumb_tip, index)
+    twin = detect_lateral_reference(thumb_distal, thumb_tip, index)
+    assert twin.thumb.sum() > 50 and twin.index.sum() > 50  # not vacuous
+    assert_same(fast, twin)
+    s, k = np.argwhere(twin.index.any(axis=2))[0]
+    pairs = lateral_pairs(thumb_distal, thumb_tip, index, span=twin.spans[s], segment=k, limit=3)
+    assert 1 <= len(pairs) <= 3
+    for t, i in pairs:
+        assert twin.thumb[s, k, t] and twin.index[s, k, i]
+
+
+def test_nan_points_are_never_detected():
+    distal, tip = thumb_at(0.1)
+    distal = np.vstack([distal, [[np.nan, 0.3, 0.5]]])
+    tip = np.vstack([tip, [[0.1, 0.4, 0.5]]])
+    result = detect_lateral(distal, tip, INDEX)
+    twin = detect_lateral_reference(distal, tip, INDEX)
+    assert_same(result, twin)
+    assert result.thumb[:, :, 0].any() and not result.thumb[:, :, 1].any()
+
+
+def test_progress_counts_thumb_configurations():
+    rng = np.random.default_rng(1)
+    n = 9000
+    distal = rng.normal(size=(n, 3))
+    calls: list[int] = []
+    detect_lateral(distal, distal + 0.1, INDEX, progress=calls.append)
+    assert calls == sorted(calls) and calls[-1] == n and len(calls) >= 2

@@ -1,0 +1,150 @@
+"""Tip pinch (Algorithm 3): known answers, and the fast detector against its plain twin."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from reference.tip import detect_tip_reference
+
+from handpinch.detect.geometry import spans
+from handpinch.detect.tip import TipResult, detect_tip, tip_pairs
+
+X = np.array([1.0, 0.0, 0.0])
+Y = np.array([0.0, 1.0, 0.0])
+Z = np.array([0.0, 0.0, 1.0])
+
+
+def one(tip: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A single configuration whose distal segment ends at ``tip`` along ``direction``."""
+    tip = np.asarray(tip, dtype=float)[None]
+    return tip - 0.1 * np.asarray(direction, dtype=float)[None], tip
+
+
+def assert_same(a: TipResult, b: TipResult) -> None:
+    assert a.thumb.keys() == b.thumb.keys()
+    for name in a.thumb:
+        np.testing.assert_array_equal(a.thumb[name], b.thumb[name])
+        np.testing.assert_array_equal(a.finger[name], b.finger[name])
+
+
+def test_exact_span_in_posture_is_detected_at_that_span_only():
+    thumb = one([0.0, 0.0, 0.0], X)
+    finger = one([0.0, -0.5, 0.0], Z)  # 0.5 away, lower in y, equal z
+    result = detect_tip(*thumb, {"index": finger})
+    assert result.thumb["index"].shape == (13, 1)
+    assert np.flatnonzero(result.thumb["index"][:, 0]).tolist() == [5]
+    assert np.flatnonzero(result.finger["index"][:, 0]).tolist() == [5]
+    assert result.thumb_detected.tolist() == [True]
+    assert result.finger_detected["index"].tolist() == [True]
+
+
+def test_equal_y_counts_and_rounded_span_counts():
+    # 0.3 is not 3 * 0.1 in binary; the tolerance absorbs it, the >= admits equal y.
+    thumb = one([0.2, 0.1, 0.0], X)
+    finger = one([0.2, 0.1, 0.3], Y)
+    result = detect_tip(*thumb, {"index": finger})
+    assert result.thumb["index"][3, 0]
+
+
+@pytest.mark.parametrize(
+    "finger_tip, finger_dir",
+    [
+        ([0.0, -0.5, 0.0], X),  # exactly parallel distal directions
+        ([0.0, -0.5, 0.0], -X),  # anti-parallel is parallel too
+        ([0.0, 0.5, 0.0], Z),  # finger on the thumb side in y
+        ([0.0, 0.0, -0.5], Z),  # finger tip below the thumb tip in z
+        ([0.0, -0.50002, 0.0], Z),  # 2 eps off the span
+    ],
+)
+def test_violations_are_not_detected(finger_tip, finger_dir):
+    result = detect_tip(*one([0.0, 0.0, 0.0], X), {"index": one(finger_tip, finger_dir)})
+    assert not result.thumb["index"].any()
+    assert not result.finger["index"].any()
+
+
+@pytest.mark.parametrize("offset, detected", [(0.999e-5, True), (-0.999e-5, True),
+                                              (1.001e-5, False), (-1.001e-5, False)])
+def test_tolerance_edge_is_strict_and_agrees_with_the_twin(offset, detected):
+    thumb = one([0.0, 0.0, 0.0], X)
+    fingers = {"index": one([0.0, -(0.5 + offset), 0.0], Z)}
+    fast = detect_tip(*thumb, fingers)
+    assert fast.thumb["index"][5, 0] == detected
+    assert_same(fast, detect_tip_reference(*thumb, fingers))
+
+
+def test_nan_and_zero_length_are_never_detected():
+    thumb_distal = np.array([[0.0, 0.0, 0.0], [np.nan, 0.0, 0.0]])
+    thumb_tip = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # zero length, then NaN direction
+    finger = one([0.0, -0.5, 0.0], Z)
+    result = detect_tip(thumb_distal, thumb_tip, {"index": finger})
+    assert not result.thumb["index"].any()
+
+
+def test_bad_arguments_raise_value_error():
+    thumb = one([0.0, 0.0, 0.0], X)
+    with pytest.raises(ValueError, match="shape"):
+        detect_tip(np.zeros((2, 2)), np.zeros((2, 2)), {})
+    with pytest.raises(ValueError, match="differ"):
+        detect_tip(np.zeros((2, 3)), np.zeros((3, 3)), {})
+    with pytest.raises(ValueError, match="eps"):
+        detect_tip(*thumb, {"index": thumb}, eps=0.0)
+    with pytest.raises(ValueError, match="spans"):
+        detect_tip(*thumb, {"index": thumb}, spans=np.array([]))
+    with pytest.raises(ValueError, match="limit"):
+        tip_pairs(*thumb, *thumb, span=0.5, limit=0)
+
+
+# Coordinates from a coarse lattice make exact spans, equal coordinates and parallel
+# directions common; a few arbitrary floats keep the rest honest.
+lattice = st.sampled_from([-0.3, -0.2, -0.1, -0.05, 0.0, 0.05, 0.1, 0.125, 0.2, 0.25, 0.3, 0.4])
+coordinate = st.one_of(lattice, lattice, st.floats(-0.5, 0.5, allow_nan=False))
+
+
+@st.composite
+def digit(draw, max_size: int = 6):
+    n = draw(st.integers(1, max_size))
+    tips = np.array(draw(st.lists(st.tuples(coordinate, coordinate, coordinate), min_size=n,
+                                  max_size=n)))
+    dirs = np.array(draw(st.lists(st.sampled_from([X, -X, Y, Z, (X + Z) / 2, (Y - Z) / 4]),
+                                  min_size=n, max_size=n)))
+    return tips - dirs * draw(st.sampled_from([0.1, 0.125, 1.0])), tips
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(thumb=digit(), index=digit(), middle=digit(),
+       eps=st.sampled_from([1e-5, 1e-3, 0.03]),
+       grid=st.sampled_from([None, spans(0.5, 0.05), np.array([0.07, 0.3, 0.31])]))
+def test_fast_equals_twin(thumb, index, middle, eps, grid):
+    fingers = {"index": index, "middle": middle}
+    fast = detect_tip(*thumb, fingers, spans=grid, eps=eps)
+    assert_same(fast, detect_tip_reference(*thumb, fingers, spans=grid, eps=eps))
+
+
+def test_fast_equals_twin_on_a_dense_random_cloud():
+    rng = np.random.default_rng(3)
+    # Quantised positions: many pair distances land exactly on spans.
+    thumb_tip = np.round(rng.uniform(-0.6, 0.6, (400, 3)), 1)
+    finger_tip = np.round(rng.uniform(-0.6, 0.6, (300, 3)), 1)
+    thumb = (thumb_tip - rng.normal(size=(400, 3)) * 0.1, thumb_tip)
+    finger = (finger_tip - rng.normal(size=(300, 3)) * 0.1, finger_tip)
+    fast = detect_tip(*thumb, {"index": finger})
+    twin = detect_tip_reference(*thumb, {"index": finger})
+    assert twin.thumb["index"].sum() > 50  # the comparison is not vacuous
+    assert_same(fast, twin)
+    pairs = tip_pairs(*thumb, *finger, span=0.5, limit=4)
+    assert pairs.shape == (4, 2)
+    for t, f in pairs:
+        assert twin.thumb["index"][5, t] and twin.finger["index"][5, f]
+        assert abs(np.linalg.norm(thumb_tip[t] - finger_tip[f]) - 0.5) < 1e-5
+
+
+def test_progress_counts_thumb_configurations():
+    rng = np.random.default_rng(0)
+    n = 20_000
+    thumb = (rng.normal(size=(n, 3)), rng.normal(size=(n, 3)))
+    finger = (rng.normal(size=(5, 3)), rng.normal(size=(5, 3)))
+    calls: list[int] = []
+    detect_tip(*thumb, {"index": finger}, progress=calls.append)
+    assert calls == sorted(calls) and calls[-1] == n and len(calls) >= 2
