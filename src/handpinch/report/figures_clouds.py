@@ -284,8 +284,9 @@ def _frame(ax, bounds: np.ndarray, title: str, call_order: bool = False) -> None
     ax.set_zlim(bounds[0, 2], bounds[1, 2])
     # Zoomed out a little: constrained layout does not see 3D axis labels and would clip z_o's.
     ax.set_box_aspect(tuple(bounds[1] - bounds[0]), zoom=0.8)
-    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-        axis.set_major_locator(MaxNLocator(4))
+    # Few ticks: x_o and y_o tick labels meet at the front corner of the box.
+    for axis, bins in ((ax.xaxis, 3), (ax.yaxis, 4), (ax.zaxis, 4)):
+        axis.set_major_locator(MaxNLocator(bins))
     for setter, label in zip((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel), _AXIS_LABELS, strict=True):
         setter(label, fontsize=8, labelpad=-2)
     ax.tick_params(labelsize=7, pad=0)
