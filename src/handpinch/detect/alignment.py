@@ -31,7 +31,8 @@ from .geometry import dot3, norm3, unit_directions
 OVERLAPS = ("open", "closed")
 
 # Bytes of working memory per candidate pair and per streamed reference configuration.
-_PAIR_BYTES = 256
+_PAIR_BYTES = 1024
+_CAP = 32  # members per direction cell at most
 _REF_BYTES = 160
 
 
@@ -113,165 +114,191 @@ def _cell_size(radius: float) -> float:
 
     Keys pack 21 bits per coordinate, which bounds the cell below by ``2**-19``.
     """
-    return 2.0 ** min(-2, max(-19, math.floor(math.log2(radius / 64.0))))
+    return 2.0 ** min(-2, max(-19, math.floor(math.log2(radius / 128.0))))
+
+
+def _spread(cell: float) -> float:
+    """Bound on the distance between two directions of one cell: the cube's diagonal.
+
+    ``v / cell`` is exact for a power-of-two ``cell``, so cell membership is exact too.
+    """
+    return math.sqrt(3.0) * cell * (1.0 + 1e-12)
 
 
 @dataclass(frozen=True)
 class _Cells:
-    """Configurations bucketed by direction cell, each bucket a contiguous run of ``order``."""
+    """Configurations bucketed by direction cell; each cell is a run of at most ``_CAP`` in ``order``."""
 
     order: np.ndarray  # configuration indices sorted by cell (non-finite directions dropped)
+    v_sorted: np.ndarray  # (kept, 3) directions in that order
     starts: np.ndarray  # first position of each cell in ``order``
-    sizes: np.ndarray  # configurations per cell
+    sizes: np.ndarray  # members per cell
     reps: np.ndarray  # (cells, 3) one member's direction per cell
-    spread: float  # max distance of a member's direction from its cell's representative
-    cell_of: np.ndarray  # (n,) cell of each configuration, -1 where the direction is not finite
 
 
 def _bucket(v: np.ndarray, cell: float) -> _Cells:
-    finite = np.isfinite(v).all(axis=1)
-    half = 1 << 20
-    q = np.clip(np.floor(v / cell).astype(np.int64, copy=False) + half, 0, 2 * half - 1)
+    finite = np.isfinite(v[:, 0] + v[:, 1] + v[:, 2])
+    # |v| <= 1 and cell >= 2**-19, so q is in [2**19, 3 * 2**19] for finite v: no clipping.
+    q = v * (1.0 / cell) + float(1 << 20)
+    q[~finite] = 0.0
+    q = q.astype(np.int64)
     key = (q[:, 0] << 42) | (q[:, 1] << 21) | q[:, 2]
     key[~finite] = -1
     order = np.argsort(key)
     order = order[np.count_nonzero(~finite):]  # -1 keys sort first
     sorted_key = key[order]
-    new = np.empty(sorted_key.size, dtype=bool)
-    new[:1] = True
-    np.not_equal(sorted_key[1:], sorted_key[:-1], out=new[1:])
-    starts = np.flatnonzero(new)
-    sizes = np.diff(np.append(starts, order.size))
-    reps = v[order[starts]]
-    spread = float(norm3(v[order] - np.repeat(reps, sizes, axis=0)).max()) if order.size else 0.0
-    cell_of = np.full(v.shape[0], -1, dtype=np.int64)
-    cell_of[order] = np.repeat(np.arange(starts.size), sizes)
-    return _Cells(order, starts, sizes, reps, spread, cell_of)
+    runs = np.flatnonzero(np.concatenate(([True], sorted_key[1:] != sorted_key[:-1])))
+    run_sizes = np.diff(np.append(runs, order.size))
+    v_sorted = v[order]
+    long = np.flatnonzero(run_sizes > _CAP)
+    if long.size == 0:
+        starts, sizes, reps = runs, run_sizes, v_sorted[runs]
+    else:
+        # Long runs are cut into cells of _CAP members, so dense blocks stay small; the pieces
+        # keep their run's representative.
+        pieces = np.ones(runs.size, dtype=np.int64)
+        pieces[long] = -(-run_sizes[long] // _CAP)
+        run_of = np.repeat(np.arange(runs.size), pieces)
+        k = np.arange(run_of.size) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+        starts = runs[run_of] + k * _CAP
+        sizes = np.minimum(_CAP, run_sizes[run_of] - k * _CAP)
+        reps = v_sorted[runs[run_of]]
+    return _Cells(order, v_sorted, starts, sizes, reps)
 
 
-def _aligned(vt, lo_t, hi_t, vf, jf, ef, eps: float, closed: bool) -> np.ndarray:
-    """The exact test of Algorithm 1 on paired rows; ``lo_t, hi_t`` = min, max of ``a1, a2``."""
-    parallel = np.abs(1.0 - dot3(vt, vf)) < eps
-    b1 = dot3(vt, jf)
-    b2 = dot3(vt, ef)
-    overlap = np.minimum(hi_t, np.maximum(b1, b2)) - np.maximum(lo_t, np.minimum(b1, b2))
-    return parallel & ((overlap >= 0) if closed else (overlap > 0))
+def _size_class(n: np.ndarray) -> np.ndarray:
+    """Round cell sizes up to 3 significant bits (1..8, 10, 12, 14, 16, 20, ...).
 
-
-def _expand(sizes_a: np.ndarray, sizes_b: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Round ``k`` of the member pairs of cell pairs with ``sizes_a x sizes_b`` members.
-
-    Round ``k`` pairs every member of the larger cell with one member of the smaller, shifted by
-    ``k``; rounds ``0 .. min - 1`` cover each product exactly once. Evaluating round by round
-    detects most configurations early, so later rounds can skip pairs already settled.
-    Returns ``(which cell pair, member in a, member in b)``.
+    Cell pairs of one class are evaluated together as dense blocks; rounding keeps the number
+    of classes small at a padding cost below 25 %.
     """
-    big = np.maximum(sizes_a, sizes_b)
-    pair = np.repeat(np.arange(big.size), big)
-    s = np.arange(pair.size) - np.repeat(np.cumsum(big) - big, big)
-    na, nb = sizes_a[pair], sizes_b[pair]
-    a_big = na >= nb
-    ia = np.where(a_big, s, (s + k) % na)
-    ib = np.where(a_big, (s + k) % nb, s)
-    return pair, ia, ib
+    e = np.maximum(0, np.floor(np.log2(np.maximum(n, 1))).astype(np.int64) - 2)
+    return -(-n // (1 << e)) * (1 << e)
 
 
 @dataclass(frozen=True)
 class _Partners:
-    """All partners stacked into one table, so that one tree query serves them all."""
+    """All partners stacked and sorted by cell, so that one tree query serves them all."""
 
     names: list[str]
-    offsets: np.ndarray  # first row of each partner in ``table``
-    table: np.ndarray  # (M_total, 9): direction, distal joint, tip
-    order: np.ndarray  # rows sorted by cell
-    starts: np.ndarray  # first position of each cell in ``order``
-    sizes: np.ndarray  # members per cell
+    sizes: list[int]
+    order: np.ndarray  # stacked row of each sorted position
+    table: np.ndarray  # (9, kept + 1) direction, distal joint, tip in cell order; last column NaN
+    starts: np.ndarray  # first sorted position of each cell
+    counts: np.ndarray  # members per cell
     owner: np.ndarray  # partner index of each cell
-    cell_of: np.ndarray  # cell of each row (-1: direction not finite)
-    spread: float
     tree: cKDTree | None
 
 
 def _stack_partners(partners: Mapping[str, tuple[np.ndarray, np.ndarray]], cell: float) -> _Partners:
     names = list(partners)
-    tables, buckets = [], []
+    if not names:
+        raise ValueError("partners is empty: give at least one partner digit")
+    columns, buckets, rows = [], [], []
     for name in names:
         jf, ef = check_points(*partners[name], name)
         vf = unit_directions(jf, ef)
-        tables.append(np.hstack([vf, jf, ef]))
-        buckets.append(_bucket(vf, cell))
-    sizes = np.array([t.shape[0] for t in tables], dtype=np.int64)
-    offsets = np.cumsum(sizes) - sizes
+        c = _bucket(vf, cell)
+        # Component-major, so that each coordinate of a gathered block is contiguous.
+        columns.append(np.vstack([c.v_sorted.T, jf[c.order].T, ef[c.order].T]))
+        buckets.append(c)
+        rows.append(jf.shape[0])
+    rows = np.array(rows, dtype=np.int64)
     kept = np.array([b.order.size for b in buckets], dtype=np.int64)
-    kept_offsets = np.cumsum(kept) - kept
-    cat = lambda parts, dtype=np.int64: np.concatenate(parts) if parts else np.zeros(0, dtype)  # noqa: E731
-    n_cells = np.array([b.starts.size for b in buckets], dtype=np.int64)
-    cell_offsets = np.cumsum(n_cells) - n_cells
-    reps = np.vstack([b.reps for b in buckets]) if buckets else np.zeros((0, 3))
+    order = np.concatenate([b.order + o for b, o in zip(buckets, np.cumsum(rows) - rows)])
+    table = np.hstack([*columns, np.full((9, 1), np.nan)])
     return _Partners(
         names=names,
-        offsets=offsets,
-        table=np.vstack(tables) if tables else np.zeros((0, 9)),
-        order=cat([b.order + o for b, o in zip(buckets, offsets)]),
-        starts=cat([b.starts + o for b, o in zip(buckets, kept_offsets)]),
-        sizes=cat([b.sizes for b in buckets]),
-        owner=cat([np.full(b.starts.size, p, dtype=np.int64) for p, b in enumerate(buckets)]),
-        cell_of=cat([np.where(b.cell_of >= 0, b.cell_of + o, -1) for b, o in zip(buckets, cell_offsets)]),
-        spread=max((b.spread for b in buckets), default=0.0),
-        tree=cKDTree(reps) if reps.shape[0] else None,
+        sizes=[int(r) for r in rows],
+        order=order,
+        table=table,
+        starts=np.concatenate([b.starts + o for b, o in zip(buckets, np.cumsum(kept) - kept)]),
+        counts=np.concatenate([b.sizes for b in buckets]),
+        owner=np.concatenate([np.full(b.starts.size, p, dtype=np.int64) for p, b in enumerate(buckets)]),
+        tree=cKDTree(np.vstack([b.reps for b in buckets])) if order.size else None,
     )
 
 
-def _block(distal, tip, ref_hit, P: _Partners, part_hit, part_left, cell, radius, eps, closed, max_pairs):
+def _members(starts: np.ndarray, sizes: np.ndarray, width: int, pad: int) -> np.ndarray:
+    """(P, width) sorted positions of each cell's members, padded with the index ``pad``."""
+    col = np.arange(width)
+    return np.where(col < sizes[:, None], starts[:, None] + col, pad)
+
+
+def _test(vt_s, lo_s, hi_s, table, ia, ib, eps: float, closed: bool) -> np.ndarray:
+    """Algorithm 1's test for the pairs ``(ia, ib)`` (broadcastable index arrays).
+
+    ``vt_s``, ``lo_s``, ``hi_s`` are the reference directions and ``min, max`` of
+    ``a1, a2``; ``table`` the partners' directions, distal joints and tips, component-major.
+    """
+    vt = np.moveaxis(vt_s[:, ia], 0, -1)
+    tb = np.moveaxis(table[:, ib], 0, -1)
+    parallel = np.abs(1.0 - dot3(vt, tb[..., 0:3])) < eps
+    b1 = dot3(vt, tb[..., 3:6])
+    b2 = dot3(vt, tb[..., 6:9])
+    top = np.minimum(hi_s[ia], np.maximum(b1, b2))
+    overlap = top - np.maximum(lo_s[ia], np.minimum(b1, b2))
+    return parallel & ((overlap >= 0) if closed else (overlap > 0))
+
+
+def _block(distal, tip, ref_hit, P: _Partners, part_hit, cell, radius, eps, closed, max_pairs):
     """Evaluate one block of reference configurations against every partner, in place.
 
-    ``ref_hit`` (partners, B) and ``part_hit`` (M_total,) are updated; ``part_left`` counts the
-    undetected members of each partner cell, so that settled cell pairs are dropped whole.
+    ``ref_hit`` (partners, B) and ``part_hit`` (kept + 1,) in the partners' cell order are
+    updated. Data are sorted by cell, so a cell pair is a dense (A, B) block: gathers are paid
+    per member, and the per-pair arithmetic is plain broadcasting. A first, cheap pass pairs each
+    member with one member of every candidate cell; most detections show up there, and the full
+    pass then drops the cell pairs whose members are all detected on both sides.
     """
     vt = unit_directions(distal, tip)
     a1 = dot3(vt, distal)
     a2 = dot3(vt, tip)
-    lo, hi = np.minimum(a1, a2), np.maximum(a1, a2)
     rc = _bucket(vt, cell)
     if rc.starts.size == 0:
         return
-    # Members lie within ``spread`` of their representative, so this chord misses no pair.
-    reach = (radius + rc.spread + P.spread) * (1.0 + 1e-9)
+    n_kept = rc.order.size
+    # Sorted reference data with one NaN row at the end for padding: NaN never aligns.
+    vt_s = np.hstack([rc.v_sorted.T, np.full((3, 1), np.nan)])
+    lo_s = np.append(np.minimum(a1, a2)[rc.order], np.nan)
+    hi_s = np.append(np.maximum(a1, a2)[rc.order], np.nan)
+    hit_s = np.zeros((ref_hit.shape[0], n_kept + 1), dtype=bool)
+    hit_s[:, -1] = True  # padding counts as settled
+    flat_hit = hit_s.reshape(-1)
+    # Members lie within ``_spread`` of their representative, so this chord misses no pair.
+    reach = (radius + 2.0 * _spread(cell)) * (1.0 + 1e-9)
     found = cKDTree(rc.reps).sparse_distance_matrix(P.tree, reach, output_type="ndarray")
     gi, gj = found["i"].astype(np.int64), found["j"].astype(np.int64)
-    owner = P.owner[gj]
-    size_a, size_b = rc.sizes[gi], P.sizes[gj]
-    ref_left = np.repeat(rc.sizes[None], ref_hit.shape[0], axis=0)
-    width = ref_hit.shape[1]
-    active = np.arange(gi.size)
-    k = 0
-    while active.size:
-        settled = (ref_left[owner[active], gi[active]] == 0) & (part_left[gj[active]] == 0)
-        active = active[(np.minimum(size_a[active], size_b[active]) > k) & ~settled]
-        big = np.cumsum(np.maximum(size_a[active], size_b[active]))
-        cuts = np.searchsorted(big, np.arange(max_pairs, big[-1] if big.size else 0, max_pairs))
-        for sel in np.split(active, np.unique(cuts)):
+    ca, cb = _size_class(rc.sizes[gi]), _size_class(P.counts[gj])
+    by_class = np.lexsort((cb, ca))
+    bounds = np.flatnonzero(np.diff(ca[by_class] * 4096 + cb[by_class])) + 1
+    pad_b = P.table.shape[1] - 1
+    for full in (False, True):
+        for sel in np.split(by_class, bounds):
             if sel.size == 0:
                 continue
-            pair, ia, ib = _expand(size_a[sel], size_b[sel], k)
-            which = sel[pair]
-            t = rc.order[rc.starts[gi[which]] + ia]
-            f = P.order[P.starts[gj[which]] + ib]
-            p = owner[which]
-            todo = ~(ref_hit[p, t] & part_hit[f])
-            t, f, p = t[todo], f[todo], p[todo]
-            row = P.table[f]
-            hit = _aligned(vt[t], lo[t], hi[t], row[:, 0:3], row[:, 3:6], row[:, 6:9], eps, closed)
-            t, f, p = t[hit], f[hit], p[hit]
-            fresh = ~ref_hit[p, t]
-            key = np.unique(p[fresh] * width + t[fresh])
-            pp, tt = np.divmod(key, width)
-            ref_hit[pp, tt] = True
-            np.subtract.at(ref_left, (pp, rc.cell_of[tt]), 1)
-            ff = np.unique(f[~part_hit[f]])
-            part_hit[ff] = True
-            np.subtract.at(part_left, P.cell_of[ff], 1)
-        k += 1
+            A, B = int(ca[sel[0]]), int(cb[sel[0]])
+            step = max(1, max_pairs // (A * B if full else max(A, B)))
+            for c0 in range(0, sel.size, step):
+                s = sel[c0:c0 + step]
+                ia = _members(rc.starts[gi[s]], rc.sizes[gi[s]], A, n_kept)
+                ib = _members(P.starts[gj[s]], P.counts[gj[s]], B, pad_b)
+                row = P.owner[gj[s]][:, None] * (n_kept + 1)
+                if full:
+                    todo = ~(flat_hit[row + ia].all(axis=1) & part_hit[ib].all(axis=1))
+                    if not todo.all():
+                        ia, ib, row = ia[todo], ib[todo], row[todo]
+                    ia, ib = ia[:, :, None], ib[:, None, :]
+                    row = row[:, :, None]
+                elif A >= B:
+                    ib = ib[:, np.arange(A) % B]
+                else:
+                    ia = ia[:, np.arange(B) % A]
+                if ia.shape[0] == 0:
+                    continue
+                hit = _test(vt_s, lo_s, hi_s, P.table, ia, ib, eps, closed)
+                flat_hit[np.broadcast_to(row + ia, hit.shape)[hit]] = True
+                part_hit[np.broadcast_to(ib, hit.shape)[hit]] = True
+    ref_hit[:, rc.order] = hit_s[:, :-1]
 
 
 def detect_alignment(
@@ -313,16 +340,16 @@ def detect_alignment(
     Raises
     ------
     ValueError
-        If an array is not of shape (n, 3), ``eps`` is not a finite positive number, or
-        ``overlap`` is unknown.
+        If an array is not of shape (n, 3), ``partners`` is empty, ``eps`` is not a finite
+        positive number, or ``overlap`` is unknown.
     """
     ref_distal, ref_tip = check_points(ref_distal, ref_tip, reference)
     eps = check_options(eps, overlap)
     radius = _chord_radius(eps)
     cell = _cell_size(radius)
     P = _stack_partners(partners, cell)
-    part_hit = np.zeros(P.table.shape[0], dtype=bool)
-    part_left = P.sizes.copy()
+    part_hit = np.zeros(P.table.shape[1], dtype=bool)
+    part_hit[-1] = True  # the padding row
     n = ref_distal.shape[0]
     ref_hit = np.zeros((len(P.names), n), dtype=bool)
     block = max(1024, int(max_block_bytes) // _REF_BYTES)
@@ -331,14 +358,16 @@ def detect_alignment(
         stop = min(n, start + block)
         if P.tree is not None:
             _block(ref_distal[start:stop], ref_tip[start:stop], ref_hit[:, start:stop], P, part_hit,
-                   part_left, cell, radius, eps, overlap == "closed", max_pairs)
+                   cell, radius, eps, overlap == "closed", max_pairs)
         if progress is not None:
             progress(stop)
-    ends = np.append(P.offsets[1:], P.table.shape[0]).astype(np.int64)
+    stacked = np.zeros(sum(P.sizes), dtype=bool)
+    stacked[P.order] = part_hit[:-1]
+    ends = np.cumsum(P.sizes)
     return AlignmentResult(
         reference=reference,
         eps=eps,
         overlap=overlap,
         reference_masks={name: ref_hit[p].copy() for p, name in enumerate(P.names)},
-        partner_masks={name: part_hit[P.offsets[p]:ends[p]].copy() for p, name in enumerate(P.names)},
+        partner_masks={name: stacked[e - m:e] for name, m, e in zip(P.names, P.sizes, ends)},
     )
