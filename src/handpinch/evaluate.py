@@ -204,9 +204,9 @@ def _lateral(hand, samples, settings, progress) -> PinchResult:
     finally:
         close()
     digits = {
-        "thumb": DigitResult("thumb", thumb.grid, res.thumb_mask, thumb.size,
+        "thumb": DigitResult("thumb", thumb.grid, res.thumb_detected, thumb.size, {index: res.thumb_detected},
                              by_span=res.thumb.any(axis=1), by_segment=res.thumb.any(axis=0)),
-        index: DigitResult(index, idx.grid, res.index_mask, idx.size,
+        index: DigitResult(index, idx.grid, res.index_detected, idx.size, {"thumb": res.index_detected},
                            by_span=res.index.any(axis=1), by_segment=res.index.any(axis=0)),
     }
     return PinchResult("lateral", {**opts, "index": index}, digits, spans=spans)
@@ -243,7 +243,7 @@ def _tip(hand, samples, settings, progress) -> PinchResult:
     thumb_by_span = np.zeros((spans.size, thumb.size), dtype=bool)
     for f in fingers:
         thumb_by_span |= res.thumb[f]
-    digits = {"thumb": DigitResult("thumb", thumb.grid, res.thumb_mask, thumb.size,
+    digits = {"thumb": DigitResult("thumb", thumb.grid, res.thumb_detected, thumb.size,
                                    {f: res.thumb[f].any(axis=0) for f in fingers}, by_span=thumb_by_span)}
     for f in fingers:
         s = partner_samples[f]

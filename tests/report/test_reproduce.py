@@ -1,0 +1,47 @@
+"""handpinch reproduce --quick: the report folder, results.json, exact Table 11."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from handpinch.cli import main
+from handpinch.paper import published
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    assert main(["reproduce", "--quick", "--quiet", "--out", str(out)]) == 0
+    return out
+
+
+def test_report_files(report):
+    for name in ("report.md", "report.html", "results.json"):
+        assert (report / name).stat().st_size > 0
+    pngs = sorted(p.name for p in (report / "figures").glob("*.png"))
+    for stem in ("fig06", "fig08a", "fig08b", "fig10", "fig11", "fig12", "fig13"):
+        assert any(p.startswith(stem) for p in pngs), stem
+    html = (report / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == len(pngs)  # self-contained
+    assert "http://" not in html and "https://" not in html
+
+
+def test_results_json_holds_tables(report):
+    data = json.loads((report / "results.json").read_text())
+    tables = data["tables"]
+    for key in ("table11", "table12", "table13", "table14", "table15", "fig8a", "fig8b"):
+        assert key in tables
+    assert set(tables["table14"]["ours"]) == {"case1", "case2", "case3", "case4"}
+    assert set(tables["table15"]["ours"]["case4"]) == {"thumb", "index", "middle", "ring", "little"}
+
+
+def test_table11_exact(report):
+    data = json.loads((report / "results.json").read_text())["tables"]
+    pub = published()["table11_evaluated_points_res3"]
+    for k in ("1", "2", "3", "4"):
+        assert data["table11"]["ours"][f"case{k}"] == pub[k]
+    res1 = published()["evaluated_points_res1"]
+    assert data["evaluated_points_res1"]["case1"] == {"thumb": res1["thumb_4dof"], "finger": res1["finger_3dof"]}
+    assert data["evaluated_points_res1"]["case4"] == {"thumb": res1["thumb_5dof"], "finger": res1["finger_4dof"]}
