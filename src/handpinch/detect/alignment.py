@@ -19,7 +19,10 @@ Only masks are needed, so pairs whose two sides are both detected already are ne
 from __future__ import annotations
 
 import math
+import os
+from collections import deque
 from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -311,6 +314,7 @@ def detect_alignment(
     reference: str = "thumb",
     progress: Callable[[int], None] | None = None,
     max_block_bytes: int = 256 * 2**20,
+    workers: int = -1,
 ) -> AlignmentResult:
     """Detect aligned distal phalanges between a reference digit and each partner (Algorithm 1).
 
@@ -330,7 +334,9 @@ def detect_alignment(
     progress : callable, optional
         Called with the number of reference configurations processed so far.
     max_block_bytes : int
-        Rough bound on working memory; the reference is streamed in blocks to respect it.
+        Rough bound on working memory per worker; the reference is streamed in blocks.
+    workers : int
+        Threads evaluating reference blocks in parallel; -1 uses every core.
 
     Returns
     -------
@@ -354,13 +360,29 @@ def detect_alignment(
     ref_hit = np.zeros((len(P.names), n), dtype=bool)
     block = max(1024, int(max_block_bytes) // _REF_BYTES)
     max_pairs = max(4096, int(max_block_bytes) // _PAIR_BYTES)
-    for start in range(0, n, block):
-        stop = min(n, start + block)
+    closed = overlap == "closed"
+    threads = (os.cpu_count() or 1) if workers == -1 else int(workers)
+    if threads < 1:
+        raise ValueError(f"workers must be -1 (all cores) or >= 1, got {workers}")
+
+    def run(start: int, stop: int) -> int:
         if P.tree is not None:
             _block(ref_distal[start:stop], ref_tip[start:stop], ref_hit[:, start:stop], P, part_hit,
-                   cell, radius, eps, overlap == "closed", max_pairs)
-        if progress is not None:
-            progress(stop)
+                   cell, radius, eps, closed, max_pairs)
+        return stop
+
+    # Blocks touch disjoint columns of ``ref_hit``; ``part_hit`` only ever turns True, so a
+    # stale read just evaluates a pair that could have been skipped: threads cannot change
+    # the masks. numpy releases the GIL in the array work, so blocks run in parallel.
+    spans = [(a, min(n, a + block)) for a in range(0, n, block)]
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        pending: deque = deque()
+        for i, (a, b) in enumerate(spans):
+            pending.append(pool.submit(run, a, b))
+            while len(pending) > threads or (pending and i == len(spans) - 1):
+                done = pending.popleft().result()
+                if progress is not None:
+                    progress(done)
     stacked = np.zeros(sum(P.sizes), dtype=bool)
     stacked[P.order] = part_hit[:-1]
     ends = np.cumsum(P.sizes)
@@ -371,3 +393,67 @@ def detect_alignment(
         reference_masks={name: ref_hit[p].copy() for p, name in enumerate(P.names)},
         partner_masks={name: stacked[e - m:e] for name, m, e in zip(P.names, P.sizes, ends)},
     )
+
+
+def aligned_pairs(
+    ref_distal: np.ndarray,
+    ref_tip: np.ndarray,
+    partner_distal: np.ndarray,
+    partner_tip: np.ndarray,
+    *,
+    eps: float = 1e-5,
+    overlap: str = "open",
+    limit: int = 10,
+) -> np.ndarray:
+    """Example aligned pairs, for showing a posture: the first ``limit`` in index order.
+
+    Parameters
+    ----------
+    ref_distal, ref_tip : ndarray, shape (N, 3)
+        Reference digit positions, as in :func:`detect_alignment`.
+    partner_distal, partner_tip : ndarray, shape (M, 3)
+        One partner's positions.
+    eps, overlap
+        As in :func:`detect_alignment`.
+    limit : int
+        Most pairs returned.
+
+    Returns
+    -------
+    ndarray of int64, shape (K, 2)
+        ``(reference index, partner index)`` rows, sorted, ``K <= limit``: the aligned pairs
+        that come first in lexicographic order.
+    """
+    ref_distal, ref_tip = check_points(ref_distal, ref_tip, "reference")
+    eps = check_options(eps, overlap)
+    if limit < 0:
+        raise ValueError(f"limit must be >= 0, got {limit}")
+    radius = _chord_radius(eps)
+    cell = _cell_size(radius)
+    P = _stack_partners({"partner": (partner_distal, partner_tip)}, cell)
+    out = np.zeros((0, 2), dtype=np.int64)
+    if P.tree is None or limit == 0:
+        return out
+    reach = (radius + _spread(cell)) * (1.0 + 1e-9)
+    pad_b = P.table.shape[1] - 1
+    block = 1 << 16
+    for start in range(0, ref_distal.shape[0], block):
+        distal, tip = ref_distal[start:start + block], ref_tip[start:start + block]
+        vt = unit_directions(distal, tip)
+        a1, a2 = dot3(vt, distal), dot3(vt, tip)
+        keep = np.flatnonzero(np.isfinite(vt[:, 0] + vt[:, 1] + vt[:, 2]))
+        if keep.size == 0:
+            continue
+        found = cKDTree(vt[keep]).sparse_distance_matrix(P.tree, reach, output_type="ndarray")
+        ia = keep[found["i"].astype(np.int64)][:, None]
+        gj = found["j"].astype(np.int64)
+        ib = _members(P.starts[gj], P.counts[gj], _CAP, pad_b)
+        vt_s = np.hstack([vt.T, np.full((3, 1), np.nan)])
+        hit = _test(vt_s, np.minimum(a1, a2), np.maximum(a1, a2), P.table, ia, ib, eps, overlap == "closed")
+        t = np.broadcast_to(ia, hit.shape)[hit] + start
+        f = P.order[np.broadcast_to(ib, hit.shape)[hit]]
+        pairs = np.unique(np.stack([t, f], axis=1), axis=0)
+        out = np.vstack([out, pairs])
+        if out.shape[0] >= limit:
+            break
+    return out[:limit]
