@@ -83,7 +83,7 @@ class HandViewer:
         hand: Hand,
         *,
         max_points: int = L.DEFAULT_MAX_POINTS,
-        point_size: float = 0.012,
+        point_size: float = 0.009,
         xacro_args: Mapping[str, str] | None = None,
         show_hand: bool = True,
     ) -> None:
@@ -126,7 +126,7 @@ class HandViewer:
             return
         geometry = mg.PointsGeometry(np.ascontiguousarray(layer.points_world.T, dtype=np.float32))
         # Detected sets are sparse next to the reachable clouds: draw their points larger.
-        size = self.point_size * (1.0 if "/reachable/" in layer.path else 1.6)
+        size = self.point_size * (1.0 if layer.total > 500 else 2.0)
         material = _FlatPointsMaterial(size=size, color=_hex(layer.colour))
         node = self.vis[layer.path]
         node.set_object(mg.Points(geometry, material))
@@ -212,15 +212,22 @@ class HandViewer:
         capped = any(x.total > x.shown for x in self.layers)
         rows.append(f"clouds subsampled to at most {self.max_points:,} points each"
                     + ("" if capped else " (none needed it)"))
-        groups: dict[str, list[L.PointLayer]] = {}
+        # One row per cloud, except span clouds: one row per pinch and digit, a swatch per span.
+        rows_by_key: dict[str, list[L.PointLayer]] = {}
         for layer in self.layers:
-            groups.setdefault(layer.path.split("/")[2], []).append(layer)
-        for group, items in groups.items():
-            rows.append(f"<u>{group}</u>")
-            for x in items:
-                count = f"{x.total:,}" if x.total == x.shown else f"{x.shown:,} of {x.total:,}"
-                rows.append(f'<span class="sw" style="background:{_css(x.colour)}"></span>'
-                            f"{html.escape(x.path[len(L.ROOT) + 1:])}: {count}")
+            name = layer.path[len(L.ROOT) + 1:]
+            key = name.rsplit("/", 1)[0] + "/span_*" if name.rsplit("/", 1)[-1].startswith("span_") else name
+            rows_by_key.setdefault(key, []).append(layer)
+        for key, items in rows_by_key.items():
+            swatches = "".join(f'<span class="sw" title="{html.escape(x.path.rsplit("/", 1)[1])}" '
+                               f'style="background:{_css(x.colour)}"></span>' for x in items)
+            total, shown = sum(x.total for x in items), sum(x.shown for x in items)
+            count = f"{total:,}" if total == shown else f"{shown:,} of {total:,}"
+            spans = ""
+            if len(items) > 1 or key.endswith("span_*"):
+                first, last = (x.path.rsplit("_", 1)[1] for x in (items[0], items[-1]))
+                spans = f" (spans {first}-{last} HL)"
+            rows.append(f"{swatches}{html.escape(key)}: {count}{spans}")
         for e in self.examples:
             span = "" if e.span_hl is None else f" at {e.span_hl:g} HL"
             rows.append(f"posture <i>{html.escape(e.name)}</i>: {e.pinch}, {e.reference} "
@@ -249,7 +256,10 @@ class HandViewer:
         from IPython.display import HTML
 
         doc = self.static_html().replace("&", "&amp;").replace('"', "&quot;")
-        return HTML(f'<iframe srcdoc="{doc}" style="width:100%;height:{int(height)}px;border:none"></iframe>')
+        with warnings.catch_warnings():
+            # IPython suggests IFrame, which needs a URL; srcdoc keeps the notebook self-contained.
+            warnings.simplefilter("ignore", UserWarning)
+            return HTML(f'<iframe srcdoc="{doc}" style="width:100%;height:{int(height)}px;border:none"></iframe>')
 
     def serve(self, port: int = 0) -> str:
         """Serve the scene live on 127.0.0.1 and return the URL; later changes are shown live.
@@ -336,7 +346,9 @@ def _visual_model(hand: Hand, xacro_args: Mapping[str, str]) -> pin.GeometryMode
             return pin.buildGeomFromMJCF(hand.model, str(src), pin.GeometryType.VISUAL)
         return pin.buildGeomFromUrdf(hand.model, str(src), pin.GeometryType.VISUAL, package_dirs=dirs)
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with urdfdom's or assimp's text
-        warnings.warn(f"{src}: visual geometry not shown ({str(exc).strip().splitlines()[0] if str(exc).strip() else exc})",
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        warnings.warn(f"{src}: visual geometry not shown ({reason}); for package:// meshes pass "
+                      "package_dirs (--package-dir) naming the folder that holds the package",
                       stacklevel=3)
         return None
 
