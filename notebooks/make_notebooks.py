@@ -1,0 +1,252 @@
+"""Write the three handpinch notebooks (without outputs) from the cells below.
+
+Run ``python notebooks/make_notebooks.py`` after editing a cell; commit the ``.ipynb`` files.
+Cells are kept here as plain text so that reviews see code, not JSON.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import nbformat
+from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+
+HERE = Path(__file__).resolve().parent
+
+# Shared first code cell: a headless-safe matplotlib backend and quieter warnings.
+SETUP = """\
+import warnings
+import numpy as np
+import matplotlib
+import matplotlib.pyplot as plt
+%matplotlib inline
+warnings.filterwarnings("ignore", category=DeprecationWarning)
+import handpinch
+from handpinch.evaluate import evaluate
+from handpinch.viz import HandViewer, hand_viewer
+print("handpinch", handpinch.__version__)"""
+
+QUICKSTART = [
+    new_markdown_cell("""\
+# Quick start: which pinches can the paper's four hands form?
+
+handpinch reads a hand's kinematics (a URDF), samples every digit's joint grid, and detects the
+configurations in which two digits can form a pinch (Kang et al. 2026):
+
+* **alignment**: thumb and a finger with parallel, overlapping distal phalanges (pulp and
+  three-jaw chuck pinch, Algorithm 1); **no_thumb**: the same with the index as reference;
+* **lateral**: the thumb pad against the side of the index (Algorithm 2), per span;
+* **tip**: fingertip to fingertip at a given span (Algorithm 3).
+
+This notebook uses the paper's four kinematic structures (Table 2) at the coarsest grid, Res 1,
+so that everything runs in a minute or so."""),
+    new_code_cell(SETUP),
+    new_markdown_cell("## The four cases\nFinger and thumb DoF, and how many configurations each digit's grid has at Res 1."),
+    new_code_cell("""\
+hands = {case: handpinch.load_hand(case) for case in ("case1", "case2", "case3", "case4")}
+print(f"{'case':<6} " + " ".join(f"{d:>16}" for d in hands["case4"].digits))
+for case, hand in hands.items():
+    cells = []
+    for name, digit in hand.digits.items():
+        grid = handpinch.JointGrid.for_digit(digit, "res1")
+        cells.append(f"{digit.dof} DoF {grid.size:>8,}")
+    print(f"{case:<6} " + " ".join(f"{c:>16}" for c in cells))"""),
+    new_markdown_cell("## Alignment and no-thumb pinch for every case\nThe detection ratio is detected / evaluated configurations of each digit."),
+    new_code_cell("""\
+evaluations = {case: evaluate(hand, resolution="res1", pinches=("alignment", "no_thumb"))
+               for case, hand in hands.items()}
+for pinch in ("alignment", "no_thumb"):
+    print(pinch)
+    for case, ev in evaluations.items():
+        row = "  ".join(f"{d}={100 * r.ratio:6.2f}%" for d, r in ev.pinches[pinch].digits.items())
+        print(f"  {case}: {row}   ({ev.timing_s[pinch]:.2f} s)")"""),
+    new_code_cell("""\
+fig, ax = plt.subplots(figsize=(7, 3))
+digits = list(hands["case4"].digits)
+width = 0.2
+for k, (case, ev) in enumerate(evaluations.items()):
+    ratios = [100 * ev.ratio("alignment", d) for d in digits]
+    ax.bar(np.arange(len(digits)) + (k - 1.5) * width, ratios, width, label=case)
+ax.set_xticks(range(len(digits)), digits)
+ax.set_ylabel("detected (%)")
+ax.set_title("Distal phalanx alignment, Res 1, eps = 1e-5")
+ax.legend()
+plt.show()"""),
+    new_markdown_cell("## Lateral and tip pinch for Case 1\nThese scan spans of 0 to 1 (lateral) and 0 to 1.2 (tip) hand lengths."),
+    new_code_cell("""\
+case1 = evaluate(hands["case1"], resolution="res1", pinches=("alignment", "lateral", "tip"))
+tip = case1.pinches["tip"]
+fig, ax = plt.subplots(figsize=(7, 3))
+for digit, result in tip.digits.items():
+    ax.plot(tip.spans, result.by_span.sum(axis=1), marker="o", label=digit)
+ax.set_xlabel("span (hand lengths)")
+ax.set_ylabel("detected configurations")
+ax.set_title("Tip pinch per span, Case 1, Res 1")
+ax.legend()
+plt.show()
+print({d: f"{100 * r.ratio:.1f}%" for d, r in case1.pinches["lateral"].digits.items()}, "lateral")"""),
+    new_markdown_cell("""\
+## Look at it in 3D
+The viewer draws the hand, the reachable fingertips of each digit (Fig. 6), the detected
+fingertips of each pinch type per finger and span, and one example posture per pinch type.
+Open **Open Controls** (top right) for a checkbox per cloud. The page is self-contained; clouds
+are subsampled here to 1,500 points each so that the cell stays small."""),
+    new_code_cell("""\
+viewer = hand_viewer(hands["case1"], case1, max_points=1500)
+print(len(viewer.layers), "clouds;", [e.name for e in viewer.examples])
+viewer.notebook_html(height=480)"""),
+    new_markdown_cell("""\
+The same page from the command line: `handpinch evaluate case1 --out results/` then
+`handpinch view case1 --results results/results.npz --static case1.html` (or without `--static`
+to serve it live on 127.0.0.1)."""),
+]
+
+OWN_HAND = [
+    new_markdown_cell("""\
+# Your own hand: the Allegro hand
+
+Any URDF works. handpinch detects which joint chain is which digit and where the hand frame is;
+a `HandSpec` overrides any of it. Here: the Allegro right hand shipped by the
+`example-robot-data` package."""),
+    new_code_cell(SETUP),
+    new_code_cell("""\
+import importlib.metadata
+share = importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")
+urdf = share / "example-robot-data" / "robots" / "allegro_hand_description" / "urdf" / "allegro_right_hand.urdf"
+print(urdf, urdf.exists())"""),
+    new_markdown_cell("## Detection\n`package_dirs` names the folder that holds the `package://` meshes, for the viewer."),
+    new_code_cell("""\
+try:
+    hand = handpinch.load_hand(urdf, package_dirs=[str(share)])
+except handpinch.HandpinchError as exc:  # older versions could not tell the digits apart
+    print("auto detection failed:", exc)
+    spec = handpinch.HandSpec(digits={
+        "thumb": handpinch.DigitSpec("thumb", ("joint_12.0", "joint_13.0", "joint_14.0", "joint_15.0"), "link_15.0_tip"),
+        "index": handpinch.DigitSpec("index", ("joint_0.0", "joint_1.0", "joint_2.0", "joint_3.0"), "link_3.0_tip"),
+        "middle": handpinch.DigitSpec("middle", ("joint_4.0", "joint_5.0", "joint_6.0", "joint_7.0"), "link_7.0_tip"),
+        "ring": handpinch.DigitSpec("ring", ("joint_8.0", "joint_9.0", "joint_10.0", "joint_11.0"), "link_11.0_tip"),
+    })
+    hand = handpinch.load_hand(urdf, spec, package_dirs=[str(share)])
+print(f"{hand.name}: hand length {hand.hand_length:.3f} m, {hand.handedness} hand")
+for name, digit in hand.digits.items():
+    ranges = ", ".join(f"{j} [{lo:+.2f}, {hi:+.2f}]" for j, lo, hi in zip(digit.joints, digit.lower, digit.upper))
+    print(f"  {name:<7} tip {digit.tip:<14} {ranges}")
+print("hand frame in the model's world frame:")
+print(np.round(hand.world_from_hand, 3))"""),
+    new_markdown_cell("## The spec\nWhat was detected, as a spec you could save and edit (`handpinch info HAND --write-spec FILE`)."),
+    new_code_cell("""\
+spec = hand.spec
+if spec is not None:
+    for name, d in spec.digits.items():
+        print(name, d.joints, "tip:", d.tip)"""),
+    new_markdown_cell("## Results at Res 1\nThe Allegro hand has no little finger; its spans are in hand lengths (HL above)."),
+    new_code_cell("""\
+ev = evaluate(hand, resolution="res1")
+for pinch, result in ev.pinches.items():
+    if result.not_applicable:
+        print(f"{pinch:<10} not applicable: {result.not_applicable}")
+        continue
+    row = "  ".join(f"{d}={100 * r.ratio:6.2f}%" for d, r in result.digits.items())
+    print(f"{pinch:<10} {row}   ({ev.timing_s[pinch]:.1f} s)")"""),
+    new_code_cell("""\
+fig = plt.figure(figsize=(6, 5))
+ax = fig.add_subplot(projection="3d")
+from handpinch.kinematics import sample_digit
+for name in hand.digits:
+    tips = sample_digit(hand, name, ev.pinches["alignment"].digits[name].grid).tip
+    mask = ev.pinches["tip"].digits[name].mask if name in ev.pinches["tip"].digits else None
+    ax.scatter(*tips[::3].T, s=1, alpha=0.15)
+    if mask is not None and name != "thumb":
+        ax.scatter(*tips[mask][::3].T, s=2, label=f"{name} tip pinch")
+ax.set_xlabel("x_o"); ax.set_ylabel("y_o"); ax.set_zlabel("z_o")
+ax.legend(loc="upper left", fontsize=7)
+ax.set_title("Allegro: reachable fingertips and tip-pinch detections (hand frame)")
+plt.show()"""),
+    new_code_cell("""\
+# Meshes are embedded once per hand drawn: pose the one hand at a tip pinch instead of adding copies.
+viewer = hand_viewer(hand, ev, max_points=1000, examples=None)
+example = viewer.add_example(("tip", "index"), ev, copy=False)
+print(example.name, "thumb", example.reference_index, "index", example.partner_index)
+viewer.notebook_html(height=480)"""),
+]
+
+COMPARE = [
+    new_markdown_cell("""\
+# Comparing designs: link lengths of the fingers
+
+`xacro/hand.xacro` builds the paper's hands from arguments: DoF, link lengths (in hand lengths)
+and joint ranges. Here the proximal phalanx of the fingers (`finger_a3`) is varied for the
+Case 1 structure (3-DoF fingers, 4-DoF thumb), and the pinch ratios are compared."""),
+    new_code_cell(SETUP),
+    new_code_cell("""\
+import tempfile
+from pathlib import Path
+from handpinch.build import render_xacro
+from handpinch.paper import data_dir
+
+xacro = data_dir("xacro") / "hand.xacro"
+workdir = Path(tempfile.mkdtemp(prefix="handpinch-designs-"))
+
+def design(**args):
+    \"\"\"Load the hand built by hand.xacro with these arguments (all as strings).\"\"\"
+    args = {"finger_dof": "3", "thumb_dof": "4", **{k: str(v) for k, v in args.items()}}
+    name = "_".join(f"{k.removeprefix('finger_')}-{v}" for k, v in sorted(args.items()) if k.startswith("finger_a"))
+    path = workdir / f"design_{name or 'base'}.urdf"
+    path.write_text(render_xacro(xacro, args), encoding="utf-8")
+    return handpinch.load_hand(path, handpinch.HandSpec(digits=handpinch.load_hand("case1").spec.digits,
+                                                        hand_length=1.0, name=path.stem))
+
+lengths = [0.18, 0.23, 0.28]
+designs = {a3: design(finger_a3=a3) for a3 in lengths}
+for a3, hand in designs.items():
+    print(f"finger_a3 = {a3:.2f} HL -> {hand.name}")"""),
+    new_code_cell("""\
+results = {a3: evaluate(hand, resolution="res1", pinches=("alignment", "tip")) for a3, hand in designs.items()}
+fingers = list(designs[lengths[0]].fingers)
+print(f"{'finger_a3':>9}  {'pinch':<9} " + " ".join(f"{d:>8}" for d in ["thumb", *fingers]))
+for a3, ev in results.items():
+    for pinch in ("alignment", "tip"):
+        print(f"{a3:>9.2f}  {pinch:<9} " + " ".join(f"{100 * ev.ratio(pinch, d):7.2f}%" for d in ["thumb", *fingers]))"""),
+    new_code_cell("""\
+fig, axes = plt.subplots(1, 2, figsize=(9, 3))
+for ax, pinch in zip(axes, ("alignment", "tip")):
+    for d in ["thumb", *fingers]:
+        ax.plot(lengths, [100 * results[a3].ratio(pinch, d) for a3 in lengths], marker="o", label=d)
+    ax.set_xlabel("finger proximal phalanx a3 (HL)")
+    ax.set_ylabel("detected (%)")
+    ax.set_title(pinch)
+axes[0].legend(fontsize=7)
+plt.tight_layout()
+plt.show()"""),
+    new_markdown_cell("The longest design, with its alignment detections, in 3D:"),
+    new_code_cell("""\
+viewer = hand_viewer(designs[lengths[-1]], results[lengths[-1]], max_points=1000)
+viewer.notebook_html(height=420)"""),
+]
+
+NOTEBOOKS = {
+    "01_quickstart.ipynb": QUICKSTART,
+    "02_your_own_hand.ipynb": OWN_HAND,
+    "03_compare_designs.ipynb": COMPARE,
+}
+
+
+def write_all() -> list[Path]:
+    """Write every notebook next to this script, without outputs."""
+    written = []
+    for name, cells in NOTEBOOKS.items():
+        nb = new_notebook(cells=cells, metadata={
+            "kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"},
+            "language_info": {"name": "python"},
+        })
+        for k, cell in enumerate(nb.cells):  # stable ids keep regenerated files diff-free
+            cell.id = f"{name.split('_')[0]}-{k:02d}"
+        path = HERE / name
+        nbformat.write(nb, path)
+        written.append(path)
+    return written
+
+
+if __name__ == "__main__":
+    for p in write_all():
+        print(p)
