@@ -32,7 +32,9 @@ SHARED_HANDS = Path(__file__).resolve().parents[2] / "shared" / "hands"
 INSPIRE = SHARED_HANDS / "inspire_hand_dexurdf" / "inspire_hand_right.urdf"
 
 
-def _pinocchio(hand: Hand, digit: str, angles: np.ndarray, frames: list[str]) -> dict[str, np.ndarray]:
+def _pinocchio(
+    hand: Hand, digit: str, angles: np.ndarray, frames: list[str]
+) -> dict[str, np.ndarray]:
     """Hand-frame positions from pin.framesForwardKinematics, one configuration at a time."""
     data = hand.model.createData()
     hand_from_world = np.linalg.inv(hand.world_from_hand)
@@ -48,10 +50,14 @@ def _pinocchio(hand: Hand, digit: str, angles: np.ndarray, frames: list[str]) ->
 def _chain_frames(hand: Hand, digit: str) -> list[str]:
     """Every joint frame on the digit's chain (mimic joints included), the points and the tip."""
     d = hand.digit(digit)
-    return list(dict.fromkeys([hand.model.names[j] for j in d.chain] + [d.distal, *d.points, d.tip]))
+    return list(
+        dict.fromkeys([hand.model.names[j] for j in d.chain] + [d.distal, *d.points, d.tip])
+    )
 
 
-def _check_random_points(hand: Hand, digit: str, grid: JointGrid, frames: list[str], seed: int) -> None:
+def _check_random_points(
+    hand: Hand, digit: str, grid: JointGrid, frames: list[str], seed: int
+) -> None:
     samples = sample_digit(hand, digit, grid, frames=frames)
     rng = np.random.default_rng(seed)
     idx = rng.integers(0, grid.size, size=N_RANDOM)
@@ -72,24 +78,40 @@ def test_paper_cases_match_pinocchio(case_hand: Hand, digit: str) -> None:
     d = case_hand.digit(digit)
     grid = JointGrid.for_digit(d, "res2")
     assert grid.size >= N_RANDOM
-    _check_random_points(case_hand, digit, grid, _chain_frames(case_hand, digit), seed=zlib.crc32(digit.encode()))
+    _check_random_points(
+        case_hand, digit, grid, _chain_frames(case_hand, digit), seed=zlib.crc32(digit.encode())
+    )
 
 
 def _inspire() -> Hand:
     if not SHARED_HANDS.is_dir():
         pytest.skip(f"{SHARED_HANDS} is absent")
     model = pin.buildModelFromUrdf(str(INSPIRE), mimic=True)
-    names = {"thumb": "thumb", "index": "index", "middle": "middle", "ring": "ring", "little": "pinky"}
+    names = {
+        "thumb": "thumb",
+        "index": "index",
+        "middle": "middle",
+        "ring": "ring",
+        "little": "pinky",
+    }
     digits = {}
     for digit, prefix in names.items():
-        joints = ("thumb_proximal_yaw_joint", "thumb_proximal_pitch_joint") if digit == "thumb" else (f"{prefix}_proximal_joint",)
+        joints = (
+            ("thumb_proximal_yaw_joint", "thumb_proximal_pitch_joint")
+            if digit == "thumb"
+            else (f"{prefix}_proximal_joint",)
+        )
         digits[digit] = DigitSpec(name=digit, joints=joints, tip=f"{prefix}_tip")
     return build_hand(model, HandSpec(digits=digits, name="inspire_right"), source=INSPIRE)
 
 
 def _allegro_urdf() -> Path:
     dist = importlib.metadata.distribution("example-robot-data")
-    found = [f for f in dist.files or () if str(f).endswith("allegro_hand_description/urdf/allegro_right_hand.urdf")]
+    found = [
+        f
+        for f in dist.files or ()
+        if str(f).endswith("allegro_hand_description/urdf/allegro_right_hand.urdf")
+    ]
     assert found, "example-robot-data ships no allegro_right_hand.urdf"
     return Path(dist.locate_file(found[0]))
 
@@ -99,12 +121,21 @@ def _allegro() -> Hand:
     model = pin.buildModelFromUrdf(str(path), mimic=True)
     first = {"index": 0, "middle": 4, "ring": 8, "thumb": 12}
     digits = {
-        digit: DigitSpec(name=digit, joints=tuple(f"joint_{k}.0" for k in range(j, j + 4)), tip=f"link_{j + 3}.0_tip")
+        digit: DigitSpec(
+            name=digit,
+            joints=tuple(f"joint_{k}.0" for k in range(j, j + 4)),
+            tip=f"link_{j + 3}.0_tip",
+        )
         for digit, j in sorted(first.items(), key=lambda kv: kv[0] != "thumb")
     }
     # A hand frame that is not the model's world frame, so the change of frame is exercised.
     rotation = pin.rpy.rpyToMatrix(0.3, -0.5, 1.1)
-    spec = HandSpec(digits=digits, hand_rotation=tuple(map(tuple, rotation)), hand_origin=(0.01, -0.02, 0.03), name="allegro_right")
+    spec = HandSpec(
+        digits=digits,
+        hand_rotation=tuple(map(tuple, rotation)),
+        hand_origin=(0.01, -0.02, 0.03),
+        name="allegro_right",
+    )
     return build_hand(model, spec, source=path)
 
 
@@ -149,7 +180,9 @@ def test_iter_blocks_equal_sample_digit(block_bytes: int) -> None:
         frames = _chain_frames(hand, digit)
         whole = sample_digit(hand, digit, grid, frames=frames)
         stops = [0]
-        for start, stop, block in iter_blocks(hand, digit, grid, frames=frames, block_bytes=block_bytes, progress=stops.append):
+        for start, stop, block in iter_blocks(
+            hand, digit, grid, frames=frames, block_bytes=block_bytes, progress=stops.append
+        ):
             assert start == stops[-1] and stop > start
             # About block_bytes, but never less than one unit of work.
             assert (stop - start) * 24 * len(frames) <= max(block_bytes, 2**16 * 24 * len(frames))
