@@ -28,6 +28,7 @@ __all__ = ["TipResult", "detect_tip", "tip_pairs"]
 
 _UNIT = 2.0**-53
 _TARGET = 1 << 17  # screened pairs per block: keeps the work arrays in cache
+_BLAS_SINGLE = 1 << 18  # m * n * k below which OpenBLAS stays on the calling thread
 _CHUNK = 8192  # thumb configurations per progress step
 
 
@@ -112,7 +113,11 @@ class _SpanScreen:
             self._scratch = np.empty(n * m)
         r = self._buffer[: n * m].reshape(n, m)
         tmp = self._scratch[: n * m].reshape(n, m)
-        np.matmul(lp, lq, out=r)
+        # Small products run on one BLAS thread; threaded ones spin and starve numpy's own
+        # loops on a busy machine (ten times slower on two cores), so split by rows.
+        rows = max(1, _BLAS_SINGLE // (5 * m))
+        for i in range(0, n, rows):
+            np.matmul(lp[i : i + rows], lq, out=r[i : i + rows])
         np.sqrt(r, out=r)
         if self._grid:
             np.rint(r, out=tmp)

@@ -1,0 +1,177 @@
+"""Time the lateral- and tip-pinch detectors on the paper's hands and set our tables beside its.
+
+Run: ``PYTHONPATH=src:tests:benchmarks python benchmarks/bench_lateral_tip.py [--method all]``.
+
+Every measurement runs in a fresh process; "peak" is that process's peak resident set size
+(``getrusage(RUSAGE_SELF).ru_maxrss``), so it includes the interpreter (~60 MB with numpy) and
+the inputs. The plain loops (``tests/reference``) run on every thumb configuration for tip pinch
+and for lateral Case 1; for lateral Cases 2-4 they would take minutes to an hour, so they run on
+every k-th thumb configuration, their time is scaled by k, and the masks are compared on that
+subset (``--full-twin`` runs them on everything).
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import multiprocessing as mp
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+for extra in (HERE, HERE.parent / "src", HERE.parent / "tests"):
+    if str(extra) not in sys.path:
+        sys.path.insert(0, str(extra))
+
+import _paper_fk_lt as fk  # noqa: E402
+
+FULL_GRID = {3: 594, 4: 5346}  # finger grid sizes, the paper's tip-pinch denominators
+LATERAL_STRIDE = {1: 1, 2: 4, 3: 16, 4: 80}
+
+
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _inputs(method: str, case: int, stride: int = 1):
+    if method == "tip":
+        (distal, tip), fingers = fk.tip_inputs(case)
+        return (distal[::stride], tip[::stride], fingers)
+    (distal, tip), index = fk.lateral_inputs(case)
+    return (distal[::stride], tip[::stride], index)
+
+
+def run_fast(method: str, case: int) -> dict:
+    """Child process: the fast detector on the full grid."""
+    from handpinch.detect.lateral import detect_lateral
+    from handpinch.detect.tip import detect_tip
+
+    args = _inputs(method, case)
+    start = time.perf_counter()
+    result = detect_tip(*args) if method == "tip" else detect_lateral(*args)
+    elapsed = time.perf_counter() - start
+    out = {"time": elapsed, "peak": _peak_mb()}
+    if method == "tip":
+        out["thumb"] = {k: v for k, v in result.thumb.items()}
+        out["finger"] = {k: v for k, v in result.finger.items()}
+        full = detect_tip(*_full_range_tip(case))
+        out["unrestricted"] = {k: v.mean() * 100 for k, v in full.finger_detected.items()}
+        out["unrestricted_thumb"] = full.thumb_detected.mean() * 100
+    else:
+        out["thumb"], out["index"] = result.thumb, result.index
+    return out
+
+
+def _full_range_tip(case: int):
+    (distal, tip), fingers = fk.tip_inputs(case, restrict_mcp=False)
+    return distal, tip, fingers
+
+
+def run_twin(method: str, case: int, stride: int) -> dict:
+    """Child process: the plain loops (and the fast detector) on every ``stride``-th thumb."""
+    from reference.lateral import detect_lateral_reference
+    from reference.tip import detect_tip_reference
+
+    from handpinch.detect.lateral import detect_lateral
+    from handpinch.detect.tip import detect_tip
+
+    args = _inputs(method, case, stride)
+    start = time.perf_counter()
+    twin = detect_tip_reference(*args) if method == "tip" else detect_lateral_reference(*args)
+    elapsed = time.perf_counter() - start
+    fast = detect_tip(*args) if method == "tip" else detect_lateral(*args)
+    if method == "tip":
+        same = all(
+            np.array_equal(fast.thumb[k], twin.thumb[k])
+            and np.array_equal(fast.finger[k], twin.finger[k])
+            for k in twin.thumb
+        )
+    else:
+        same = np.array_equal(fast.thumb, twin.thumb) and np.array_equal(fast.index, twin.index)
+    return {"time": elapsed, "peak": _peak_mb(), "same": bool(same)}
+
+
+def _child(fn, *args):
+    ctx = mp.get_context("spawn")
+    with cf.ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+        return pool.submit(fn, *args).result()
+
+
+def _table(method: str, case: int, fast: dict, published: dict) -> list[str]:
+    fdof = fk.CASES[case][0]
+    if method == "tip":
+        paper = published["table15_tip_percent_res1_eps1e-5"][str(case)]
+        thumb = np.logical_or.reduce([m.any(axis=0) for m in fast["thumb"].values()])
+        ours = {"thumb": thumb.mean() * 100}
+        for name, m in fast["finger"].items():
+            ours[name] = m.any(axis=0).sum() / FULL_GRID[fdof] * 100
+        cells = [f"{k} {ours[k]:.2f} ({paper[k]:.2f})" for k in ours]
+        extra = (f"    full MCP range, own grid as denominator: thumb "
+                 f"{fast['unrestricted_thumb']:.2f}, "
+                 + ", ".join(f"{k} {v:.2f}" for k, v in fast["unrestricted"].items()))
+        return ["  Table 15 case %d, ours (paper): " % case + ", ".join(cells), extra]
+    paper = published["table14_lateral_percent_res1_eps1e-5"][str(case)]
+    thumb, index = fast["thumb"], fast["index"]
+    lines = [
+        f"  Table 14 case {case}, ours (paper): thumb {thumb.any(axis=(0, 1)).mean() * 100:.2f} "
+        f"({paper['thumb']:.2f}), index {index.any(axis=(0, 1)).mean() * 100:.2f} "
+        f"({paper['index']:.2f})",
+        "    index, other readings: per segment "
+        + ", ".join(f"{index[:, k].any(axis=0).mean() * 100:.2f}" for k in range(index.shape[1]))
+        + f"; (config, segment) pairs {index.any(axis=0).mean() * 100:.2f}"
+        + f"; mean over spans {index.any(axis=1).mean() * 100:.2f}"
+        + f"; (span, segment, config) {index.mean() * 100:.2f}",
+        "    per span (Fig. 11) thumb "
+        + " ".join(f"{v:.1f}" for v in thumb.any(axis=1).mean(axis=1) * 100)
+        + " | index " + " ".join(f"{v:.1f}" for v in index.any(axis=1).mean(axis=1) * 100),
+    ]
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--method", choices=["lateral", "tip", "all"], default="all")
+    parser.add_argument("--no-twin", action="store_true", help="skip the plain loops")
+    parser.add_argument("--full-twin", action="store_true",
+                        help="run the plain lateral loops on every thumb configuration (slow)")
+    parser.add_argument("--cases", default="1,2,3,4")
+    opts = parser.parse_args(argv)
+    from handpinch.paper import published
+
+    tables = published()
+    methods = ["tip", "lateral"] if opts.method == "all" else [opts.method]
+    cases = [int(c) for c in opts.cases.split(",")]
+    ok = True
+    for method in methods:
+        total = 0.0
+        for case in cases:
+            fast = _child(run_fast, method, case)
+            total += fast["time"]
+            line = f"detect: {method} case{case} res1: {fast['time']:.2f} s, peak {fast['peak']:.0f} MB"
+            note = ""
+            if not opts.no_twin:
+                stride = 1 if method == "tip" or opts.full_twin else LATERAL_STRIDE[case]
+                twin = _child(run_twin, method, case, stride)
+                estimate = twin["time"] * stride
+                line += f", {estimate / fast['time']:.1f} x faster than brute force"
+                note = (f"  brute force {estimate:.1f} s"
+                        + (f" (timed {twin['time']:.1f} s on every {stride}th thumb configuration, "
+                           f"scaled by {stride})" if stride > 1 else "")
+                        + f"; masks {'identical' if twin['same'] else 'DIFFERENT'}"
+                        + (" on that subset" if stride > 1 else ""))
+                ok &= twin["same"]
+            print(line, flush=True)
+            if note:
+                print(note)
+            for text in _table(method, case, fast, tables):
+                print(text, flush=True)
+        print(f"detect: {method} all cases res1: {total:.2f} s", flush=True)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
