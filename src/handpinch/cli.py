@@ -67,6 +67,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--results", metavar="FILE", help="results.npz written by 'handpinch evaluate --out'")
     p.add_argument("--static", metavar="FILE.html", help="write a self-contained HTML scene and exit")
     p.add_argument("--port", type=int, default=0, help="port of the local viewer server (default: any free)")
+    p.add_argument("--max-points", type=int, default=20000, metavar="N",
+                   help="largest number of points drawn per cloud (default 20000; clouds are subsampled)")
     return top
 
 
