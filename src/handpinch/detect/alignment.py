@@ -150,7 +150,7 @@ def _bucket(v: np.ndarray, cell: float) -> _Cells:
     order = np.argsort(key)
     order = order[np.count_nonzero(~finite):]  # -1 keys sort first
     sorted_key = key[order]
-    runs = np.flatnonzero(np.concatenate(([True], sorted_key[1:] != sorted_key[:-1])))
+    runs = np.flatnonzero(np.concatenate((sorted_key[:1] == sorted_key[:1], sorted_key[1:] != sorted_key[:-1])))
     run_sizes = np.diff(np.append(runs, order.size))
     v_sorted = v[order]
     long = np.flatnonzero(run_sizes > _CAP)
