@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import importlib.metadata
+import io
+import pickle
 import time
 import zlib
 from pathlib import Path
@@ -264,3 +266,18 @@ def test_memory_limit_from_environment(monkeypatch: pytest.MonkeyPatch) -> None:
         sample_digit(hand, "index")
     monkeypatch.setenv("HANDPINCH_MEMORY_LIMIT", "1e9")
     assert sample_digit(hand, "index").size == 594
+
+
+def test_large_outputs_are_ordinary_arrays() -> None:
+    from handpinch import kinematics
+
+    n = kinematics._OWN_MAPPING_BYTES // 24 + 1  # large enough for its own mapping
+    a = kinematics._empty_points(n)
+    assert a.shape == (n, 3) and a.dtype == np.float64
+    assert a.flags.c_contiguous and a.flags.writeable and a.flags.aligned
+    a[...] = 1.5
+    buffer = io.BytesIO()
+    np.save(buffer, a[:10])
+    buffer.seek(0)
+    np.testing.assert_array_equal(np.load(buffer), np.full((10, 3), 1.5))
+    assert pickle.loads(pickle.dumps(a[-2:])).sum() == 9.0

@@ -10,6 +10,7 @@ compare against ``pin.framesForwardKinematics`` one configuration at a time.
 
 from __future__ import annotations
 
+import mmap
 import os
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -25,6 +26,8 @@ from .hand import Digit, Hand
 BYTES_PER_POINT = 3 * 8
 #: Default output per block of ``iter_blocks``, all frames together.
 BLOCK_BYTES = 8 * 2**20
+# Outputs at least this large get their own small-page mapping (see ``_empty_points``).
+_OWN_MAPPING_BYTES = 64 * 2**20
 
 
 @dataclass(frozen=True)
@@ -148,7 +151,7 @@ def sample_digit(
     what = f"{d.name} positions of {len(names)} frames over {grid.size:,} configurations"
     check_memory(estimate_bytes(grid, len(names)), what, memory_limit)
     plan = Plan.build(hand, d, grid, names)
-    out = {name: np.empty((grid.size, 3)) for name in names}
+    out = {name: _empty_points(grid.size) for name in names}
     for start, stop, sel in plan.units():
         plan.fill(sel, [out[name][start:stop] for name in names])
     return DigitSamples(d.name, grid, out, d.distal, d.tip, d.points)
@@ -241,6 +244,22 @@ def configuration(
         else:
             q[joint.idx_q] = value
     return q
+
+
+def _empty_points(n: int) -> np.ndarray:
+    """An uninitialised (n, 3) float64 array, on small pages when it is large.
+
+    numpy asks the kernel for transparent huge pages for large arrays. On virtual machines that
+    hand free memory back to the host in huge-page blocks, first touching such pages was
+    measured to take 1-3 s for 0.8 GB, against a steady 0.3 s on small pages; the cost with
+    small pages elsewhere is a few tenths of a second per GB at most.
+    """
+    nbytes = n * BYTES_PER_POINT
+    if nbytes < _OWN_MAPPING_BYTES or not hasattr(mmap, "MADV_NOHUGEPAGE"):
+        return np.empty((n, 3))
+    buf = mmap.mmap(-1, nbytes)  # anonymous, unmapped when the array is freed
+    buf.madvise(mmap.MADV_NOHUGEPAGE)
+    return np.frombuffer(buf, dtype=np.float64).reshape(n, 3)
 
 
 def _frame_list(d: Digit, frames: Sequence[str] | None) -> list[str]:
