@@ -281,3 +281,15 @@ def test_large_outputs_are_ordinary_arrays() -> None:
     buffer.seek(0)
     np.testing.assert_array_equal(np.load(buffer), np.full((10, 3), 1.5))
     assert pickle.loads(pickle.dumps(a[-2:])).sum() == 9.0
+
+
+def test_no_frames_gives_no_positions() -> None:
+    hand = load_hand("case1")
+    assert sample_digit(hand, "index", frames=[]).positions == {}
+    assert [
+        b
+        for _, _, b in iter_blocks(
+            hand, "index", JointGrid.for_digit(hand.digit("index")), frames=[]
+        )
+    ] == [{}]
+    assert frame_positions(hand, "index", np.zeros((4, 3)), frames=[]) == {}

@@ -165,14 +165,13 @@ class Plan:
     base: np.ndarray  # (3, 4) hand-frame placement of the joint the chain hangs from
     shape: tuple[int, ...]
     steps: tuple[_Step, ...]
-    n_out: int
 
     @classmethod
     def build(cls, hand: Hand, d: Digit, grid: JointGrid, names: Sequence[str]) -> Plan:
         base, links = chain(hand, d, grid.joints)
         attached = [attach(hand, links, name) for name in names]
         steps = []
-        for k, link in enumerate(links[: max(kk for kk, _ in attached) + 1]):
+        for k, link in enumerate(links[: max((kk for kk, _ in attached), default=-1) + 1]):
             if link.grid_axis is None:
                 q = np.array([link.offset])
             else:
@@ -189,7 +188,7 @@ class Plan:
                     same = bool(np.all(h == h[:1]))
                     points.append((i, h[:1] if same else h, None if same else axis))
             steps.append(_Step(axis, local, tuple(points)))
-        return cls(base, grid.shape, tuple(steps), len(names))
+        return cls(base, grid.shape, tuple(steps))
 
     def units(self) -> Iterator[tuple[int, int, tuple[slice, ...]]]:
         """Sub-grids (flat start, flat stop, a slice per axis) of up to ``UNIT`` configurations.

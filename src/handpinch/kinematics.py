@@ -184,7 +184,7 @@ def iter_blocks(
     d = hand.digit(digit) if isinstance(digit, str) else digit
     names = _frame_list(d, frames)
     plan = Plan.build(hand, d, grid, names)
-    target = max(1, block_bytes // (BYTES_PER_POINT * len(names)))
+    target = max(1, block_bytes // (BYTES_PER_POINT * max(1, len(names))))
     units = plan.units()
     pending = next(units, None)
     while pending is not None:
@@ -216,7 +216,7 @@ def frame_positions(
     n = a.shape[0]
     state = np.broadcast_to(base, (n, 3, 4))
     out: list[np.ndarray] = [np.empty(0)] * len(names)
-    for k, link in enumerate(links[: max(kk for kk, _ in attached) + 1]):
+    for k, link in enumerate(links[: max((kk for kk, _ in attached), default=-1) + 1]):
         x = a[:, link.grid_axis] if link.grid_axis is not None else np.zeros(n)
         q = link.scaling * x + link.offset
         local = placements(link, q)
