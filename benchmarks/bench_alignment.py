@@ -84,7 +84,9 @@ def run(case: int, res: int, eps: float, twin: bool) -> bool:
         "no_thumb": (fingers["index"], rest, "index", "table13_no_thumb_detected_res3_eps1e-5"),
     }
     for label, (ref, partners, reference, table) in jobs.items():
-        res_fast, wall, cpu, peak = measure(lambda: detect_alignment(*ref, partners, eps=eps, reference=reference))
+        res_fast, wall, cpu, peak = measure(
+            lambda ref=ref, partners=partners, reference=reference: detect_alignment(*ref, partners, eps=eps, reference=reference)
+        )
         line = f"detect: {label} case{case} res{res}: {wall:.2f} s, peak {peak / 2**20:.0f} MB (cpu {cpu:.1f} s)"
         if twin:
             from reference.alignment import detect_alignment_reference

@@ -74,6 +74,17 @@ def test_zero_length_segment_is_never_detected():
     assert res.partner_masks["index"].tolist() == [True, False]
 
 
+def test_subnormal_segment_norms_still_match_brute_force():
+    # |tip - distal|^2 is subnormal: the "unit" direction is far from unit length, which the
+    # index must allow for.
+    ref = stack(*(seg([0, 0, 0], [3e-161 * k, 4e-161 * k, 1e-162]) for k in (1, 2, 5)))
+    d = np.array([0.6, 0.8, 0.0])
+    partner = stack(seg([0, 0, 0], d), seg([0, 0, 0], -d), seg([0, 0, 0], [0.8, 0.6, 0.0]))
+    for eps in (1e-5, 0.05, 0.3):
+        fast = detect_alignment(*ref, {"f": partner}, eps=eps, overlap="closed")
+        assert_same(fast, detect_alignment_reference(*ref, {"f": partner}, eps=eps, overlap="closed"))
+
+
 def test_masks_are_per_partner_and_the_reference_mask_is_their_union():
     ref = stack(seg([0, 0, 0], Z), seg([0, 0, 0], [1, 0, 0]))
     res = detect_alignment(*ref, {"index": seg([0, 1, 0.5], Z), "middle": seg([0.5, 1, 0], [1, 0, 0])},

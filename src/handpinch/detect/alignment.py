@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .geometry import dot3, norm3, unit_directions
+from .geometry import dot3, unit_directions
 
 #: Overlap rules: ``open`` is Algorithm 1's ``L > 0``, ``closed`` the text's ``L >= 0``.
 OVERLAPS = ("open", "closed")
@@ -102,14 +102,15 @@ def check_options(eps: float, overlap: str) -> float:
     return eps
 
 
-def _chord_radius(eps: float) -> float:
+def _chord_radius(eps: float, dev: float = 0.0) -> float:
     """Chord within which every pair passing ``|1 - v_t . v_f| < eps`` must lie.
 
-    ``unit_directions`` returns vectors whose squared norms and dot products are off by a few
-    ulps; ``3e-14`` absorbs that, and the relative and absolute pads cover the k-d tree's own
-    rounding, so the index is a conservative prefilter and the exact test decides.
+    ``|v_t - v_f|^2 = |v_t|^2 + |v_f|^2 - 2 v_t . v_f < 2 eps + dev``, where ``dev`` bounds how
+    far ``|v_t|^2 + |v_f|^2`` is from 2 (a few ulps, unless a segment is so short that its norm
+    is subnormal). ``3e-14`` covers the rounding of the dot product, and the pads the k-d tree's
+    own, so the index is a conservative prefilter and the exact test decides.
     """
-    return math.sqrt(2.0 * eps + 3e-14) * (1.0 + 1e-9) + 1e-12
+    return math.sqrt(2.0 * eps + dev * (1.0 + 1e-12) + 3e-14) * (1.0 + 1e-9) + 1e-12
 
 
 def _cell_size(radius: float) -> float:
@@ -137,10 +138,12 @@ class _Cells:
     starts: np.ndarray  # first position of each cell in ``order``
     sizes: np.ndarray  # members per cell
     reps: np.ndarray  # (cells, 3) one member's direction per cell
+    dev: float  # max | |v|^2 - 1 | over the members
 
 
 def _bucket(v: np.ndarray, cell: float) -> _Cells:
     finite = np.isfinite(v[:, 0] + v[:, 1] + v[:, 2])
+    dev = float(np.abs(dot3(v, v) - 1.0)[finite].max(initial=0.0))
     # |v| <= 1 and cell >= 2**-19, so q is in [2**19, 3 * 2**19] for finite v: no clipping.
     q = v * (1.0 / cell) + float(1 << 20)
     q[~finite] = 0.0
@@ -166,7 +169,7 @@ def _bucket(v: np.ndarray, cell: float) -> _Cells:
         starts = runs[run_of] + k * _CAP
         sizes = np.minimum(_CAP, run_sizes[run_of] - k * _CAP)
         reps = v_sorted[runs[run_of]]
-    return _Cells(order, v_sorted, starts, sizes, reps)
+    return _Cells(order, v_sorted, starts, sizes, reps, dev)
 
 
 def _size_class(n: np.ndarray) -> np.ndarray:
@@ -190,6 +193,7 @@ class _Partners:
     starts: np.ndarray  # first sorted position of each cell
     counts: np.ndarray  # members per cell
     owner: np.ndarray  # partner index of each cell
+    dev: float  # max | |v|^2 - 1 | over all partners
     tree: cKDTree | None
 
 
@@ -208,16 +212,17 @@ def _stack_partners(partners: Mapping[str, tuple[np.ndarray, np.ndarray]], cell:
         rows.append(jf.shape[0])
     rows = np.array(rows, dtype=np.int64)
     kept = np.array([b.order.size for b in buckets], dtype=np.int64)
-    order = np.concatenate([b.order + o for b, o in zip(buckets, np.cumsum(rows) - rows)])
+    order = np.concatenate([b.order + o for b, o in zip(buckets, np.cumsum(rows) - rows, strict=True)])
     table = np.hstack([*columns, np.full((9, 1), np.nan)])
     return _Partners(
         names=names,
         sizes=[int(r) for r in rows],
         order=order,
         table=table,
-        starts=np.concatenate([b.starts + o for b, o in zip(buckets, np.cumsum(kept) - kept)]),
+        starts=np.concatenate([b.starts + o for b, o in zip(buckets, np.cumsum(kept) - kept, strict=True)]),
         counts=np.concatenate([b.sizes for b in buckets]),
         owner=np.concatenate([np.full(b.starts.size, p, dtype=np.int64) for p, b in enumerate(buckets)]),
+        dev=max(b.dev for b in buckets),
         tree=cKDTree(np.vstack([b.reps for b in buckets])) if order.size else None,
     )
 
@@ -244,7 +249,7 @@ def _test(vt_s, lo_s, hi_s, table, ia, ib, eps: float, closed: bool) -> np.ndarr
     return parallel & ((overlap >= 0) if closed else (overlap > 0))
 
 
-def _block(distal, tip, ref_hit, P: _Partners, part_hit, cell, radius, eps, closed, max_pairs):
+def _block(distal, tip, ref_hit, P: _Partners, part_hit, cell, eps, closed, max_pairs):
     """Evaluate one block of reference configurations against every partner, in place.
 
     ``ref_hit`` (partners, B) and ``part_hit`` (kept + 1,) in the partners' cell order are
@@ -268,7 +273,7 @@ def _block(distal, tip, ref_hit, P: _Partners, part_hit, cell, radius, eps, clos
     hit_s[:, -1] = True  # padding counts as settled
     flat_hit = hit_s.reshape(-1)
     # Members lie within ``_spread`` of their representative, so this chord misses no pair.
-    reach = (radius + 2.0 * _spread(cell)) * (1.0 + 1e-9)
+    reach = (_chord_radius(eps, rc.dev + P.dev) + 2.0 * _spread(cell)) * (1.0 + 1e-9)
     found = cKDTree(rc.reps).sparse_distance_matrix(P.tree, reach, output_type="ndarray")
     gi, gj = found["i"].astype(np.int64), found["j"].astype(np.int64)
     ca, cb = _size_class(rc.sizes[gi]), _size_class(P.counts[gj])
@@ -351,8 +356,7 @@ def detect_alignment(
     """
     ref_distal, ref_tip = check_points(ref_distal, ref_tip, reference)
     eps = check_options(eps, overlap)
-    radius = _chord_radius(eps)
-    cell = _cell_size(radius)
+    cell = _cell_size(_chord_radius(eps))
     P = _stack_partners(partners, cell)
     part_hit = np.zeros(P.table.shape[1], dtype=bool)
     part_hit[-1] = True  # the padding row
@@ -368,7 +372,7 @@ def detect_alignment(
     def run(start: int, stop: int) -> int:
         if P.tree is not None:
             _block(ref_distal[start:stop], ref_tip[start:stop], ref_hit[:, start:stop], P, part_hit,
-                   cell, radius, eps, closed, max_pairs)
+                   cell, eps, closed, max_pairs)
         return stop
 
     # Blocks touch disjoint columns of ``ref_hit``; ``part_hit`` only ever turns True, so a
@@ -391,7 +395,7 @@ def detect_alignment(
         eps=eps,
         overlap=overlap,
         reference_masks={name: ref_hit[p].copy() for p, name in enumerate(P.names)},
-        partner_masks={name: stacked[e - m:e] for name, m, e in zip(P.names, P.sizes, ends)},
+        partner_masks={name: stacked[e - m:e] for name, m, e in zip(P.names, P.sizes, ends, strict=True)},
     )
 
 
@@ -428,22 +432,23 @@ def aligned_pairs(
     eps = check_options(eps, overlap)
     if limit < 0:
         raise ValueError(f"limit must be >= 0, got {limit}")
-    radius = _chord_radius(eps)
-    cell = _cell_size(radius)
+    cell = _cell_size(_chord_radius(eps))
     P = _stack_partners({"partner": (partner_distal, partner_tip)}, cell)
     out = np.zeros((0, 2), dtype=np.int64)
     if P.tree is None or limit == 0:
         return out
-    reach = (radius + _spread(cell)) * (1.0 + 1e-9)
     pad_b = P.table.shape[1] - 1
     block = 1 << 16
     for start in range(0, ref_distal.shape[0], block):
         distal, tip = ref_distal[start:start + block], ref_tip[start:start + block]
         vt = unit_directions(distal, tip)
         a1, a2 = dot3(vt, distal), dot3(vt, tip)
-        keep = np.flatnonzero(np.isfinite(vt[:, 0] + vt[:, 1] + vt[:, 2]))
+        finite = np.isfinite(vt[:, 0] + vt[:, 1] + vt[:, 2])
+        keep = np.flatnonzero(finite)
         if keep.size == 0:
             continue
+        dev = float(np.abs(dot3(vt, vt) - 1.0)[finite].max())
+        reach = (_chord_radius(eps, dev + P.dev) + _spread(cell)) * (1.0 + 1e-9)
         found = cKDTree(vt[keep]).sparse_distance_matrix(P.tree, reach, output_type="ndarray")
         ia = keep[found["i"].astype(np.int64)][:, None]
         gj = found["j"].astype(np.int64)
