@@ -201,19 +201,21 @@ def _stack_partners(partners: Mapping[str, tuple[np.ndarray, np.ndarray]], cell:
     names = list(partners)
     if not names:
         raise ValueError("partners is empty: give at least one partner digit")
-    columns, buckets, rows = [], [], []
+    buckets, points = [], []
     for name in names:
         jf, ef = check_points(*partners[name], name)
-        vf = unit_directions(jf, ef)
-        c = _bucket(vf, cell)
-        # Component-major, so that each coordinate of a gathered block is contiguous.
-        columns.append(np.vstack([c.v_sorted.T, jf[c.order].T, ef[c.order].T]))
-        buckets.append(c)
-        rows.append(jf.shape[0])
-    rows = np.array(rows, dtype=np.int64)
+        buckets.append(_bucket(unit_directions(jf, ef), cell))
+        points.append((jf, ef))
+    rows = np.array([jf.shape[0] for jf, _ in points], dtype=np.int64)
     kept = np.array([b.order.size for b in buckets], dtype=np.int64)
     order = np.concatenate([b.order + o for b, o in zip(buckets, np.cumsum(rows) - rows, strict=True)])
-    table = np.hstack([*columns, np.full((9, 1), np.nan)])
+    # Component-major, so that each coordinate of a gathered block is contiguous; the last
+    # column is NaN padding.
+    table = np.full((9, int(kept.sum()) + 1), np.nan)
+    for b, (jf, ef), o in zip(buckets, points, np.cumsum(kept) - kept, strict=True):
+        for c, src in enumerate((b.v_sorted, jf, ef)):
+            sel = src if src is b.v_sorted else src[b.order]
+            table[3 * c:3 * c + 3, o:o + b.order.size] = sel.T
     return _Partners(
         names=names,
         sizes=[int(r) for r in rows],
