@@ -148,3 +148,24 @@ def test_progress_counts_thumb_configurations():
     calls: list[int] = []
     detect_tip(*thumb, {"index": finger}, progress=calls.append)
     assert calls == sorted(calls) and calls[-1] == n and len(calls) >= 2
+
+
+def test_span_screen_keeps_every_pair_near_a_span_and_splits_large_blocks():
+    from handpinch.detect.tip import _SpanScreen
+
+    rng = np.random.default_rng(7)
+    p = rng.uniform(-0.6, 0.6, (700, 3))
+    q = rng.uniform(-0.6, 0.6, (500, 3))
+    # Plant partners at (almost) exact spans, just inside the tolerance.
+    direction = rng.normal(size=(100, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    q[:100] = p[:100] + direction * (rng.integers(0, 13, 100)[:, None] * 0.1 + 0.99e-5)
+    values = spans(1.2, 0.1)
+    screen = _SpanScreen(values, 1e-5, 2.0)
+    rows, cols = screen.pairs(screen.lift_p(p), screen.lift_q(q))  # 350,000 pairs: split
+    kept = set(zip(rows.tolist(), cols.tolist()))
+    d = np.sqrt(((p[:, None, :] - q[None, :, :]) ** 2).sum(axis=2))
+    near = np.abs(d[..., None] - values).min(axis=2) < 1e-5
+    assert near.sum() >= 100
+    assert set(zip(*np.nonzero(near))) <= kept
+    assert len(kept) < 0.01 * d.size  # and it is a screen, not a pass-through

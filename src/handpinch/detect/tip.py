@@ -28,6 +28,7 @@ __all__ = ["TipResult", "detect_tip", "tip_pairs"]
 
 _UNIT = 2.0**-53
 _TARGET = 1 << 17  # screened pairs per block: keeps the work arrays in cache
+_CAP = 1 << 18  # pairs screened at once (2 MB per work array)
 _BLAS_SINGLE = 1 << 18  # m * n * k below which OpenBLAS stays on the calling thread
 _CHUNK = 8192  # thumb configurations per progress step
 
@@ -104,6 +105,15 @@ class _SpanScreen:
 
     def pairs(self, lp: np.ndarray, lq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Row and column indices of the pairs that may be a span apart."""
+        n, m = lp.shape[0], lq.shape[1]
+        rows = max(1, _CAP // max(m, 1))  # bounds memory and keeps the work arrays in cache
+        if n <= rows:
+            return self._pairs(lp, lq)
+        parts = [self._pairs(lp[i : i + rows], lq) for i in range(0, n, rows)]
+        return (np.concatenate([p + i for (p, _), i in zip(parts, range(0, n, rows))]),
+                np.concatenate([q for _, q in parts]))
+
+    def _pairs(self, lp: np.ndarray, lq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n, m = lp.shape[0], lq.shape[1]
         if n * m == 0:
             empty = np.zeros(0, dtype=np.intp)
