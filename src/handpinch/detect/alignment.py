@@ -33,10 +33,9 @@ from .geometry import dot3, unit_directions
 #: Overlap rules: ``open`` is Algorithm 1's ``L > 0``, ``closed`` the text's ``L >= 0``.
 OVERLAPS = ("open", "closed")
 
-# Bytes of working memory per candidate pair and per streamed reference configuration.
-_PAIR_BYTES = 1024
+_PAIR_BYTES = 1024  # working memory per candidate pair in a dense block
+_REF_BYTES = 160  # working memory per streamed reference configuration
 _CAP = 32  # members per direction cell at most
-_REF_BYTES = 160
 
 
 @dataclass(frozen=True)
@@ -68,11 +67,7 @@ class AlignmentResult:
     @property
     def reference_mask(self) -> np.ndarray:
         """Reference configurations aligned with any partner (the thumb count of Table 12)."""
-        masks = list(self.reference_masks.values())
-        out = np.zeros_like(masks[0]) if masks else np.zeros(0, dtype=bool)
-        for m in masks:
-            out |= m
-        return out
+        return np.logical_or.reduce(list(self.reference_masks.values()))
 
     def counts(self) -> dict[str, int]:
         """Detected configurations per digit, reference first (one row of Table 12 or 13)."""
@@ -415,12 +410,10 @@ def aligned_pairs(
 
     Parameters
     ----------
-    ref_distal, ref_tip : ndarray, shape (N, 3)
-        Reference digit positions, as in :func:`detect_alignment`.
+    ref_distal, ref_tip, eps, overlap
+        As in :func:`detect_alignment`.
     partner_distal, partner_tip : ndarray, shape (M, 3)
         One partner's positions.
-    eps, overlap
-        As in :func:`detect_alignment`.
     limit : int
         Most pairs returned.
 
