@@ -73,11 +73,10 @@ def _full_range_tip(case: int):
 
 def run_twin(method: str, case: int, stride: int) -> dict:
     """Child process: the plain loops (and the fast detector) on every ``stride``-th thumb."""
-    from reference.lateral import detect_lateral_reference
-    from reference.tip import detect_tip_reference
-
     from handpinch.detect.lateral import detect_lateral
     from handpinch.detect.tip import detect_tip
+    from reference.lateral import detect_lateral_reference
+    from reference.tip import detect_tip_reference
 
     args = _inputs(method, case, stride)
     start = time.perf_counter()
@@ -113,7 +112,7 @@ def _table(method: str, case: int, fast: dict, published: dict) -> list[str]:
         extra = (f"    full MCP range, own grid as denominator: thumb "
                  f"{fast['unrestricted_thumb']:.2f}, "
                  + ", ".join(f"{k} {v:.2f}" for k, v in fast["unrestricted"].items()))
-        return ["  Table 15 case %d, ours (paper): " % case + ", ".join(cells), extra]
+        return [f"  Table 15 case {case}, ours (paper): " + ", ".join(cells), extra]
     paper = published["table14_lateral_percent_res1_eps1e-5"][str(case)]
     thumb, index = fast["thumb"], fast["index"]
     lines = [

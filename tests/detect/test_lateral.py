@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from reference.lateral import detect_lateral_reference
 
 from handpinch.detect.geometry import spans
 from handpinch.detect.lateral import LateralResult, detect_lateral, lateral_pairs
+from reference.lateral import detect_lateral_reference
 
 # One straight index phalanx along x: knuckle (0, 0, 0.5), PIP (0.2, 0, 0.5), tip (0.2, 0, 0.7).
 INDEX = np.array([[[0.0, 0.0, 0.5], [0.2, 0.0, 0.5], [0.2, 0.0, 0.7]]])

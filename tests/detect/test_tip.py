@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from reference.tip import detect_tip_reference
 
 from handpinch.detect.geometry import spans
 from handpinch.detect.tip import TipResult, detect_tip, tip_pairs
+from reference.tip import detect_tip_reference
 
 X = np.array([1.0, 0.0, 0.0])
 Y = np.array([0.0, 1.0, 0.0])
@@ -163,9 +163,9 @@ def test_span_screen_keeps_every_pair_near_a_span_and_splits_large_blocks():
     values = spans(1.2, 0.1)
     screen = _SpanScreen(values, 1e-5, 2.0)
     rows, cols = screen.pairs(screen.lift_p(p), screen.lift_q(q))  # 350,000 pairs: split
-    kept = set(zip(rows.tolist(), cols.tolist()))
+    kept = set(zip(rows.tolist(), cols.tolist(), strict=True))
     d = np.sqrt(((p[:, None, :] - q[None, :, :]) ** 2).sum(axis=2))
     near = np.abs(d[..., None] - values).min(axis=2) < 1e-5
     assert near.sum() >= 100
-    assert set(zip(*np.nonzero(near))) <= kept
+    assert set(zip(*np.nonzero(near), strict=True)) <= kept
     assert len(kept) < 0.01 * d.size  # and it is a screen, not a pass-through

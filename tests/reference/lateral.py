@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from handpinch.detect.geometry import norm3, sample_parameters, spans as make_spans
+from handpinch.detect.geometry import norm3, sample_parameters
+from handpinch.detect.geometry import spans as make_spans
 from handpinch.detect.lateral import LateralResult
 
 

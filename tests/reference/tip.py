@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from handpinch.detect.geometry import dot3, norm3, spans as make_spans, unit_directions
+from handpinch.detect.geometry import dot3, norm3, unit_directions
+from handpinch.detect.geometry import spans as make_spans
 from handpinch.detect.tip import TipResult
 
 

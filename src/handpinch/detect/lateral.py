@@ -30,7 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handpinch.detect.geometry import norm3, sample_parameters, spans as make_spans
+from handpinch.detect.geometry import norm3, sample_parameters
+from handpinch.detect.geometry import spans as make_spans
 from handpinch.detect.tip import _TARGET, _check_points, _check_spans, _max_norm, _SpanScreen
 
 __all__ = ["LateralResult", "detect_lateral", "lateral_pairs"]
@@ -233,7 +234,7 @@ def detect_lateral(
             thumb[:, k, start:stop] = hit_p[:, inverse].reshape(values.size, -1, n_s).any(axis=2)
         if progress is not None:
             progress(stop)
-    index = np.stack([m[:, g.inverse] for m, g in zip(index_u, segments)], axis=1)
+    index = np.stack([m[:, g.inverse] for m, g in zip(index_u, segments, strict=True)], axis=1)
     return LateralResult(spans=values, thumb=thumb, index=index.reshape(values.size, k_count, -1))
 
 
@@ -269,7 +270,7 @@ def lateral_pairs(
         p, lifted_p, keep, inverse, _ = _chunk_points(thumb_pts, start, stop, screen)
         owner = np.repeat(np.arange(start, stop), n_s)  # chunk point -> thumb configuration
         for pid, u, _ in _segment_hits(p, lifted_p, seg, screen, values, eps):
-            for point, segment_id in zip(keep[pid], u):
+            for point, segment_id in zip(keep[pid], u, strict=True):
                 thumbs = owner[inverse == point]
                 fingers = np.flatnonzero(seg.inverse == segment_id)
                 found.append(np.stack(np.meshgrid(thumbs, fingers, indexing="ij"), -1).reshape(-1, 2))

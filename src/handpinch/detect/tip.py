@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handpinch.detect.geometry import dot3, norm3, spans as make_spans, unit_directions
+from handpinch.detect.geometry import dot3, norm3, unit_directions
+from handpinch.detect.geometry import spans as make_spans
 
 __all__ = ["TipResult", "detect_tip", "tip_pairs"]
 
@@ -110,7 +111,7 @@ class _SpanScreen:
         if n <= rows:
             return self._pairs(lp, lq)
         parts = [self._pairs(lp[i : i + rows], lq) for i in range(0, n, rows)]
-        return (np.concatenate([p + i for (p, _), i in zip(parts, range(0, n, rows))]),
+        return (np.concatenate([p + i for (p, _), i in zip(parts, range(0, n, rows), strict=True)]),
                 np.concatenate([q for _, q in parts]))
 
     def _pairs(self, lp: np.ndarray, lq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
