@@ -51,7 +51,8 @@ def samples_for_range(lower: float, upper: float, resolution: str) -> int:
     for degrees, counts in PAPER_SAMPLES.items():
         if abs(width_deg - degrees) < 1e-6:
             return counts[level]
-    return max(2, round(width_deg / RESOLUTION_STEP_DEG[resolution]))
+    # Half up, not to even: 45 deg at Res 1 gives 5 samples like 55 deg gives 6.
+    return max(2, math.floor(width_deg / RESOLUTION_STEP_DEG[resolution] + 0.5))
 
 
 def samples_for_step(lower: float, upper: float, step_deg: float) -> int:
