@@ -20,7 +20,7 @@ Three facts keep this fast while the masks stay those of the plain loops
 * thumb points are sorted by x, so a block of them is a thin slab and the x-range condition
   leaves about a tenth of the segments as candidates;
 * a matrix product screens every remaining pair for a distance near a span (see
-  ``handpinch.detect.tip._SpanScreen``); the exact test runs on the few survivors only.
+  ``handpinch.detect._screen._SpanScreen``); the exact test runs on the few survivors only.
 """
 
 from __future__ import annotations
@@ -30,9 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handpinch.detect._screen import _TARGET, _check_points, _check_spans, _max_norm, _SpanScreen
 from handpinch.detect.geometry import norm3, sample_parameters
 from handpinch.detect.geometry import spans as make_spans
-from handpinch.detect.tip import _TARGET, _check_points, _check_spans, _max_norm, _SpanScreen
 
 __all__ = ["LateralResult", "detect_lateral", "lateral_pairs"]
 

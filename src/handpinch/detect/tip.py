@@ -9,10 +9,10 @@ A thumb configuration ``t`` and a finger configuration ``f`` form a tip pinch at
 * ``|d_f - d| < eps`` with ``d_f = |p_et - p_ef|``.
 
 Only about one pair in ten thousand has a distance within ``eps`` of a span, so the pairs are
-screened first: a matrix product gives every squared distance of a block (``_SpanScreen``), a
-bound on its rounding error keeps every pair that could pass, and the exact test above, written
-with the same expressions as ``tests/reference/tip.py``, decides on the few survivors. The masks
-are therefore identical to the plain loops, bit for bit.
+screened first: a matrix product gives every squared distance of a block (``_SpanScreen``, in
+``handpinch.detect._screen``), a bound on its rounding error keeps every pair that could pass,
+and the exact test above, written with the same expressions as ``tests/reference/tip.py``,
+decides on the few survivors. The masks are therefore identical to the plain loops, bit for bit.
 """
 
 from __future__ import annotations
@@ -22,15 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handpinch.detect._screen import _TARGET, _check_points, _check_spans, _max_norm, _SpanScreen
 from handpinch.detect.geometry import dot3, norm3, unit_directions
 from handpinch.detect.geometry import spans as make_spans
 
 __all__ = ["TipResult", "detect_tip", "tip_pairs"]
 
-_UNIT = 2.0**-53
-_TARGET = 1 << 17  # screened pairs per block: keeps the work arrays in cache
-_CAP = 1 << 18  # pairs screened at once (2 MB per work array)
-_BLAS_SINGLE = 1 << 18  # m * n * k below which OpenBLAS stays on the calling thread
 _CHUNK = 8192  # thumb configurations per progress step
 
 
@@ -62,109 +59,6 @@ class TipResult:
     def finger_detected(self) -> dict[str, np.ndarray]:
         """Per finger, its configurations detected at any span, shape (M,)."""
         return {name: m.any(axis=0) for name, m in self.finger.items()}
-
-
-class _SpanScreen:
-    """Conservative screen for ``| |p - q| - d | < eps`` over blocks of point pairs.
-
-    Squared distances come from one matrix product of lifted points,
-    ``[p/h, |p|^2/h^2 + b, 1] . [-2q/h, 1, |q|^2/h^2]``, which costs a fraction of a nanosecond
-    per pair. ``h`` is the span step, so a candidate is a scaled distance near an integer. The
-    product's rounding error is bounded by ``E = 64 u (R/h)^2`` (``R`` bounds ``|p| + |q|``); the
-    bias ``b = E`` keeps it non-negative and the tolerance absorbs ``sqrt(2E)`` plus the twin's
-    own rounding, so no pair that passes the exact test can be screened out.
-    """
-
-    def __init__(self, spans: np.ndarray, eps: float, radius: float) -> None:
-        values = np.unique(spans)
-        gaps = np.diff(values)
-        gaps = gaps[gaps > 0]
-        step = float(gaps.min()) if gaps.size else (float(values[0]) if values[0] > 0 else 1.0)
-        scaled = values / step
-        deviation = float(np.max(np.abs(scaled - np.rint(scaled)))) if values.size else 0.0
-        radius_s = max(float(radius), 1.0) / step
-        self._bias = 64.0 * _UNIT * radius_s**2
-        slack = np.sqrt(2.0 * self._bias) + 16.0 * _UNIT * (radius_s + scaled.max(initial=0) + 1)
-        self._tol = (eps / step * (1 + 8 * _UNIT) + slack) * 1.01 + 1e-12
-        self._grid = self._tol + deviation < 0.25
-        if self._grid:
-            self._tol += deviation
-        self._scaled = scaled
-        self._step = step
-        self._buffer = np.empty(0)
-        self._scratch = np.empty(0)
-
-    def lift_p(self, p: np.ndarray) -> np.ndarray:
-        """Rows ``[p/h, |p|^2/h^2 + b, 1]``, shape (n, 5)."""
-        ps = p / self._step
-        return np.column_stack([ps, dot3(ps, ps) + self._bias, np.ones(len(p))])
-
-    def lift_q(self, q: np.ndarray) -> np.ndarray:
-        """Columns ``[-2q/h, 1, |q|^2/h^2]``, shape (5, m)."""
-        qs = q / self._step
-        return np.column_stack([-2.0 * qs, np.ones(len(q)), dot3(qs, qs)]).T.copy()
-
-    def pairs(self, lp: np.ndarray, lq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Row and column indices of the pairs that may be a span apart."""
-        n, m = lp.shape[0], lq.shape[1]
-        rows = max(1, _CAP // max(m, 1))  # bounds memory and keeps the work arrays in cache
-        if n <= rows:
-            return self._pairs(lp, lq)
-        parts = [self._pairs(lp[i : i + rows], lq) for i in range(0, n, rows)]
-        return (np.concatenate([p + i for (p, _), i in zip(parts, range(0, n, rows), strict=True)]),
-                np.concatenate([q for _, q in parts]))
-
-    def _pairs(self, lp: np.ndarray, lq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        n, m = lp.shape[0], lq.shape[1]
-        if n * m == 0:
-            empty = np.zeros(0, dtype=np.intp)
-            return empty, empty
-        if self._buffer.size < n * m:
-            self._buffer = np.empty(n * m)
-            self._scratch = np.empty(n * m)
-        r = self._buffer[: n * m].reshape(n, m)
-        tmp = self._scratch[: n * m].reshape(n, m)
-        # Small products run on one BLAS thread; threaded ones spin and starve numpy's own
-        # loops on a busy machine (ten times slower on two cores), so split by rows.
-        rows = max(1, _BLAS_SINGLE // (5 * m))
-        for i in range(0, n, rows):
-            np.matmul(lp[i : i + rows], lq, out=r[i : i + rows])
-        np.sqrt(r, out=r)
-        if self._grid:
-            np.rint(r, out=tmp)
-            np.subtract(r, tmp, out=tmp)
-            np.abs(tmp, out=tmp)
-            keep = tmp <= self._tol
-        else:
-            keep = np.zeros((n, m), dtype=bool)
-            for value in self._scaled:
-                np.subtract(r, value, out=tmp)
-                np.abs(tmp, out=tmp)
-                keep |= tmp <= self._tol
-        flat = np.flatnonzero(keep)
-        return flat // m, flat % m
-
-
-def _check_points(name: str, a: np.ndarray) -> np.ndarray:
-    a = np.asarray(a, dtype=float)
-    if a.ndim != 2 or a.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (n, 3), got {a.shape}")
-    return a
-
-
-def _check_spans(spans: np.ndarray | None, default: np.ndarray, eps: float) -> np.ndarray:
-    values = default if spans is None else np.atleast_1d(np.asarray(spans, dtype=float))
-    if values.ndim != 1 or values.size == 0 or not np.all(np.isfinite(values)):
-        raise ValueError(f"spans must be a non-empty 1-D array of finite values, got {spans!r}")
-    if not (np.isfinite(eps) and eps > 0):
-        raise ValueError(f"eps must be a positive finite tolerance, got {eps}")
-    return values
-
-
-def _max_norm(a: np.ndarray) -> float:
-    n = norm3(a)
-    n = n[np.isfinite(n)]
-    return float(n.max()) if n.size else 0.0
 
 
 @dataclass(frozen=True)
