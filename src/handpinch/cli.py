@@ -9,7 +9,6 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
 from .errors import HandpinchError
 from .grid import RESOLUTIONS, JointGrid

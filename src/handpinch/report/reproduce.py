@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from .. import paper
-from ..evaluate import ProgressFactory, Settings, evaluate
+from ..evaluate import ProgressFactory, evaluate
 from ..grid import JointGrid
 from ..hand import Hand, load_hand
 from ..results import Evaluation
