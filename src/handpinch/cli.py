@@ -107,6 +107,7 @@ def info_dict(hand, grids: dict[str, JointGrid], resolution: str, step: float | 
             "source": str(hand.source) if hand.source else None,
             "hand_length": hand.hand_length,
             "world_from_hand": hand.world_from_hand.tolist(),
+            "handedness": hand.handedness,
         },
         "grid": {"resolution": None if step else resolution, "step_deg": step},
         "digits": {
@@ -120,6 +121,10 @@ def info_dict(hand, grids: dict[str, JointGrid], resolution: str, step: float | 
             for name, d in hand.digits.items()
         },
     }
+
+
+def _vec(v) -> str:
+    return "(" + ", ".join(f"{x:+.3f}" for x in v) + ")"
 
 
 def _cmd_build(args) -> int:
@@ -147,6 +152,9 @@ def _cmd_info(args) -> int:
     print(f"hand {hand.name}  (HL = {hand.hand_length:g} model units, grid {grid_name})")
     if hand.source:
         print(f"  source {hand.source}")
+    axes = hand.world_from_hand[:3, :3]
+    print(f"  hand frame in the model's world: x_o {_vec(axes[:, 0])}  y_o {_vec(axes[:, 1])}  "
+          f"z_o {_vec(axes[:, 2])}  origin {_vec(hand.world_from_hand[:3, 3])}  ({hand.handedness} hand)")
     for name, digit in info["digits"].items():
         print(f"  {name:<7} {digit['samples']:>12,} configurations   tip {digit['tip']}, distal {digit['distal']}")
         for j in digit["joints"]:
