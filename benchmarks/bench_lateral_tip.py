@@ -1,6 +1,11 @@
 """Time the lateral- and tip-pinch detectors on the paper's hands and set our tables beside its.
 
-Run: ``PYTHONPATH=src:tests:benchmarks python benchmarks/bench_lateral_tip.py [--method all]``.
+Run: ``python benchmarks/bench_lateral_tip.py [--method all]``.
+
+Inputs come from the product's kinematics (``handpinch.load_hand("caseN")`` and
+``handpinch.kinematics.sample_digit``, Res 1); tip pinch samples the fingers over
+``handpinch.paper.TIP_FINGER_RANGE`` and divides by the full finger grid sizes, the paper's
+inferred setting.
 
 Every measurement runs in a fresh process; "peak" is that process's peak resident set size
 (``getrusage(RUSAGE_SELF).ru_maxrss``), so it includes the interpreter (~60 MB with numpy) and
@@ -27,26 +32,74 @@ for extra in (HERE, HERE.parent / "src", HERE.parent / "tests"):
     if str(extra) not in sys.path:
         sys.path.insert(0, str(extra))
 
-import _paper_fk_lt as fk  # noqa: E402
+from handpinch.grid import JointGrid  # noqa: E402
+from handpinch.hand import load_hand  # noqa: E402
+from handpinch.kinematics import DigitSamples, sample_digit  # noqa: E402
+from handpinch.paper import FINGERS, TIP_FINGER_RANGE  # noqa: E402
 
-FULL_GRID = {3: 594, 4: 5346}  # finger grid sizes, the paper's tip-pinch denominators
 LATERAL_STRIDE = {1: 1, 2: 4, 3: 16, 4: 80}
+
+Points = tuple[np.ndarray, np.ndarray]
 
 
 def _peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def _sample(case: int, digit: str, frames: str, res: int = 1,
+            ranges: dict[str, tuple[float, float]] | None = None) -> DigitSamples:
+    """One digit of a paper case over its grid: ``frames`` is "ends" (distal, tip) or "points"."""
+    hand = load_hand(f"case{case}")
+    d = hand.digit(digit)
+    grid = JointGrid.for_digit(d, f"res{res}", ranges=ranges)
+    names = [d.distal, d.tip] if frames == "ends" else list(d.points)
+    return sample_digit(hand, digit, grid, frames=names)
+
+
+def tip_inputs(case: int, res: int = 1, restrict_mcp: bool = True) -> tuple[Points, dict[str, Points]]:
+    """``(thumb (distal, tip), {finger: (distal, tip)})`` for tip pinch in a paper case.
+
+    With ``restrict_mcp`` the finger MCP flexion runs over ``handpinch.paper.TIP_FINGER_RANGE``
+    (the inferred tip-pinch setting); the paper's denominators stay the full finger grid sizes
+    either way (``full_grid_sizes``).
+    """
+    thumb = _sample(case, "thumb", "ends", res)
+    fingers = {}
+    for name in FINGERS:
+        ranges = ({f"{name}_{joint}": rng for joint, rng in TIP_FINGER_RANGE.items()}
+                  if restrict_mcp else None)
+        s = _sample(case, name, "ends", res, ranges)
+        fingers[name] = (s.distal, s.tip)
+    return (thumb.distal, thumb.tip), fingers
+
+
+def lateral_inputs(case: int, res: int = 1) -> tuple[Points, np.ndarray]:
+    """``(thumb (distal, tip), index phalanx points (M, P, 3))`` for lateral pinch."""
+    thumb = _sample(case, "thumb", "ends", res)
+    return (thumb.distal, thumb.tip), _sample(case, "index", "points", res).phalanx_points()
+
+
+def full_grid_sizes(case: int, res: int = 1) -> dict[str, int]:
+    """Per finger, the size of its unrestricted grid: the paper's tip-pinch denominators."""
+    hand = load_hand(f"case{case}")
+    return {name: JointGrid.for_digit(hand.digit(name), f"res{res}").size for name in FINGERS}
+
+
 def _inputs(method: str, case: int, stride: int = 1):
     if method == "tip":
-        (distal, tip), fingers = fk.tip_inputs(case)
+        (distal, tip), fingers = tip_inputs(case)
         return (distal[::stride], tip[::stride], fingers)
-    (distal, tip), index = fk.lateral_inputs(case)
+    (distal, tip), index = lateral_inputs(case)
     return (distal[::stride], tip[::stride], index)
 
 
-def run_fast(method: str, case: int) -> dict:
-    """Child process: the fast detector on the full grid."""
+def run_fast(method: str, case: int, tables: bool = True) -> dict:
+    """Child process: the fast detector on the full grid.
+
+    Returns the detection's wall time and the process's peak RSS, taken right after it; with
+    ``tables`` also the masks (and, for tip pinch, the unrestricted-range percentages) that
+    ``_table`` prints.
+    """
     from handpinch.detect.lateral import detect_lateral
     from handpinch.detect.tip import detect_tip
 
@@ -55,20 +108,19 @@ def run_fast(method: str, case: int) -> dict:
     result = detect_tip(*args) if method == "tip" else detect_lateral(*args)
     elapsed = time.perf_counter() - start
     out = {"time": elapsed, "peak": _peak_mb()}
+    if not tables:
+        return out
     if method == "tip":
+        out["full_grid"] = full_grid_sizes(case)
         out["thumb"] = {k: v for k, v in result.thumb.items()}
         out["finger"] = {k: v for k, v in result.finger.items()}
-        full = detect_tip(*_full_range_tip(case))
+        (distal, tip), fingers = tip_inputs(case, restrict_mcp=False)
+        full = detect_tip(distal, tip, fingers)
         out["unrestricted"] = {k: v.mean() * 100 for k, v in full.finger_detected.items()}
         out["unrestricted_thumb"] = full.thumb_detected.mean() * 100
     else:
         out["thumb"], out["index"] = result.thumb, result.index
     return out
-
-
-def _full_range_tip(case: int):
-    (distal, tip), fingers = fk.tip_inputs(case, restrict_mcp=False)
-    return distal, tip, fingers
 
 
 def run_twin(method: str, case: int, stride: int) -> dict:
@@ -95,19 +147,19 @@ def run_twin(method: str, case: int, stride: int) -> dict:
 
 
 def _child(fn, *args):
+    """``fn(*args)`` in a fresh spawned process, so its peak RSS is that of this work alone."""
     ctx = mp.get_context("spawn")
     with cf.ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
         return pool.submit(fn, *args).result()
 
 
 def _table(method: str, case: int, fast: dict, published: dict) -> list[str]:
-    fdof = fk.CASES[case][0]
     if method == "tip":
         paper = published["table15_tip_percent_res1_eps1e-5"][str(case)]
         thumb = np.logical_or.reduce([m.any(axis=0) for m in fast["thumb"].values()])
         ours = {"thumb": thumb.mean() * 100}
         for name, m in fast["finger"].items():
-            ours[name] = m.any(axis=0).sum() / FULL_GRID[fdof] * 100
+            ours[name] = m.any(axis=0).sum() / fast["full_grid"][name] * 100
         cells = [f"{k} {ours[k]:.2f} ({paper[k]:.2f})" for k in ours]
         extra = (f"    full MCP range, own grid as denominator: thumb "
                  f"{fast['unrestricted_thumb']:.2f}, "
