@@ -5,7 +5,8 @@ Usage: ``python benchmarks/bench_alignment.py [--quick] [--res 1,3] [--cases 1,2
 
 Times are wall clock (CPU time of the process beside them). "peak" is the peak of numpy's
 allocations during the detection, traced with tracemalloc (the inputs, allocated before, are not
-counted); the process's maximum RSS is printed at the end.
+counted); the process's maximum RSS is printed at the end. Inputs come from the product's
+kinematics (``handpinch.load_hand("caseN")`` and ``handpinch.kinematics.sample_digit``).
 """
 
 from __future__ import annotations
@@ -15,49 +16,99 @@ import resource
 import sys
 import time
 import tracemalloc
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path[:0] = [str(HERE), str(HERE.parent / "src"), str(HERE.parent / "tests")]
+for extra in (HERE, HERE.parent / "src", HERE.parent / "tests"):
+    if str(extra) not in sys.path:
+        sys.path.insert(0, str(extra))
 
 from handpinch.detect.alignment import AlignmentResult, detect_alignment  # noqa: E402
-from handpinch.paper import published  # noqa: E402
+from handpinch.grid import JointGrid  # noqa: E402
+from handpinch.hand import load_hand  # noqa: E402
+from handpinch.kinematics import sample_digit  # noqa: E402
+from handpinch.paper import FINGERS, published  # noqa: E402
 
-FINGERS = ("index", "middle", "ring", "little")
-
-
-def digit_points(case: int, res: int) -> tuple[tuple[np.ndarray, np.ndarray], dict, str]:
-    """Thumb and finger (distal, tip) positions, from handpinch.kinematics or, failing that, DH."""
-    try:
-        import handpinch
-        from handpinch.kinematics import sample_digit
-
-        hand = handpinch.load_hand(f"case{case}")
-        s = {d: sample_digit(hand, d, resolution=f"res{res}") for d in ("thumb", *FINGERS)}
-        return (s["thumb"].distal, s["thumb"].tip), {f: (s[f].distal, s[f].tip) for f in FINGERS}, "pinocchio"
-    except ImportError:
-        from _paper_fk import case_points
-
-        thumb, fingers = case_points(case, res)
-        return thumb, fingers, "numpy DH"
+T = TypeVar("T")
+Points = tuple[np.ndarray, np.ndarray]
 
 
-def measure(fn):
-    """Run ``fn``; return its result, wall seconds, CPU seconds and traced peak bytes."""
-    tracemalloc.start()
-    tracemalloc.reset_peak()
-    base = tracemalloc.get_traced_memory()[0]
+def digit_points(case: int, res: int) -> tuple[Points, dict[str, Points]]:
+    """Thumb and finger (distal, tip) positions of a paper case, from the product's kinematics."""
+    hand = load_hand(f"case{case}")
+    out = {}
+    for name in ("thumb", *FINGERS):
+        d = hand.digit(name)
+        # Only the two frames alignment reads: the Res 3 Case 4 thumb is 16.2 M configurations.
+        s = sample_digit(hand, name, JointGrid.for_digit(d, f"res{res}"), frames=[d.distal, d.tip])
+        out[name] = (s.distal, s.tip)
+    return out["thumb"], {f: out[f] for f in FINGERS}
+
+
+def job(label: str, thumb: Points, fingers: dict[str, Points]) -> tuple[Points, dict[str, Points], str]:
+    """Reference digit, partners and reference name of ``alignment`` or ``no_thumb``."""
+    if label == "alignment":
+        return thumb, fingers, "thumb"
+    return fingers["index"], {f: fingers[f] for f in FINGERS[1:]}, "index"
+
+
+def measure(fn: Callable[[], T], trace: bool = True) -> tuple[T, float, float, int]:
+    """Run ``fn``; return its result, wall seconds, CPU seconds and traced peak bytes.
+
+    Without ``trace`` the peak is 0 and numpy's allocations are not traced, which costs nothing.
+    """
+    if trace:
+        tracemalloc.start()
+        tracemalloc.reset_peak()
+    base = tracemalloc.get_traced_memory()[0] if trace else 0
     wall, cpu = time.perf_counter(), time.process_time()
     out = fn()
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    peak = tracemalloc.get_traced_memory()[1] - base
-    tracemalloc.stop()
+    peak = tracemalloc.get_traced_memory()[1] - base if trace else 0
+    if trace:
+        tracemalloc.stop()
     return out, wall, cpu, peak
 
 
+def measure_one(label: str, thumb: Points, fingers: dict[str, Points], eps: float, twin: bool,
+                trace: bool = True) -> dict:
+    """One detection (and, with ``twin``, the brute-force loops beside it) in this process.
+
+    Returns
+    -------
+    dict
+        ``time``, ``cpu`` (s), ``traced`` (bytes, 0 without ``trace``), ``rss`` (the process's
+        peak RSS in MiB right after the detection, before any twin), ``counts``; with ``twin``
+        also ``twin_time`` (s) and ``same`` (masks equal).
+    """
+    ref, partners, reference = job(label, thumb, fingers)
+    fast, wall, cpu, peak = measure(
+        lambda: detect_alignment(*ref, partners, eps=eps, reference=reference), trace
+    )
+    out = {"time": wall, "cpu": cpu, "traced": peak, "counts": fast.counts(),
+           "rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    if twin:
+        from reference.alignment import detect_alignment_reference
+
+        t = time.perf_counter()
+        slow = detect_alignment_reference(*ref, partners, eps=eps, reference=reference)
+        out["twin_time"] = time.perf_counter() - t
+        out["same"] = same(fast, slow)
+    return out
+
+
+def run_one(label: str, case: int, res: int, eps: float = 1e-5, twin: bool = False) -> dict:
+    """Child process: sample a paper case, then ``measure_one`` without tracing."""
+    thumb, fingers = digit_points(case, res)
+    return measure_one(label, thumb, fingers, eps, twin, trace=False)
+
+
 def same(a: AlignmentResult, b: AlignmentResult) -> bool:
+    """Whether two results have the same masks, bit for bit."""
     return all(
         np.array_equal(a.reference_masks[k], b.reference_masks[k]) and np.array_equal(a.partner_masks[k], b.partner_masks[k])
         for k in b.reference_masks
@@ -65,6 +116,7 @@ def same(a: AlignmentResult, b: AlignmentResult) -> bool:
 
 
 def compare(ours: dict[str, int], paper: dict[str, int] | None) -> str:
+    """Our counts, with the paper's beside each that differs."""
     if paper is None:
         return "  ".join(f"{k} {v:,}" for k, v in ours.items())
     cells = [f"{k} {v:,}{'' if v == paper[k] else f' (paper {paper[k]:,})'}" for k, v in ours.items()]
@@ -73,36 +125,28 @@ def compare(ours: dict[str, int], paper: dict[str, int] | None) -> str:
 
 
 def run(case: int, res: int, eps: float, twin: bool) -> bool:
-    (thumb, fingers, source), t_fk = (lambda t: (digit_points(case, res), time.perf_counter() - t))(time.perf_counter())
+    t_fk = time.perf_counter()
+    thumb, fingers = digit_points(case, res)
+    t_fk = time.perf_counter() - t_fk
     print(f"sample: case{case} res{res}: thumb {thumb[0].shape[0]:,}, fingers {fingers['index'][0].shape[0]:,} "
-          f"configurations each, {t_fk:.1f} s ({source})", flush=True)
+          f"configurations each, {t_fk:.1f} s", flush=True)
     tables = published()
     ok = True
-    rest = {f: fingers[f] for f in FINGERS[1:]}
-    jobs = {
-        "alignment": (thumb, fingers, "thumb", "table12_alignment_detected_res3_eps1e-5"),
-        "no_thumb": (fingers["index"], rest, "index", "table13_no_thumb_detected_res3_eps1e-5"),
-    }
-    for label, (ref, partners, reference, table) in jobs.items():
-        res_fast, wall, cpu, peak = measure(
-            lambda ref=ref, partners=partners, reference=reference: detect_alignment(*ref, partners, eps=eps, reference=reference)
-        )
-        line = f"detect: {label} case{case} res{res}: {wall:.2f} s, peak {peak / 2**20:.0f} MB (cpu {cpu:.1f} s)"
+    table_of = {"alignment": "table12_alignment_detected_res3_eps1e-5",
+                "no_thumb": "table13_no_thumb_detected_res3_eps1e-5"}
+    for label, table in table_of.items():
+        m = measure_one(label, thumb, fingers, eps, twin)
+        line = (f"detect: {label} case{case} res{res}: {m['time']:.2f} s, peak {m['traced'] / 2**20:.0f} MB "
+                f"(cpu {m['cpu']:.1f} s)")
         if twin:
-            from reference.alignment import detect_alignment_reference
-
-            t = time.perf_counter()
-            res_slow = detect_alignment_reference(*ref, partners, eps=eps, reference=reference)
-            t = time.perf_counter() - t
-            equal = same(res_fast, res_slow)
-            ok &= equal
-            line += f", {t / wall:.0f} x faster than brute force ({t:.1f} s), masks {'equal' if equal else 'DIFFER'}"
+            ok &= m["same"]
+            line += (f", {m['twin_time'] / m['time']:.0f} x faster than brute force ({m['twin_time']:.1f} s), "
+                     f"masks {'equal' if m['same'] else 'DIFFER'}")
         print(line, flush=True)
         paper = tables[table][str(case)] if res == 3 and eps == 1e-5 else None
-        counts = res_fast.counts()
         if paper is not None:
-            ok &= counts == paper
-        print(f"  counts: {compare(counts, paper)}", flush=True)
+            ok &= m["counts"] == paper
+        print(f"  counts: {compare(m['counts'], paper)}", flush=True)
     return ok
 
 
