@@ -177,3 +177,34 @@ def test_root_cuts_the_hand_out_at_a_link():
     assert not hand.model.existJointName("WRJ1") and not hand.model.existJointName("WRJ2")
     assert len(hand.digits) == 5 and hand.spec.root == "palm"
     _check_frame(hand)
+
+
+def _evaluate_json(args: list[str], capsys) -> dict:
+    import json
+
+    assert main(["evaluate", *args, "--step", "30", "--quiet", "--json", "-"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+@needs_shared
+@pytest.mark.parametrize("name", sorted(SHARED))
+def test_cli_evaluate_every_pinch(name, capsys):
+    """Every pinch runs on every real hand (a coarse step keeps it fast; the paper's Res 1 also works)."""
+    rel = SHARED[name][0]
+    d = _evaluate_json([str(HANDS / rel), "--package-dir", str(HANDS / rel.split("/")[0])], capsys)
+    assert set(d["results"]) == {"alignment", "no_thumb", "lateral", "tip"}
+    fingers = [f for f in SHARED[name][2] if f != "thumb"]
+    assert set(d["results"]["tip"]) == {"thumb", *fingers}
+    for pinch in d["results"].values():
+        for cell in pinch.values():
+            assert 0 <= cell["detected"] <= cell["evaluated"]
+
+
+def test_cli_evaluate_example_robot_data_allegro(capsys):
+    found = _erd_allegro()
+    if found is None:
+        pytest.skip("example-robot-data is not installed")
+    urdf, share = found
+    d = _evaluate_json([str(urdf), "--package-dir", str(share)], capsys)
+    assert set(d["results"]["alignment"]) == {"thumb", "index", "middle", "ring"}
+    assert d["results"]["lateral"]["index"]["evaluated"] == d["hand"]["digits"]["index"]["samples"]
