@@ -37,11 +37,14 @@ T = TypeVar("T")
 Points = tuple[np.ndarray, np.ndarray]
 
 
-def digit_points(case: int, res: int) -> tuple[Points, dict[str, Points]]:
-    """Thumb and finger (distal, tip) positions of a paper case, from the product's kinematics."""
+def digit_points(case: int, res: int, thumb: bool = True) -> tuple[Points | None, dict[str, Points]]:
+    """Thumb and finger (distal, tip) positions of a paper case, from the product's kinematics.
+
+    ``thumb=False`` skips the thumb (no-thumb pinch never reads it), so peaks measure that pinch.
+    """
     hand = load_hand(f"case{case}")
-    out = {}
-    for name in ("thumb", *FINGERS):
+    out: dict[str, Points | None] = {"thumb": None}
+    for name in (("thumb",) if thumb else ()) + FINGERS:
         d = hand.digit(name)
         # Only the two frames alignment reads: the Res 3 Case 4 thumb is 16.2 M configurations.
         s = sample_digit(hand, name, JointGrid.for_digit(d, f"res{res}"), frames=[d.distal, d.tip])
@@ -103,7 +106,7 @@ def measure_one(label: str, thumb: Points, fingers: dict[str, Points], eps: floa
 
 def run_one(label: str, case: int, res: int, eps: float = 1e-5, twin: bool = False) -> dict:
     """Child process: sample a paper case, then ``measure_one`` without tracing."""
-    thumb, fingers = digit_points(case, res)
+    thumb, fingers = digit_points(case, res, thumb=(label == "alignment"))
     return measure_one(label, thumb, fingers, eps, twin, trace=False)
 
 
