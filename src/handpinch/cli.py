@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from collections.abc import Sequence
 
 from .errors import HandpinchError
@@ -192,6 +193,8 @@ COMMANDS = {
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``handpinch`` console script."""
     args = parser().parse_args(argv)
+    # Warnings about the user's model read as one line each, not as source excerpts.
+    warnings.formatwarning = lambda message, category, *rest, **kw: f"handpinch: warning: {message}\n"
     try:
         return COMMANDS[args.command](args)
     except HandpinchError as exc:

@@ -12,18 +12,9 @@ from collections.abc import Iterable
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..colours import DIGIT_COLOURS, digit_colour  # noqa: F401  (re-exported)
 from ..paper import DIGITS
 
-#: One colour per digit, shared by every figure (matplotlib's tab10 hues).
-DIGIT_COLOURS: dict[str, str] = {
-    "thumb": "#ff7f0e",  # orange
-    "index": "#1f77b4",  # blue
-    "middle": "#2ca02c",  # green
-    "ring": "#9467bd",  # purple
-    "little": "#8c564b",  # brown
-}
-# Digits of a user's hand that are not named like the paper's get these, in order of appearance.
-_EXTRA_COLOURS = ("#e377c2", "#17becf", "#bcbd22", "#d62728")
 #: Colour of "evaluated but not detected" points and of the finger-mean line.
 NEUTRAL = "#b0b0b0"
 MEAN_COLOUR = "#222222"
@@ -43,15 +34,6 @@ def ordered_digits(names: Iterable[str]) -> list[str]:
     """Digit names in the paper's order (thumb, index..little), others after in given order."""
     names = list(dict.fromkeys(names))
     return [d for d in DIGITS if d in names] + [d for d in names if d not in DIGITS]
-
-
-def digit_colour(name: str, others: Iterable[str] = ()) -> str:
-    """The digit's palette colour; unknown digits get extra colours by their rank in ``others``."""
-    if name in DIGIT_COLOURS:
-        return DIGIT_COLOURS[name]
-    unknown = [d for d in dict.fromkeys(others) if d not in DIGIT_COLOURS]
-    k = unknown.index(name) if name in unknown else 0
-    return _EXTRA_COLOURS[k % len(_EXTRA_COLOURS)]
 
 
 def subsample(index: np.ndarray, max_points: int) -> np.ndarray:

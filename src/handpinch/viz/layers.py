@@ -16,6 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..colours import DIGIT_COLOURS as _HEX_COLOURS
+from ..colours import digit_colour as _hex_colour
+from ..colours import rgb
 from ..grid import JointGrid
 from ..hand import Hand
 from ..kinematics import sample_digit
@@ -26,15 +29,8 @@ DEFAULT_MAX_POINTS = 20_000
 #: Root of everything handpinch draws.
 ROOT = "/handpinch"
 
-#: Digit colours (RGB 0..1), used for reachable clouds and for alignment partners.
-DIGIT_COLOURS: dict[str, tuple[float, float, float]] = {
-    "thumb": (0.84, 0.15, 0.16),
-    "index": (0.12, 0.47, 0.71),
-    "middle": (0.17, 0.63, 0.17),
-    "ring": (1.00, 0.50, 0.05),
-    "little": (0.58, 0.40, 0.74),
-}
-_EXTRA_COLOURS = [(0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.74, 0.74, 0.13), (0.09, 0.75, 0.81)]
+#: Digit colours (RGB 0..1), the report's palette, for reachable clouds and alignment partners.
+DIGIT_COLOURS: dict[str, tuple[float, float, float]] = {d: rgb(c) for d, c in _HEX_COLOURS.items()}
 
 
 @dataclass(frozen=True)
@@ -65,12 +61,8 @@ class PointLayer:
 
 
 def digit_colour(digit: str, order: Iterable[str] = ()) -> tuple[float, float, float]:
-    """Colour of a digit; digits with other names get the next spare colour by position."""
-    if digit in DIGIT_COLOURS:
-        return DIGIT_COLOURS[digit]
-    others = [d for d in order if d not in DIGIT_COLOURS]
-    k = others.index(digit) if digit in others else zlib.crc32(digit.encode())
-    return _EXTRA_COLOURS[k % len(_EXTRA_COLOURS)]
+    """RGB colour of a digit (the report's palette); other names get a spare colour by position."""
+    return rgb(_hex_colour(digit, order))
 
 
 def span_colour(span: float, span_max: float) -> tuple[float, float, float]:
