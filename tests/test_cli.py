@@ -71,3 +71,22 @@ def test_build_regenerates_identical_urdfs(tmp_path, capsys):
     assert main(["build", "--out", str(tmp_path)]) == 0
     for case in ("case1", "case2", "case3", "case4"):
         assert (tmp_path / f"{case}.urdf").read_text() == case_urdf(case).read_text()
+
+
+def test_angle_and_distance_tolerances(capsys):
+    import math
+
+    assert main(["evaluate", "case1", "--pinch", "alignment,tip", "--angle-tol", "2",
+                 "--distance-tol", "0.001", "--quiet", "--json", "-"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["settings"]["eps"] == pytest.approx(1 - math.cos(math.radians(2)))
+    assert d["settings"]["tip"]["eps_hl"] == 0.001
+    loose = d["results"]["alignment"]["thumb"]["detected"]
+    assert main(["evaluate", "case1", "--pinch", "alignment", "--quiet", "--json", "-"]) == 0
+    assert json.loads(capsys.readouterr().out)["results"]["alignment"]["thumb"]["detected"] < loose
+
+
+@pytest.mark.parametrize("flag", [["--angle-tol", "120"], ["--distance-tol", "0"]])
+def test_bad_tolerances_exit_2(capsys, flag):
+    assert main(["evaluate", "case1", "--quiet", *flag]) == 2
+    assert "must be" in capsys.readouterr().err

@@ -50,7 +50,13 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="detect pinch configurations of a hand")
     _add_hand_arguments(p)
     _add_grid_arguments(p)
-    p.add_argument("--eps", type=float, default=1e-5, help="tolerance (default 1e-5)")
+    p.add_argument("--eps", type=float, default=1e-5,
+                   help="the paper's tolerance for every pinch (default 1e-5): |1 - v_t.v_f| for alignment, "
+                        "hand lengths for the lateral and tip distances")
+    p.add_argument("--angle-tol", type=float, metavar="DEG",
+                   help="alignment tolerance as an angle between distal phalanges (sets eps = 1 - cos DEG)")
+    p.add_argument("--distance-tol", type=float, metavar="HL",
+                   help="lateral and tip distance tolerance in hand lengths (default: --eps)")
     p.add_argument("--pinch", default="alignment,no_thumb,lateral,tip",
                    help="comma-separated: alignment,no_thumb,lateral,tip (default all)")
     p.add_argument("--json", metavar="FILE", help="write results as JSON ('-' for stdout)")

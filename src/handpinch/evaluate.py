@@ -291,9 +291,17 @@ def run_evaluate_command(args) -> int:
     hand = load_from_args(args)
     if not (args.eps > 0):
         raise HandpinchError(f"--eps must be positive, got {args.eps}")
+    eps = args.eps
+    if args.angle_tol is not None:
+        if not 0 < args.angle_tol < 90:
+            raise HandpinchError(f"--angle-tol must be between 0 and 90 degrees, got {args.angle_tol}")
+        eps = 1.0 - np.cos(np.radians(args.angle_tol))
+    distance = args.eps if args.distance_tol is None else args.distance_tol
+    if not distance > 0:
+        raise HandpinchError(f"--distance-tol must be positive, got {distance}")
     pinches = [p.strip() for p in args.pinch.split(",") if p.strip()]
-    settings = Settings(resolution=args.res, step_deg=args.step, eps=args.eps,
-                        lateral_eps=args.eps, tip_eps=args.eps)
+    settings = Settings(resolution=args.res, step_deg=args.step, eps=float(eps),
+                        lateral_eps=distance, tip_eps=distance)
     ev = evaluate(hand, settings, pinches=pinches, progress=tqdm_progress(not args.quiet))
     if args.json == "-":
         print(ev.to_json(indent=2))
