@@ -90,3 +90,36 @@ def test_angle_and_distance_tolerances(capsys):
 def test_bad_tolerances_exit_2(capsys, flag):
     assert main(["evaluate", "case1", "--quiet", *flag]) == 2
     assert "must be" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["info", "case1", "--root", "nolink"], "no link 'nolink'"),
+        (["info", "case1", "--spec", "/no/such/spec.yaml"], "no such hand spec file"),
+        (["evaluate", "case1", "--eps", "inf", "--quiet"], "--eps must be positive and finite"),
+        (["evaluate", "case1", "--pinch", ",", "--quiet"], "names no pinch type"),
+    ],
+)
+def test_bad_arguments_exit_2(capsys, argv, message):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_unusable_output_paths_exit_2_before_work(capsys, tmp_path):
+    afile = tmp_path / "file.txt"
+    afile.write_text("x")
+    assert main(["evaluate", "case1", "--quiet", "--json", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert main(["evaluate", "case1", "--quiet", "--out", str(afile)]) == 2
+    assert "not a folder" in capsys.readouterr().err
+    assert main(["reproduce", "--quick", "--quiet", "--out", str(afile)]) == 2
+    assert "not a folder" in capsys.readouterr().err
+    assert main(["build", "--out", str(afile)]) == 2
+
+
+def test_bad_memory_limit_exit_2(capsys, monkeypatch):
+    monkeypatch.setenv("HANDPINCH_MEMORY_LIMIT", "lots")
+    assert main(["evaluate", "case1", "--quiet", "--pinch", "tip"]) == 2
+    assert "HANDPINCH_MEMORY_LIMIT" in capsys.readouterr().err

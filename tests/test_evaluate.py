@@ -121,3 +121,13 @@ def _names_spec(hand):
     from handpinch.spec import spec_from_names
 
     return spec_from_names(hand.model)
+
+
+def test_lateral_and_no_thumb_need_an_index(case1):
+    spec = _names_spec(case1)
+    digits = {d: s for d, s in spec.digits.items() if d != "index"}
+    hand = build_hand(case1.model, HandSpec(digits=digits, hand_length=1.0))
+    ev = evaluate(hand, resolution="res1")
+    assert "index" in ev.pinches["lateral"].not_applicable
+    assert "index" in ev.pinches["no_thumb"].not_applicable
+    assert set(ev.pinches["tip"].digits) == {"thumb", "middle", "ring", "little"}

@@ -55,6 +55,8 @@ def case_urdf_text(case: str) -> str:
 def build_cases(out_dir: str | Path | None = None) -> list[Path]:
     """Write ``case1.urdf`` .. ``case4.urdf`` into ``out_dir`` (default: the shipped ``urdf/``)."""
     out = Path(out_dir) if out_dir is not None else data_dir("urdf")
+    if out.exists() and not out.is_dir():
+        raise ModelError(f"{out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for case in CASES:

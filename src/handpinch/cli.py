@@ -65,7 +65,7 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("reproduce", help="the paper's tables and figures, ours beside theirs")
     p.add_argument("--out", metavar="DIR", default="report", help="report folder (default report/)")
-    p.add_argument("--quick", action="store_true", help="Res 1 only, in seconds")
+    p.add_argument("--quick", action="store_true", help="alignment at Res 1 instead of Res 3 (about half a minute)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
     p = sub.add_parser("view", help="look at a hand and its pinch detections in the browser")
@@ -73,8 +73,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--results", metavar="FILE", help="results.npz written by 'handpinch evaluate --out'")
     p.add_argument("--static", metavar="FILE.html", help="write a self-contained HTML scene and exit")
     p.add_argument("--port", type=int, default=0, help="port of the local viewer server (default: any free)")
-    p.add_argument("--max-points", type=int, default=20000, metavar="N",
-                   help="largest number of points drawn per cloud (default 20000; clouds are subsampled)")
+    p.add_argument("--max-points", type=int, default=None, metavar="N",
+                   help="largest number of points drawn per cloud (default 20000 or $HANDPINCH_VIEW_MAX_POINTS)")
     return top
 
 
@@ -204,6 +204,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return COMMANDS[args.command](args)
     except HandpinchError as exc:
+        print(f"handpinch: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # an output path that cannot be written, a file that cannot be read
         print(f"handpinch: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

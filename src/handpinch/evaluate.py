@@ -11,6 +11,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -108,11 +109,15 @@ def evaluate(
         for name, d in hand.digits.items()
     }
     # Only lateral pinch needs the index's phalanx points; everything else needs distal and tip.
-    lateral_index = hand.fingers[0] if ("lateral" in wanted and hand.fingers) else None
+    # Sample only the digits the chosen pinches read; only lateral pinch needs the index's
+    # phalanx points, everything else needs distal joint and tip.
+    needed = {d for p in wanted for d in _DIGITS_READ[p](hand)}
     samples = {}
     for name, grid in grids.items():
+        if name not in needed:
+            continue
         d = hand.digit(name)
-        frames = [d.distal, d.tip, *(d.points if name == lateral_index else ())]
+        frames = [d.distal, d.tip, *(d.points if (name == "index" and "lateral" in wanted) else ())]
         samples[name] = sample_digit(hand, name, grid, frames=frames)
     timing["kinematics"] = time.perf_counter() - t0
     runners = {"alignment": _alignment, "no_thumb": _no_thumb, "lateral": _lateral, "tip": _tip}
@@ -131,6 +136,14 @@ def evaluate(
 
 
 # --------------------------------------------------------------------------- per pinch
+
+#: Which digits each pinch reads. Lateral and no-thumb pinch need a digit named ``index``.
+_DIGITS_READ = {
+    "alignment": lambda hand: ("thumb", *hand.fingers),
+    "no_thumb": lambda hand: hand.fingers if "index" in hand.digits else (),
+    "lateral": lambda hand: ("thumb", "index"),
+    "tip": lambda hand: ("thumb", *hand.fingers),
+}
 
 
 def _na(pinch: str, reason: str, settings: dict) -> PinchResult:
@@ -168,9 +181,9 @@ def _no_thumb(hand, samples, settings, progress) -> PinchResult:
 
     opts = {"eps": settings.eps, "overlap": settings.overlap}
     fingers = [f for f in hand.fingers if f in samples]
-    if len(fingers) < 2:
-        return _na("no_thumb", "needs at least two fingers", opts)
-    reference, partners = fingers[0], fingers[1:]
+    if "index" not in samples or len(fingers) < 2:
+        return _na("no_thumb", "needs an index finger and at least one other finger", opts)
+    reference, partners = "index", [f for f in fingers if f != "index"]
     ref = samples[reference]
     advance, close = _bar(progress, f"{hand.name} no-thumb", ref.size)
     try:
@@ -190,9 +203,9 @@ def _lateral(hand, samples, settings, progress) -> PinchResult:
     hl = hand.hand_length
     spans = np.asarray(settings.lateral_spans, dtype=float)
     opts = {"eps_hl": settings.lateral_eps, "samples": settings.lateral_samples}
-    index = hand.fingers[0] if hand.fingers else None
-    if "thumb" not in samples or index is None:
-        return _na("lateral", "needs a thumb and an index finger", opts)
+    index = "index"
+    if "thumb" not in samples or index not in samples:
+        return _na("lateral", "needs a thumb and a digit named index", opts)
     thumb, idx = samples["thumb"], samples[index]
     points = idx.phalanx_points()
     if points.shape[1] < 2:
@@ -283,23 +296,28 @@ def tqdm_progress(enabled: bool) -> ProgressFactory | None:
 
 def run_evaluate_command(args) -> int:
     """``handpinch evaluate``: evaluate, print a table, write JSON / npz."""
-    from pathlib import Path
-
     from .cli import load_from_args
     from .report.tables import evaluation_table
 
     hand = load_from_args(args)
-    if not (args.eps > 0):
-        raise HandpinchError(f"--eps must be positive, got {args.eps}")
+    if not (np.isfinite(args.eps) and args.eps > 0):
+        raise HandpinchError(f"--eps must be positive and finite, got {args.eps}")
     eps = args.eps
     if args.angle_tol is not None:
         if not 0 < args.angle_tol < 90:
             raise HandpinchError(f"--angle-tol must be between 0 and 90 degrees, got {args.angle_tol}")
         eps = 1.0 - np.cos(np.radians(args.angle_tol))
     distance = args.eps if args.distance_tol is None else args.distance_tol
-    if not distance > 0:
-        raise HandpinchError(f"--distance-tol must be positive, got {distance}")
+    if not (np.isfinite(distance) and distance > 0):
+        raise HandpinchError(f"--distance-tol must be positive and finite, got {distance}")
     pinches = [p.strip() for p in args.pinch.split(",") if p.strip()]
+    if not pinches:
+        raise HandpinchError("--pinch names no pinch type; choose from alignment,no_thumb,lateral,tip")
+    # Refuse unusable output paths before the work, not after it.
+    if args.json not in (None, "-") and Path(args.json).is_dir():
+        raise HandpinchError(f"--json {args.json}: is a folder; give a file name")
+    if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise HandpinchError(f"--out {args.out}: exists and is not a folder")
     settings = Settings(resolution=args.res, step_deg=args.step, eps=float(eps),
                         lateral_eps=distance, tip_eps=distance)
     ev = evaluate(hand, settings, pinches=pinches, progress=tqdm_progress(not args.quiet))

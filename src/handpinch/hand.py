@@ -11,7 +11,7 @@ import pinocchio as pin
 
 from . import paper
 from .autodetect import detect
-from .errors import NotFoundError, SpecError
+from .errors import ModelError, NotFoundError, SpecError
 from .loaders import apply_couplings, build_model, lock_outside, open_model
 from .spec import DigitSpec, HandSpec, read_spec, spec_from_names, with_name
 
@@ -143,11 +143,15 @@ def load_hand(
     text = str(source)
     if text in paper.CASES:
         path = paper.case_urdf(text)
-        model = pin.buildModelFromUrdf(str(path), mimic=True)
-        hand_spec = spec_from_names(model)
-        assert hand_spec is not None, f"{path} does not follow handpinch naming"
-        hand_spec = HandSpec(digits=hand_spec.digits, hand_length=paper.HAND_LENGTH, name=text)
-        return build_hand(model, hand_spec, source=path, package_dirs=tuple(package_dirs))
+        if spec is not None or root is not None:
+            source = path  # a spec or a cut applies to the case's URDF like to any other
+        else:
+            model = pin.buildModelFromUrdf(str(path), mimic=True)
+            hand_spec = spec_from_names(model)
+            if hand_spec is None:
+                raise ModelError(f"{path}: does not follow handpinch's joint naming; rebuild it with handpinch build")
+            hand_spec = HandSpec(digits=hand_spec.digits, hand_length=paper.HAND_LENGTH, name=text)
+            return build_hand(model, hand_spec, source=path, package_dirs=tuple(package_dirs))
     given = spec if isinstance(spec, HandSpec) or spec is None else read_spec(spec)
     path = Path(source)
     mf = open_model(path, tuple(package_dirs), xacro_args)

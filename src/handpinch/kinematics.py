@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._composition import Plan, attach, chain, placements
-from .errors import MemoryBudgetError
+from .errors import HandpinchError, MemoryBudgetError
 from .grid import JointGrid
 from .hand import Digit, Hand
 
@@ -111,7 +111,10 @@ def check_memory(nbytes: int, what: str, limit: int | None = None) -> None:
     """
     if limit is None:
         env = os.environ.get("HANDPINCH_MEMORY_LIMIT")
-        limit = int(float(env)) if env else int(0.8 * available_memory())
+        try:
+            limit = int(float(env)) if env else int(0.8 * available_memory())
+        except ValueError:
+            raise HandpinchError(f"HANDPINCH_MEMORY_LIMIT={env!r}: expected a number of bytes") from None
     if nbytes > limit:
         raise MemoryBudgetError(
             f"{what} needs {_format_bytes(nbytes)} but only {_format_bytes(limit)} may be used; "

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from .. import __version__
+from ..errors import HandpinchError
 from ..results import _plain
 from .reproduce import Reproduction, summary_lines
 
@@ -140,6 +141,9 @@ def run_reproduce_command(args) -> int:
         if not args.quiet:
             print(msg, file=sys.stderr, flush=True)
 
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise HandpinchError(f"--out {out}: exists and is not a folder")
     t = time.perf_counter()
     rep = reproduce(quick=args.quick, progress=tqdm_progress(not args.quiet), log=log)
     for table in rep.tables.values():
