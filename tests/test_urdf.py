@@ -16,13 +16,13 @@ PI = math.pi
 TOL = 1e-12
 N_RANDOM = 1000
 
-# Constants from docs/paper-notes.md (Tables 3 and 4), in hand lengths.
+# Constants of the paper's Tables 3 and 4 (read as in docs/reproduction.md), in hand lengths.
 KNUCKLE_HEIGHT, SPACING = 0.55, 0.18
 FINGER_LINKS = {3: (0.23, 0.22), 4: (0.23, 0.12, 0.10)}
 A0, A1, A2, A3, A4 = 0.1, 0.1, 0.24, 0.16, 0.11  # a0'..a2', a3' = a6', a4' = a7'
 FINGERS = ("index", "middle", "ring", "little")
 
-# Ranges (Tables 9 and 10 as read in paper-notes.md).
+# Ranges (Tables 9 and 10 as read in docs/reproduction.md).
 AA, MCP, FE, OR = (-PI / 6, PI / 6), (-PI / 2, 2 * PI / 9), (-PI / 2, 0.0), (0.0, PI / 2)
 
 

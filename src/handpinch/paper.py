@@ -51,7 +51,7 @@ ALIGNMENT_RESOLUTION = "res3"
 FIG8B_EPS = (1e-3, 1e-4, 1e-5)
 LATERAL_SETTINGS = {"resolution": "res1", "eps": 1e-5, "span_max": 1.0, "span_step": 0.1, "samples": 11}
 TIP_SETTINGS = {"resolution": "res1", "eps": 1e-5, "span_max": 1.2, "span_step": 0.1}
-#: The inferred tip-pinch finger range (paper-notes): theta3 (MCP F/E) restricted to [-pi/2, 0].
+#: The inferred tip-pinch finger range (docs/reproduction.md): theta3 (MCP F/E) restricted to [-pi/2, 0].
 TIP_FINGER_RANGE = {"mcp_fe": (-math.pi / 2, 0.0)}
 
 

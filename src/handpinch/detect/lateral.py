@@ -46,7 +46,7 @@ class LateralResult:
     Attributes
     ----------
     spans : ndarray, shape (S,)
-        The pinch spans, in hand lengths.
+        The pinch spans, in the units of the positions (model units).
     thumb : ndarray, shape (S, K, N), bool
         Thumb configurations detected at each span against each index segment.
     index : ndarray, shape (S, K, M), bool
@@ -199,7 +199,7 @@ def detect_lateral(
     Parameters
     ----------
     thumb_distal, thumb_tip : ndarray, shape (N, 3)
-        Thumb distal-joint and tip positions per configuration, hand frame, hand lengths.
+        Thumb distal-joint and tip positions per configuration, hand frame, model units.
     index_points : ndarray, shape (M, P, 3)
         Index knuckle, PIP, (DIP,) tip per configuration: ``K = P - 1`` segments.
     spans : ndarray, shape (S,), optional

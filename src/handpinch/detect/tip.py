@@ -38,7 +38,7 @@ class TipResult:
     Attributes
     ----------
     spans : ndarray, shape (S,)
-        The pinch spans, in hand lengths.
+        The pinch spans, in the units of the positions (model units).
     thumb : dict of str to ndarray, shape (S, N), bool
         Per finger, the thumb configurations detected with it at each span.
     finger : dict of str to ndarray, shape (S, M), bool
@@ -150,7 +150,7 @@ def detect_tip(
     Parameters
     ----------
     thumb_distal, thumb_tip : ndarray, shape (N, 3)
-        Thumb distal-joint and tip positions per configuration, hand frame, hand lengths.
+        Thumb distal-joint and tip positions per configuration, hand frame, model units.
     fingers : mapping of str to (ndarray (M, 3), ndarray (M, 3))
         Per finger, its distal-joint and tip positions per configuration.
     spans : ndarray, shape (S,), optional
