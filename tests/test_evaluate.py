@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -131,3 +132,116 @@ def test_lateral_and_no_thumb_need_an_index(case1):
     assert "index" in ev.pinches["lateral"].not_applicable
     assert "index" in ev.pinches["no_thumb"].not_applicable
     assert set(ev.pinches["tip"].digits) == {"thumb", "middle", "ring", "little"}
+
+
+def _rewrite(src, dst, *, meta=None, drop=(), **replace):
+    """Copy a results file, replacing its meta (a JSON text) or arrays, or dropping arrays."""
+    with np.load(src, allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files if k not in drop}
+    if meta is not None:
+        arrays["meta"] = np.array(meta)
+    arrays.update({k.replace("__", "/"): v for k, v in replace.items()})
+    np.savez(dst, **arrays)
+    return dst
+
+
+NOT_RESULTS = "not a handpinch results file (.npz written by handpinch evaluate --out)"
+
+
+def test_load_rejects_malformed_files_with_our_message(case1_eval, tmp_path):
+    good = case1_eval.save(tmp_path / "good.npz")
+    with np.load(good, allow_pickle=False) as npz:
+        meta = json.loads(str(npz["meta"]))
+    no_pinches = {k: v for k, v in meta.items() if k != "pinches"}
+    no_joints = json.loads(json.dumps(meta))
+    del no_joints["pinches"]["alignment"]["digits"]["index"]["joints"]
+    text = tmp_path / "text.npz"
+    text.write_text("a,b\n1,2\n")
+    npy = tmp_path / "bare.npz"
+    with npy.open("wb") as f:
+        np.save(f, np.zeros(3))
+    cases = {
+        "text file": (text, ""),
+        "bare .npy": (npy, ""),
+        "meta a JSON list": (_rewrite(good, tmp_path / "a.npz", meta="[1, 2]"), "'meta' must be dict"),
+        "meta not JSON": (_rewrite(good, tmp_path / "b.npz", meta="{oops"), "'meta' is not valid JSON"),
+        "meta without pinches": (_rewrite(good, tmp_path / "c.npz", meta=json.dumps(no_pinches)),
+                                 "'meta.pinches' is missing"),
+        "digit without joints": (_rewrite(good, tmp_path / "d.npz", meta=json.dumps(no_joints)),
+                                 "'meta.pinches.alignment.digits.index.joints' is missing"),
+        "no meta": (_rewrite(good, tmp_path / "e.npz", drop=("meta",)), "no 'meta' entry"),
+        "missing mask": (_rewrite(good, tmp_path / "f.npz", drop=("alignment/index/mask",)),
+                         "missing array 'alignment/index/mask'"),
+        "mask not bool": (_rewrite(good, tmp_path / "g.npz", alignment__index__mask=np.zeros(594)),
+                          "array 'alignment/index/mask' must be bool of shape (594,)"),
+        "grid of text": (_rewrite(good, tmp_path / "h.npz", alignment__index__grid__0=np.array(["a"])),
+                         "array 'alignment/index/grid/0' must be a 1-D float array"),
+        "object array": (_rewrite(good, tmp_path / "i.npz", alignment__index__mask=np.array([None, 1])), ""),
+    }
+    for case, (path, detail) in cases.items():
+        with pytest.raises(HandpinchError) as info:
+            Evaluation.load(path)
+        message = str(info.value)
+        assert message.startswith(f"{path}: {NOT_RESULTS}"), (case, message)
+        assert detail in message, (case, message)
+        assert "pickle" not in message, (case, message)
+    with pytest.raises(HandpinchError, match="no such results file"):
+        Evaluation.load(tmp_path / "missing.npz")
+
+
+def test_check_hand_accepts_the_hand_it_was_computed_for(case1, case1_eval, tmp_path):
+    case1_eval.check_hand(case1)
+    back = Evaluation.load(case1_eval.save(tmp_path / "r.npz"))
+    back.check_hand(case1)
+    assert back.source == tmp_path / "r.npz"
+
+
+def test_check_hand_refuses_another_hand(case1, case1_eval, tmp_path):
+    from dataclasses import replace
+
+    other = replace(case1, name="x", hand_length=0.19)
+    with pytest.raises(HandpinchError) as info:
+        case1_eval.check_hand(other)
+    assert "results were computed for hand 'case1' (HL 1), not for 'x' (HL 0.19)" in str(info.value)
+    almost = replace(case1, hand_length=1.0 + 1e-12)  # within the relative tolerance
+    case1_eval.check_hand(almost)
+    # Same length, but a joint range narrower than the grid.
+    index = case1.digit("index")
+    upper = index.upper.copy()
+    upper[0] -= 0.1
+    narrow = replace(case1, digits={**case1.digits, "index": replace(index, upper=upper)})
+    with pytest.raises(HandpinchError, match=f"joint '{index.joints[0]}' \\(index\\)"):
+        case1_eval.check_hand(narrow)
+    upper[0] += 0.1 - 1e-12  # back within the tolerance
+    case1_eval.check_hand(replace(case1, digits={**case1.digits, "index": replace(index, upper=upper)}))
+    # Other joint names, and a missing digit.
+    renamed = replace(case1, digits={**case1.digits, "ring": replace(case1.digit("ring"), joints=("a", "b", "c"))})
+    with pytest.raises(HandpinchError, match="digit 'ring' has joints \\(a, b, c\\)"):
+        case1_eval.check_hand(renamed)
+    fewer = replace(case1, digits={k: v for k, v in case1.digits.items() if k != "little"})
+    with pytest.raises(HandpinchError, match="it has no digit 'little'"):
+        case1_eval.check_hand(fewer)
+    # A loaded file is named in the message.
+    path = case1_eval.save(tmp_path / "r.npz")
+    with pytest.raises(HandpinchError, match=f"^{re.escape(str(path))}: results were computed for hand 'case1'"):
+        Evaluation.load(path).check_hand(other)
+
+
+def test_metric_hand_gives_the_paper_counts(case1, case1_eval, tmp_path):
+    """Spans and tolerances in hand lengths: a 0.19 m hand detects what the normalised one does."""
+    from handpinch.build import render_xacro
+    from handpinch.paper import data_dir
+
+    urdf = tmp_path / "case1_m.urdf"
+    urdf.write_text(render_xacro(data_dir("xacro") / "hand.xacro",
+                                 {"finger_dof": "3", "thumb_dof": "4", "hand_length": "0.19"}))
+    hand = handpinch.load_hand(urdf)
+    assert hand.hand_length == pytest.approx(0.19)
+    metric = evaluate(hand, resolution="res1")
+    for pinch in ("alignment", "no_thumb", "lateral", "tip"):
+        ours = {d: r.detected for d, r in metric.pinches[pinch].digits.items()}
+        paper = {d: r.detected for d, r in case1_eval.pinches[pinch].digits.items()}
+        # Lateral and tip hits are coincidences within 1e-5 HL, so rounding may move a few.
+        tolerance = 0 if pinch in ("alignment", "no_thumb") else 0.01
+        for d in paper:
+            assert abs(ours[d] - paper[d]) <= tolerance * max(1, paper[d]), (pinch, d, ours[d], paper[d])

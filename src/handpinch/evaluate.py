@@ -1,7 +1,7 @@
 """Run the pinch detectors a user asks for on a hand and collect an Evaluation.
 
 Units: alignment's ``eps`` is dimensionless (``|1 - v_t . v_f|``); spans and the distance
-tolerance of lateral and tip pinch are in hand lengths and are scaled by ``hand.hand_length``
+tolerance of lateral and tip pinch are in hand lengths and are converted with ``hand.span_m``
 before the detectors see model-unit positions.
 """
 
@@ -200,7 +200,6 @@ def _no_thumb(hand, samples, settings, progress) -> PinchResult:
 def _lateral(hand, samples, settings, progress) -> PinchResult:
     from .detect.lateral import detect_lateral
 
-    hl = hand.hand_length
     spans = np.asarray(settings.lateral_spans, dtype=float)
     opts = {"eps_hl": settings.lateral_eps, "samples": settings.lateral_samples}
     index = "index"
@@ -212,7 +211,7 @@ def _lateral(hand, samples, settings, progress) -> PinchResult:
         return _na("lateral", f"{index} has fewer than two phalanx points", opts)
     advance, close = _bar(progress, f"{hand.name} lateral", thumb.size)
     try:
-        res = detect_lateral(thumb.distal, thumb.tip, points, spans=spans * hl, eps=settings.lateral_eps * hl,
+        res = detect_lateral(thumb.distal, thumb.tip, points, spans=hand.span_m(spans), eps=hand.span_m(settings.lateral_eps),
                              samples=settings.lateral_samples, progress=advance)
     finally:
         close()
@@ -228,7 +227,6 @@ def _lateral(hand, samples, settings, progress) -> PinchResult:
 def _tip(hand, samples, settings, progress) -> PinchResult:
     from .detect.tip import detect_tip
 
-    hl = hand.hand_length
     spans = np.asarray(settings.tip_spans, dtype=float)
     opts = {"eps_hl": settings.tip_eps, "finger_ranges": {k: list(v) for k, v in settings.tip_ranges.items()},
             "full_denominator": settings.tip_full_denominator}
@@ -250,7 +248,7 @@ def _tip(hand, samples, settings, progress) -> PinchResult:
     advance, close = _bar(progress, f"{hand.name} tip", thumb.size)
     try:
         res = detect_tip(thumb.distal, thumb.tip, {f: (s.distal, s.tip) for f, s in partner_samples.items()},
-                         spans=spans * hl, eps=settings.tip_eps * hl, progress=advance)
+                         spans=hand.span_m(spans), eps=hand.span_m(settings.tip_eps), progress=advance)
     finally:
         close()
     thumb_by_span = np.zeros((spans.size, thumb.size), dtype=bool)

@@ -77,13 +77,18 @@ class Hand:
     spec: HandSpec | None = None
     handedness: str = "right"
 
-    def span_m(self, span: float, unit: str = "hl") -> float:
-        """A length in model units (metres) from hand lengths (``unit="hl"``) or metres."""
-        return float(span) * self.hand_length if _unit(unit) == "hl" else float(span)
+    def span_m(self, span, unit: str = "hl"):
+        """Lengths in model units (metres) from hand lengths (``unit="hl"``) or metres.
 
-    def span_hl(self, span: float, unit: str = "m") -> float:
-        """A length in hand lengths from model units (``unit="m"``) or hand lengths."""
-        return float(span) / self.hand_length if _unit(unit) == "m" else float(span)
+        ``span`` is a number or an array; a number gives a float, an array an array.
+        """
+        value = np.asarray(span, dtype=float) * (self.hand_length if _unit(unit) == "hl" else 1.0)
+        return float(value) if value.ndim == 0 else value
+
+    def span_hl(self, span, unit: str = "m"):
+        """Lengths in hand lengths from model units (``unit="m"``) or hand lengths."""
+        value = np.asarray(span, dtype=float) / (self.hand_length if _unit(unit) == "m" else 1.0)
+        return float(value) if value.ndim == 0 else value
 
     def digit(self, name: str) -> Digit:
         """The digit called ``name``; raises NotFoundError listing the hand's digits."""
