@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import paper
+from .detect.geometry import spans as span_values
 from .errors import HandpinchError, NotFoundError
 from .grid import JointGrid
 from .hand import Hand
@@ -47,11 +49,12 @@ class Settings:
     step_deg: float | None = None
     eps: float = 1e-5
     overlap: str = "open"
-    lateral_eps: float = 1e-5
-    lateral_spans: tuple[float, ...] = tuple(np.arange(11) * 0.1)
-    lateral_samples: int = 11
-    tip_eps: float = 1e-5
-    tip_spans: tuple[float, ...] = tuple(np.arange(13) * 0.1)
+    lateral_eps: float = paper.LATERAL_SETTINGS["eps"]
+    lateral_spans: tuple[float, ...] = tuple(
+        span_values(paper.LATERAL_SETTINGS["span_max"], paper.LATERAL_SETTINGS["span_step"]).tolist())
+    lateral_samples: int = paper.LATERAL_SETTINGS["samples"]
+    tip_eps: float = paper.TIP_SETTINGS["eps"]
+    tip_spans: tuple[float, ...] = tuple(span_values(paper.TIP_SETTINGS["span_max"], paper.TIP_SETTINGS["span_step"]).tolist())
     tip_ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     tip_full_denominator: bool = True
 
