@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import html
 import json
 import os
 import shutil
@@ -25,7 +27,9 @@ from handpinch.errors import HandpinchError, NotFoundError
 from handpinch.kinematics import configuration, sample_digit
 from handpinch.results import DigitResult, Evaluation, PinchResult
 from handpinch.viz import HandViewer, LocalServer, hand_viewer, pinch_example, subsample
-from handpinch.viz.layers import DIGIT_COLOURS, detection_layers, reachable_layers
+from handpinch.viz.command import MAX_POINTS_ENV, max_points_from
+from handpinch.viz.layers import DIGIT_COLOURS, PointLayer, detection_layers, reachable_layers
+from handpinch.viz.pairs import PinchExample
 from handpinch.viz.recorder import decode_commands
 from reference.alignment import detect_alignment_reference
 from reference.lateral import detect_lateral_reference
@@ -245,8 +249,59 @@ def test_view_command_writes_a_page_and_rejects_bad_input(hand, evaluation, tmp_
     assert cli_main(["view", "case4", "--results", str(tmp_path / "missing.npz"), "--static", str(out)]) == 2
     assert "missing.npz" in capsys.readouterr().err
     assert cli_main(["view", "case1", "--results", str(results), "--static", str(out)]) == 2
-    assert "another hand" in capsys.readouterr().err
+    err = capsys.readouterr().err  # from Evaluation.check_hand where it exists, else the viewer
+    assert "another hand" in err or "case4" in err
     assert cli_main(["view", "case4", "--static", str(tmp_path)]) == 2
+    assert cli_main(["view", "case4", "--max-points", "0", "--static", str(out)]) == 2
+    assert "--max-points" in capsys.readouterr().err
+
+
+def test_view_command_asks_the_results_to_check_the_hand(evaluation, tmp_path, monkeypatch):
+    results = tmp_path / "results.npz"
+    evaluation.save(results)
+    checked = []
+
+    def check_hand(self, hand):
+        checked.append(hand.name)
+        raise HandpinchError(f"results are for {self.hand}, not {hand.name}")
+
+    monkeypatch.setattr(Evaluation, "check_hand", check_hand, raising=False)
+    assert cli_main(["view", "case4", "--results", str(results), "--static", str(tmp_path / "x.html")]) == 2
+    assert checked == ["case4"] and not (tmp_path / "x.html").exists()
+
+
+def test_point_cap_from_the_flag_then_the_environment_then_the_default(monkeypatch):
+    monkeypatch.delenv(MAX_POINTS_ENV, raising=False)
+    assert max_points_from(argparse.Namespace(max_points=None)) == 20_000
+    assert max_points_from(argparse.Namespace()) == 20_000
+    monkeypatch.setenv(MAX_POINTS_ENV, "1234")
+    assert max_points_from(argparse.Namespace(max_points=None)) == 1234
+    assert max_points_from(argparse.Namespace(max_points=77)) == 77  # the flag wins
+    assert max_points_from(argparse.Namespace(max_points=1)) == 1
+    for bad in (0, -5):
+        with pytest.raises(HandpinchError, match="--max-points"):
+            max_points_from(argparse.Namespace(max_points=bad))
+    for bad in ("0", "-3", "many", "1.5"):
+        monkeypatch.setenv(MAX_POINTS_ENV, bad)
+        with pytest.raises(HandpinchError, match=MAX_POINTS_ENV):
+            max_points_from(argparse.Namespace(max_points=None))
+
+
+def test_names_in_the_page_are_escaped(hand):
+    evil = '<script>alert("x")</script>'
+    viewer = HandViewer(hand, max_points=100, show_hand=False)
+    points = np.zeros((3, 3))
+    viewer.add_layer(PointLayer(f"/handpinch/detections/tip/{evil}/span_0.2", points, (1.0, 0.0, 0.0),
+                                f"tip {evil}", 3))
+    viewer.add_layer(PointLayer(f"/handpinch/reachable/{evil}", points, (0.0, 1.0, 0.0), evil, 3))
+    viewer.examples.append(PinchExample("tip", evil, evil, 0.2, 1, 2, hand.q0, points[0], points[1]))
+    viewer.note(f"results are for '{evil}'")
+    legend = viewer.legend_html()
+    assert "<script" not in legend and html.escape(evil) in legend
+    page = viewer.static_html()
+    assert "<script>alert" not in page and "alert(" in page  # the names are there, as text
+    paths = json.loads(page.split('id="handpinch-scene-paths">')[1].split("</script>")[0])
+    assert f"/handpinch/reachable/{evil}" in paths  # the JSON still reads back
 
 
 def _screenshot(page: Path, png: Path) -> np.ndarray:
@@ -323,10 +378,11 @@ def _gone(pid: int, timeout: float = 5.0) -> bool:
     return False
 
 
-def test_live_server_listens_on_loopback_only_and_stops_on_close(hand):
+def test_live_server_listens_on_loopback_only_and_stops_on_close(hand, capfd):
     viewer = HandViewer(hand, max_points=500)
     viewer.add_reachable()
     url = viewer.serve(0)
+    assert "You can open the visualizer" not in capfd.readouterr().out  # the caller prints the URL
     pid = viewer.server.pid
     try:
         sockets = _listening(pid)

@@ -17,19 +17,30 @@ from pathlib import Path
 from ..errors import HandpinchError
 from .layers import DEFAULT_MAX_POINTS
 
-#: Environment variable overriding the per-cloud cap (the command line has no flag for it yet).
+#: Environment variable giving the per-cloud cap when ``--max-points`` is not given.
 MAX_POINTS_ENV = "HANDPINCH_VIEW_MAX_POINTS"
 
 
 def max_points_from(args) -> int:
-    """The per-cloud cap: ``args.max_points`` if the parser has it, else the environment, else 20,000."""
-    value = getattr(args, "max_points", None) or os.environ.get(MAX_POINTS_ENV) or DEFAULT_MAX_POINTS
+    """The per-cloud cap: ``--max-points`` if given, else ``$HANDPINCH_VIEW_MAX_POINTS``, else 20,000.
+
+    Raises
+    ------
+    HandpinchError
+        The value is not a whole number, or is less than 1.
+    """
+    value = getattr(args, "max_points", None)
+    where = "--max-points"
+    if value is None:
+        value, where = os.environ.get(MAX_POINTS_ENV), MAX_POINTS_ENV
+    if value is None or (isinstance(value, str) and not value.strip()):
+        return DEFAULT_MAX_POINTS
     try:
         cap = int(value)
     except (TypeError, ValueError):
-        raise HandpinchError(f"{MAX_POINTS_ENV}={value!r}: expected a positive whole number") from None
-    if cap <= 0:
-        raise HandpinchError(f"the point cap must be positive, got {cap}")
+        raise HandpinchError(f"{where} {value!r}: expected a whole number of at least 1") from None
+    if cap < 1:
+        raise HandpinchError(f"{where} {cap}: the point cap must be at least 1")
     return cap
 
 
@@ -49,6 +60,12 @@ def run_view_command(args) -> int:
             raise HandpinchError(f"--results {path}: no such file (write one with 'handpinch evaluate --out DIR')")
         results = Evaluation.load(path)
     hand = load_from_args(args)
+    if results is not None:
+        # Results that know how to check their hand say so; the viewer also compares the joint
+        # names of every digit it draws (layers.TipCache).
+        check_hand = getattr(results, "check_hand", None)
+        if callable(check_hand):
+            check_hand(hand)
     cap = max_points_from(args)
     viewer = hand_viewer(hand, results, max_points=cap, xacro_args=_xacro_args(args.xacro_arg or []))
     shown = sum(x.shown for x in viewer.layers)

@@ -1,13 +1,14 @@
 """Example pinch postures (Fig. 14): one detected pair of configurations, both digits posed.
 
 The results hold masks ("this configuration pinches with some partner configuration"), not the
-pairs themselves. To pose both digits, a reference configuration detected with the chosen
-partner (and span) is taken, and the pinch condition is evaluated again for that single
-reference configuration against every detected partner configuration: a few thousand tests, with
-the detectors' own expressions from :mod:`handpinch.detect.geometry`. Reference configurations
-are tried from the most typical one (fingertip nearest the detected cloud's centre) outwards,
-up to a few hundred; for alignment the pair with the closest fingertips wins, for lateral and
-tip pinch (where the span fixes the distance) the first pair found.
+pairs themselves. To pose both digits, the detected reference configurations (for the chosen
+partner and span) are ordered from the most typical one (fingertip nearest the detected cloud's
+centre) outwards, the first few hundred are kept, and the detectors' own pair searches
+(:func:`handpinch.detect.alignment.aligned_pairs`, :func:`handpinch.detect.tip.tip_pairs`,
+:func:`handpinch.detect.lateral.lateral_pairs`) are run on them against the detected partner
+configurations, so a posture is a pair the detector itself accepts. For alignment the pair with
+the closest fingertips wins; for lateral and tip pinch (where the span fixes the distance) the
+most typical reference configuration that pinches, with its most central partner.
 """
 
 from __future__ import annotations
@@ -16,15 +17,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..detect.geometry import dot3, norm3, sample_parameters, unit_directions
+from ..detect.alignment import aligned_pairs
+from ..detect.geometry import norm3
+from ..detect.lateral import lateral_pairs
+from ..detect.tip import tip_pairs
 from ..errors import HandpinchError, NotFoundError
 from ..hand import Hand
 from ..kinematics import configuration, sample_digit
 from ..results import DigitResult, Evaluation, PinchResult
 from .layers import span_key
 
-# Reference configurations tried before giving up; each try is one vectorised test.
+# Reference configurations searched, most typical first, before giving up.
 _MAX_TRIES = 400
+# Lateral and tip pinch: the typical configurations are searched first, in batches this large
+# at most, and the search stops at the first batch with a pair.
+_BATCHES = (16, 64, _MAX_TRIES)
+# Lateral pinch: pairs asked of the detector per index segment and batch.
+_LATERAL_LIMIT = 64
 
 
 @dataclass(frozen=True)
@@ -113,43 +122,38 @@ def pinch_example(
     if ref_idx.size == 0 or part_idx.size == 0:
         raise HandpinchError(f"nothing detected for the {where} in these results")
 
-    if pinch in ("alignment", "no_thumb"):
-        test = _alignment_test(ref_s, part_s, part_idx, result)
-    elif pinch == "tip":
-        test = _tip_test(ref_s, part_s, part_idx, result, float(result.spans[span_index]) * hl, hl)
-    else:
-        points = np.stack([part_s.positions[f] for f in part_d.points], axis=1)[part_idx]
-        test = _lateral_test(ref_s, points, result, float(result.spans[span_index]) * hl, hl)
-
     tips = ref_s.tip[ref_idx]
-    order = np.argsort(norm3(tips - tips.mean(axis=0)), kind="stable")
-    # Alignment only asks for parallel, overlapping distal phalanges, which may be far apart;
-    # the pair whose fingertips are closest looks most like a pinch, so every try is searched.
-    # Lateral and tip pinch fix the distance by the span: the first pair found will do.
-    closest = pinch in ("alignment", "no_thumb")
-    best: tuple[float, int, int] | None = None
-    for t in ref_idx[order[:_MAX_TRIES]]:
-        hits = np.flatnonzero(test(int(t)))
-        if hits.size == 0:
-            continue
-        cand = part_idx[hits]
-        ctips = part_s.tip[cand]
-        if closest:
-            dist = norm3(ctips - ref_s.tip[int(t)])
-        else:  # the partner configuration nearest the centre of those that pinch with t
-            dist = norm3(ctips - ctips.mean(axis=0))
-        k = int(np.argmin(dist))
-        if best is None or (closest and dist[k] < best[0]):
-            best = (float(dist[k]), int(t), int(cand[k]))
-        if not closest:
-            break
+    tries = ref_idx[np.argsort(norm3(tips - tips.mean(axis=0)), kind="stable")[:_MAX_TRIES]]
+    span = float(result.spans[span_index]) if span_index is not None else None
+    best: tuple[int, int] | None = None
+    if pinch in ("alignment", "no_thumb"):
+        # Alignment only asks for parallel, overlapping distal phalanges, which may be far
+        # apart; the pair whose fingertips are closest looks most like a pinch, so every try is
+        # searched. Pairs come sorted by try, so ties go to the more typical configuration.
+        pairs = _pairs(pinch, result, ref_s, part_s, part_d, tries, part_idx, span, hl)
+        if pairs.shape[0]:
+            t, j = tries[pairs[:, 0]], part_idx[pairs[:, 1]]
+            k = int(np.argmin(norm3(part_s.tip[j] - ref_s.tip[t])))
+            best = (int(t[k]), int(j[k]))
+    else:
+        # Lateral and tip pinch fix the distance by the span: the most typical reference
+        # configuration that pinches will do, with the partner nearest the centre of its partners.
+        for lo, hi in zip((0, *_BATCHES[:-1]), _BATCHES, strict=True):
+            if lo >= tries.size:
+                break
+            pairs = _pairs(pinch, result, ref_s, part_s, part_d, tries[lo:hi], part_idx, span, hl)
+            if pairs.shape[0]:
+                first = pairs[pairs[:, 0] == pairs[:, 0].min(), 1]
+                ctips = part_s.tip[part_idx[first]]
+                k = int(np.argmin(norm3(ctips - ctips.mean(axis=0))))
+                best = (int(tries[lo + pairs[:, 0].min()]), int(part_idx[first[k]]))
+                break
     if best is None:
-        raise HandpinchError(f"no pair found for the {where} among {min(ref_idx.size, _MAX_TRIES)} "
+        raise HandpinchError(f"no pair found for the {where} among {tries.size} "
                              "detected reference configurations (were the results computed for this hand?)")
-    _, t, j = best
+    t, j = best
     q = configuration(hand, ref_d, ref.grid.angles(t))
     q = configuration(hand, part_d, part.grid.angles(j), q)
-    span = float(result.spans[span_index]) if span_index is not None else None
     return PinchExample(pinch, reference, finger, span, t, j, q, ref_s.tip[t].copy(), part_s.tip[j].copy())
 
 
@@ -170,60 +174,27 @@ def _pick_span(result: PinchResult, part: DigitResult, span_hl: float | None, fi
     return s
 
 
-def _alignment_test(ref_s, part_s, part_idx, result):
-    """Algorithm 1 for one reference configuration against the candidate partners."""
-    eps = float(result.settings.get("eps", 1e-5))
-    closed = result.settings.get("overlap", "open") == "closed"
-    v_ref = unit_directions(ref_s.distal, ref_s.tip)
-    jf, ef = part_s.distal[part_idx], part_s.tip[part_idx]
-    v_f = unit_directions(jf, ef)
+def _pairs(pinch, result, ref_s, part_s, part_d, tries, part_idx, span_hl, hl) -> np.ndarray:
+    """Detected pairs of ``tries`` with ``part_idx``, by the detector's own pair search.
 
-    def test(t: int) -> np.ndarray:
-        vt = v_ref[t]
-        a1, a2 = dot3(vt, ref_s.distal[t]), dot3(vt, ref_s.tip[t])
-        b1, b2 = dot3(vt, jf), dot3(vt, ef)
-        parallel = np.abs(1.0 - dot3(vt, v_f)) < eps
-        overlap = np.minimum(max(a1, a2), np.maximum(b1, b2)) - np.maximum(min(a1, a2), np.minimum(b1, b2))
-        return parallel & ((overlap >= 0) if closed else (overlap > 0))
-
-    return test
-
-
-def _tip_test(ref_s, part_s, part_idx, result, span: float, hl: float):
-    """Algorithm 3 for one thumb configuration against the candidate finger configurations."""
-    eps = float(result.settings.get("eps_hl", 1e-5)) * hl
-    v_t = unit_directions(ref_s.distal, ref_s.tip)
-    f_tip = part_s.tip[part_idx]
-    v_f = unit_directions(part_s.distal[part_idx], f_tip)
-
-    def test(t: int) -> np.ndarray:
-        p_et = ref_s.tip[t]
-        d_f = norm3(p_et - f_tip)
-        posture = (1.0 - np.abs(dot3(v_t[t], v_f)) > 0) & (p_et[1] >= f_tip[:, 1]) & (f_tip[:, 2] >= p_et[2])
-        return posture & (np.abs(d_f - span) < eps)
-
-    return test
-
-
-def _lateral_test(ref_s, index_points, result, span: float, hl: float):
-    """Algorithm 2 for one thumb configuration against the candidate index configurations.
-
-    ``index_points`` is (M, P, 3): the phalanx points of the candidates, root to tip.
+    Returns (K, 2) int rows of positions ``(in tries, in part_idx)``, without repeats, sorted.
+    Tolerances and spans are given to the detectors in model units (hand lengths times ``hl``).
     """
+    ref_distal, ref_tip = ref_s.distal[tries], ref_s.tip[tries]
+    every = max(1, tries.size * part_idx.size)  # no cap: the search has found them all anyway
+    if pinch in ("alignment", "no_thumb"):
+        found = aligned_pairs(ref_distal, ref_tip, part_s.distal[part_idx], part_s.tip[part_idx],
+                              eps=float(result.settings.get("eps", 1e-5)),
+                              overlap=result.settings.get("overlap", "open"), limit=every)
+        return np.unique(found.reshape(-1, 2), axis=0)
     eps = float(result.settings.get("eps_hl", 1e-5)) * hl
-    s = sample_parameters(int(result.settings.get("samples", 11)))
-    a, b = index_points[:, :-1], index_points[:, 1:]
-    p_lai = a[:, :, None, :] + s[None, None, :, None] * (b - a)[:, :, None, :]  # (M, K, s, 3)
-    x_lo = np.minimum(a[..., 0], b[..., 0])
-    x_hi = np.maximum(a[..., 0], b[..., 0])
-
-    def test(t: int) -> np.ndarray:
-        p_jt, p_et = ref_s.distal[t], ref_s.tip[t]
-        hit = np.zeros(index_points.shape[0], dtype=bool)
-        for q in p_jt + s[:, None] * (p_et - p_jt):
-            dist = norm3(q - p_lai)
-            posture = (q[1] >= p_lai[..., 1]) & ((x_lo <= q[0]) & (q[0] <= x_hi))[..., None]
-            hit |= ((np.abs(dist - span) < eps) & posture).any(axis=(1, 2))
-        return hit
-
-    return test
+    span = float(span_hl) * hl
+    if pinch == "tip":
+        found = tip_pairs(ref_distal, ref_tip, part_s.distal[part_idx], part_s.tip[part_idx],
+                          span, eps, limit=every)
+        return np.unique(found.reshape(-1, 2), axis=0)
+    points = np.stack([part_s.positions[f] for f in part_d.points], axis=1)[part_idx]
+    samples = int(result.settings.get("samples", 11))
+    found = [lateral_pairs(ref_distal, ref_tip, points, span, k, eps, samples, limit=_LATERAL_LIMIT)
+             for k in range(points.shape[1] - 1)]
+    return np.unique(np.concatenate(found).reshape(-1, 2), axis=0)

@@ -27,7 +27,9 @@ _VIEWER_JS = Path(os.path.dirname(meshcat.__file__)) / "viewer" / "dist" / "main
 class LiveWindow(Protocol):
     """What the recorder needs of a live meshcat window (``meshcat.visualizer.ViewerWindow``)."""
 
-    def send(self, command: Any) -> None: ...
+    def send(self, command: Any) -> None:
+        """Deliver one meshcat command (``SetObject``, ``SetTransform``, ...) to the live scene."""
+        ...
 
 
 class SceneRecorder:
@@ -164,7 +166,8 @@ def static_html(recorder: SceneRecorder, legend_html: str = "", title: str = "ha
 
     commands = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"' for c in recorder.commands())
     legend = f'<div id="handpinch-legend">{legend_html}</div>' if legend_html else ""
-    paths = json.dumps(recorder.paths()).replace("</", "<\\/")
+    # "<" as a JSON escape, so that no path (digit names come from specs) can end or open a tag.
+    paths = json.dumps(recorder.paths()).replace("<", "\\u003c")
     return _PAGE.format(
         title=html.escape(title),
         legend=legend,

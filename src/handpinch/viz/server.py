@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 import atexit
+import contextlib
+import io
 import os
 import signal
 import subprocess
@@ -82,6 +84,18 @@ class LocalServer:
         from ..errors import HandpinchError
 
         raise HandpinchError(f"the viewer server did not start: {err[-1] if err else 'no output'}")
+
+    def connect(self):
+        """A meshcat window (``meshcat.visualizer.ViewerWindow``) that sends commands here.
+
+        meshcat prints its own "You can open the visualizer by visiting the following URL:"
+        and the URL to stdout when a window connects; that output is captured and dropped, so
+        the URL is printed once, by whoever serves the scene.
+        """
+        import meshcat.visualizer
+
+        with contextlib.redirect_stdout(io.StringIO()):
+            return meshcat.visualizer.ViewerWindow(self.zmq_url, start_server=False, server_args=[])
 
     @property
     def running(self) -> bool:

@@ -32,6 +32,7 @@ from ..errors import HandpinchError
 from ..hand import Hand
 from ..results import Evaluation
 from . import layers as L
+from .legend import hex_colour, legend_html
 from .pairs import PinchExample, pinch_example
 from .recorder import SceneRecorder, static_html
 from .server import LocalServer
@@ -48,15 +49,6 @@ class _FlatPointsMaterial(mg.PointsMaterial):
     def lower(self, object_data):
         return {"uuid": self.uuid, "type": "PointsMaterial", "color": self.color, "size": self.size,
                 "vertexColors": False}
-
-
-def _hex(colour: Iterable[float]) -> int:
-    r, g, b = (int(round(255 * float(c))) for c in list(colour)[:3])
-    return (r << 16) | (g << 8) | b
-
-
-def _css(colour: Iterable[float]) -> str:
-    return f"#{_hex(colour):06x}"
 
 
 class HandViewer:
@@ -127,7 +119,7 @@ class HandViewer:
         geometry = mg.PointsGeometry(np.ascontiguousarray(layer.points_world.T, dtype=np.float32))
         # Detected sets are sparse next to the reachable clouds: draw their points larger.
         size = self.point_size * (1.0 if layer.total > 500 else 2.0)
-        material = _FlatPointsMaterial(size=size, color=_hex(layer.colour))
+        material = _FlatPointsMaterial(size=size, color=hex_colour(layer.colour))
         node = self.vis[layer.path]
         node.set_object(mg.Points(geometry, material))
         node.set_property("visible", bool(layer.visible))
@@ -186,7 +178,7 @@ class HandViewer:
         radius = 0.035 * self.hand.hand_length
         for digit, tip in ((example.reference, example.reference_tip_hand), (example.partner, example.partner_tip_hand)):
             node = self.vis[f"{base}/tips/{digit}"]
-            node.set_object(mg.Sphere(radius), mg.MeshLambertMaterial(color=_hex(L.digit_colour(digit, self.hand.digits))))
+            node.set_object(mg.Sphere(radius), mg.MeshLambertMaterial(color=hex_colour(L.digit_colour(digit, self.hand.digits))))
             node.set_transform(_translation(L.to_world(self.hand, tip[None])[0]))
         self.vis[base].set_property("visible", bool(visible))
         self.examples = [e for e in self.examples if e.name != example.name] + [example]
@@ -207,35 +199,8 @@ class HandViewer:
         return self.recorder.paths()
 
     def legend_html(self) -> str:
-        """The legend shown over the page: colours, counts and the subsampling cap."""
-        rows = [f"<b>{html.escape(self.hand.name)}</b> (HL = {self.hand.hand_length:g} model units)"]
-        capped = any(x.total > x.shown for x in self.layers)
-        rows.append(f"clouds subsampled to at most {self.max_points:,} points each"
-                    + ("" if capped else " (none needed it)"))
-        # One row per cloud, except span clouds: one row per pinch and digit, a swatch per span.
-        rows_by_key: dict[str, list[L.PointLayer]] = {}
-        for layer in self.layers:
-            name = layer.path[len(L.ROOT) + 1:]
-            key = name.rsplit("/", 1)[0] + "/span_*" if name.rsplit("/", 1)[-1].startswith("span_") else name
-            rows_by_key.setdefault(key, []).append(layer)
-        for key, items in rows_by_key.items():
-            swatches = "".join(f'<span class="sw" title="{html.escape(x.path.rsplit("/", 1)[1])}" '
-                               f'style="background:{_css(x.colour)}"></span>' for x in items)
-            total, shown = sum(x.total for x in items), sum(x.shown for x in items)
-            count = f"{total:,}" if total == shown else f"{shown:,} of {total:,}"
-            spans = ""
-            if len(items) > 1 or key.endswith("span_*"):
-                first, last = (x.path.rsplit("_", 1)[1] for x in (items[0], items[-1]))
-                spans = f" (spans {first}-{last} HL)"
-            rows.append(f"{swatches}{html.escape(key)}: {count}{spans}")
-        for e in self.examples:
-            span = "" if e.span_hl is None else f" at {e.span_hl:g} HL"
-            rows.append(f"posture <i>{html.escape(e.name)}</i>: {e.pinch}, {e.reference} "
-                        f"#{e.reference_index} with {e.partner} #{e.partner_index}{span}")
-        rows += [html.escape(n) for n in self._notes]
-        rows.append("<i>Open Controls</i> (top right) has a checkbox per path.")
-        # <details> lets the reader fold the legend away when it hides the scene.
-        return "<details open><summary>legend</summary>" + "<br>".join(rows) + "</details>"
+        """The legend shown over the page: colours, counts and the subsampling cap (escaped)."""
+        return legend_html(self.hand, self.layers, self.examples, self._notes, self.max_points)
 
     def static_html(self) -> str:
         """The scene as one self-contained HTML page (no network needed to open it)."""
@@ -255,7 +220,7 @@ class HandViewer:
         """An ``IPython.display.HTML`` cell embedding the static page (works offline, no server)."""
         from IPython.display import HTML
 
-        doc = self.static_html().replace("&", "&amp;").replace('"', "&quot;")
+        doc = html.escape(self.static_html(), quote=True)
         with warnings.catch_warnings():
             # IPython suggests IFrame, which needs a URL; srcdoc keeps the notebook self-contained.
             warnings.simplefilter("ignore", UserWarning)
@@ -268,7 +233,7 @@ class HandViewer:
         """
         if self.server is None:
             self.server = LocalServer(port)
-            window = meshcat.visualizer.ViewerWindow(self.server.zmq_url, start_server=False, server_args=[])
+            window = self.server.connect()  # quiet: the caller prints the URL, once
             for packed in self.recorder.commands():  # replay what was built so far
                 data = umsgpack.unpackb(packed)
                 window.zmq_socket.send_multipart([data["type"].encode(), data.get("path", "").encode(), packed])
