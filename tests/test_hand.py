@@ -58,6 +58,41 @@ def test_write_spec_round_trip(tmp_path):
     assert again.hand_length == pytest.approx(hand.hand_length)
 
 
+def test_spec_listing_no_digits_is_refused_when_read(tmp_path):
+    """``digits: {}`` is a spec error of its own, found when the spec is read, before any model."""
+    path = tmp_path / "s.yaml"
+    path.write_text("name: empty\ndigits: {}\n")
+    with pytest.raises(SpecError, match="the spec lists no digits") as info:
+        read_spec(path)
+    assert str(path) in str(info.value)
+    with pytest.raises(SpecError, match="the spec lists no digits"):
+        load_hand(MINI, spec=path)
+
+
+def test_spec_value_types_are_checked(tmp_path):
+    """Names are strings, lists are lists: a bare string is not split into characters."""
+    path = tmp_path / "s.yaml"
+    for text, key in [("digits:\n  thumb: {joints: j6}\n", "digits.thumb.joints"),
+                      ("digits:\n  thumb: {joints: 5}\n", "digits.thumb.joints"),
+                      ("digits:\n  thumb: {points: 5}\n", "digits.thumb.points"),
+                      ("hand_frame: {rotation: [1, 2, 3]}\n", "hand_frame.rotation row 1"),
+                      ("hand_frame: {rotation: [[1, 0, 0], [0, 1, 0], [0, 0]]}\n", "hand_frame.rotation row 3"),
+                      ("couplings: [1]\n", "couplings"),
+                      ("name: [1]\n", "name"),
+                      ("root: {a: 1}\n", "root")]:
+        path.write_text(text)
+        with pytest.raises(SpecError) as info:
+            read_spec(path)
+        assert str(info.value).startswith(f"{path}: {key} must be"), (text, str(info.value))
+    path.write_text("name: mini\nroot: base\ndigits:\n  thumb: {joints: [j6, j7], points: [j6, j7, thumb_tip]}\n"
+                    "hand_frame: {rotation: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}\n")
+    spec = read_spec(path)
+    assert spec.name == "mini" and spec.root == "base"
+    assert spec.digits["thumb"].joints == ("j6", "j7")
+    assert spec.digits["thumb"].points == ("j6", "j7", "thumb_tip")
+    assert spec.hand_rotation == ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
 def test_continuous_joint_needs_a_range_from_the_spec(tmp_path):
     model = HERE / "models" / "continuous.urdf"
     with pytest.raises(SpecError, match="j1"):

@@ -85,3 +85,56 @@ def test_mesh_outside_allowed_with_package_dir(tmp_path):
     (tmp_path / "pkg" / "m.stl").write_text("solid x\nendsolid x\n")
     mf = ModelFile(MODELS / "x.urdf", "urdf", None, MODELS.resolve(), (tmp_path.resolve(),))
     assert resolve_mesh(mf, "package://pkg/m.stl", mf.folder) == (tmp_path / "pkg" / "m.stl").resolve()
+
+
+# (spec text, text the message must contain): bad value types in a YAML spec.
+SPEC_CASES = {
+    "joints a number": ("digits:\n  index: {joints: 5}\n", "digits.index.joints must be a list of names"),
+    "joints a string": ("digits:\n  thumb: {joints: thumb_ip_fe}\n", "digits.thumb.joints must be a list of names"),
+    "joints holding a list": ("digits:\n  index: {joints: [j0, [j1]]}\n", "digits.index.joints[1] must be a name"),
+    "points a number": ("digits:\n  index: {points: 5}\n", "digits.index.points must be a list of names"),
+    "tip a list": ("digits:\n  index: {tip: [l1]}\n", "digits.index.tip must be a name"),
+    "distal a number": ("digits:\n  index: {distal: 3}\n", "digits.index.distal must be a name"),
+    "rotation flat": ("hand_frame:\n  rotation: [1, 2, 3]\n", "hand_frame.rotation row 1 must be a list of 3"),
+    "rotation ragged": ("hand_frame:\n  rotation: [[1, 0, 0], [0, 1], [0, 0, 1]]\n",
+                        "hand_frame.rotation row 2 must be a list of 3"),
+    "rotation text": ("hand_frame:\n  rotation: [[1, 0, 0], [0, 1, 0], [0, 0, x]]\n",
+                      "hand_frame.rotation row 3 must be a number"),
+    "rotation two rows": ("hand_frame:\n  rotation: [[1, 0, 0], [0, 1, 0]]\n",
+                          "hand_frame.rotation must be a list of 3 rows"),
+    "couplings a list": ("couplings: [1]\n", "couplings must be a mapping"),
+    "coupling a number": ("couplings:\n  j1: 5\n", "couplings.j1 must be a mapping"),
+    "follows a list": ("couplings:\n  j1: {follows: [j0]}\n", "couplings.j1.follows must be a name"),
+    "name a list": ("name: [1]\n", "name must be a name"),
+    "root a list": ("root: [1]\n", "root must be a name"),
+    "no digits": ("digits: {}\n", "the spec lists no digits"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SPEC_CASES))
+def test_bad_spec_value_exits_2_naming_file_and_key(case, tmp_path, capfd):
+    text, expected = SPEC_CASES[case]
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(text)
+    code = main(["info", str(MODELS / "mini_hand.urdf"), "--spec", str(spec)])
+    out, err = capfd.readouterr()
+    assert code == 2, (case, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"handpinch: error: {spec}: ")
+    assert expected in lines[0]
+    assert "Traceback" not in err
+
+
+def test_results_file_that_is_text_exits_with_our_message(tmp_path):
+    """A text file given as results: our message, never numpy's advice to load it with pickle."""
+    from handpinch.errors import HandpinchError
+    from handpinch.results import Evaluation
+
+    bad = tmp_path / "r.npz"
+    bad.write_text("hello, I am not an archive\n")
+    with pytest.raises(HandpinchError) as info:
+        Evaluation.load(bad)
+    message = str(info.value)
+    assert message == f"{bad}: not a handpinch results file (.npz written by handpinch evaluate --out)"
+    assert "pickle" not in message

@@ -152,14 +152,18 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
         _mapping(frame, where, "hand_frame")
         _known(frame, ("rotation", "origin"), where, "hand_frame")
         if "rotation" in frame:
-            rotation = tuple(tuple(_num(v, where, "hand_frame.rotation") for v in row)
-                             for row in _seq(frame["rotation"], where, "hand_frame.rotation", 3))
+            rows = _seq(frame["rotation"], where, "hand_frame.rotation", 3, "rows")
+            rotation = tuple(_vec3(row, where, f"hand_frame.rotation row {i + 1}")
+                             for i, row in enumerate(rows))
         if "origin" in frame:
             origin = _vec3(frame["origin"], where, "hand_frame.origin")
     digits = {}
     raw_digits = data.get("digits")
     if raw_digits is not None:
         _mapping(raw_digits, where, "digits")
+        if not raw_digits:
+            raise SpecError(f"{where}: the spec lists no digits (digits is empty); list at least "
+                            "a thumb and a finger, or leave 'digits' out to detect them")
         for name, d in raw_digits.items():
             d = {} if d is None else d
             _mapping(d, where, f"digits.{name}")
@@ -169,24 +173,29 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
                 _known(tip, ("parent", "xyz", "name"), where, f"digits.{name}.tip")
                 if "parent" not in tip:
                     raise SpecError(f"{where}: digits.{name}.tip needs 'parent' (a link or frame)")
-                tip_offset = (str(tip["parent"]), _vec3(tip.get("xyz", [0, 0, 0]), where, f"digits.{name}.tip.xyz"))
-                tip = str(tip.get("name", f"{name}_tip"))
+                tip_offset = (_str(tip["parent"], where, f"digits.{name}.tip.parent"),
+                              _vec3(tip.get("xyz", [0, 0, 0]), where, f"digits.{name}.tip.xyz"))
+                tip = _str(tip.get("name", f"{name}_tip"), where, f"digits.{name}.tip.name")
+            points = _names(d.get("points"), where, f"digits.{name}.points")
             digits[str(name)] = DigitSpec(
                 name=str(name),
-                joints=tuple(str(j) for j in (d.get("joints") or ())),
-                tip=None if tip is None else str(tip),
-                distal=d.get("distal"),
-                points=tuple(d["points"]) if d.get("points") else None,
+                joints=_names(d.get("joints"), where, f"digits.{name}.joints"),
+                tip=_opt_str(tip, where, f"digits.{name}.tip"),
+                distal=_opt_str(d.get("distal"), where, f"digits.{name}.distal"),
+                points=points or None,
                 ranges=_ranges(d.get("ranges"), where, f"digits.{name}.ranges"),
                 tip_offset=tip_offset,
             )
     couplings = {}
-    for joint, c in (data.get("couplings") or {}).items():
+    raw_couplings = data.get("couplings")
+    if raw_couplings is not None:
+        _mapping(raw_couplings, where, "couplings")
+    for joint, c in (raw_couplings or {}).items():
         _mapping(c, where, f"couplings.{joint}")
         _known(c, ("follows", "multiplier", "offset"), where, f"couplings.{joint}")
         if "follows" not in c:
             raise SpecError(f"{where}: couplings.{joint} needs 'follows: <joint>'")
-        couplings[str(joint)] = (str(c["follows"]), _num(c.get("multiplier", 1.0), where, f"couplings.{joint}.multiplier"),
+        couplings[str(joint)] = (_str(c["follows"], where, f"couplings.{joint}.follows"), _num(c.get("multiplier", 1.0), where, f"couplings.{joint}.multiplier"),
                                  _num(c.get("offset", 0.0), where, f"couplings.{joint}.offset"))
     hl = data.get("hand_length")
     if hl is not None:
@@ -199,8 +208,8 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
         hand_rotation=rotation,
         hand_origin=origin,
         hand_length=hl,
-        name=data.get("name"),
-        root=data.get("root"),
+        name=_opt_str(data.get("name"), where, "name"),
+        root=_opt_str(data.get("root"), where, "root"),
         ranges=_ranges(data.get("ranges"), where, "ranges"),
         couplings=couplings,
         digits_given=raw_digits is not None,
@@ -218,7 +227,28 @@ def _known(value: dict, keys: tuple[str, ...], where: str, what: str) -> None:
         raise SpecError(f"{where}: unknown key '{unknown[0]}' in {what}; valid: {', '.join(keys)}")
 
 
+def _str(value: Any, where: str, what: str) -> str:
+    if not isinstance(value, str) or not value:
+        raise SpecError(f"{where}: {what} must be a name (a non-empty string), got {value!r}")
+    return value
+
+
+def _opt_str(value: Any, where: str, what: str) -> str | None:
+    return None if value is None else _str(value, where, what)
+
+
+def _names(value: Any, where: str, what: str) -> tuple[str, ...]:
+    """A list of names (joints or frames); None or an empty list give ``()``."""
+    if value is None:
+        return ()
+    if not isinstance(value, (list, tuple)):
+        raise SpecError(f"{where}: {what} must be a list of names, got {value!r}")
+    return tuple(_str(v, where, f"{what}[{i}]") for i, v in enumerate(value))
+
+
 def _num(value: Any, where: str, what: str) -> float:
+    if isinstance(value, bool):
+        raise SpecError(f"{where}: {what} must be a number, got {value!r}")
     try:
         out = float(value)
     except (TypeError, ValueError):
@@ -228,9 +258,9 @@ def _num(value: Any, where: str, what: str) -> float:
     return out
 
 
-def _seq(value: Any, where: str, what: str, n: int) -> list:
+def _seq(value: Any, where: str, what: str, n: int, items: str = "numbers") -> list:
     if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise SpecError(f"{where}: {what} must be a list of {n}")
+        raise SpecError(f"{where}: {what} must be a list of {n} {items}, got {value!r}")
     return list(value)
 
 
