@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from handpinch.errors import MemoryBudgetError, ModelError
 from handpinch.grid import JointGrid
@@ -293,3 +295,26 @@ def test_no_frames_gives_no_positions() -> None:
         )
     ] == [{}]
     assert frame_positions(hand, "index", np.zeros((4, 3)), frames=[]) == {}
+
+
+_HANDS = {case: load_hand(case) for case in ("case2", "case3")}
+
+
+@settings(max_examples=40, deadline=None)
+@given(data=st.data())
+def test_property_random_small_grids_match_pinocchio(data) -> None:
+    """Any small grid (random sub-ranges, 1-4 samples per joint): every configuration, every frame."""
+    hand = _HANDS[data.draw(st.sampled_from(sorted(_HANDS)))]
+    digit = hand.digit(data.draw(st.sampled_from(list(hand.digits))))
+    values = []
+    for lo, hi in zip(digit.lower, digit.upper, strict=True):
+        a = data.draw(st.floats(lo, hi, allow_nan=False))
+        b = data.draw(st.floats(lo, hi, allow_nan=False))
+        n = data.draw(st.integers(1, 4))
+        values.append(np.linspace(min(a, b), max(a, b), n))
+    grid = JointGrid(digit.joints, tuple(values))
+    frames = _chain_frames(hand, digit.name)
+    samples = sample_digit(hand, digit, grid, frames=frames)
+    expected = _pinocchio(hand, digit.name, grid.angles(np.arange(grid.size)), frames)
+    for f in frames:
+        assert np.abs(samples.positions[f] - expected[f]).max() <= TOL, f
