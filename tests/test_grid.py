@@ -159,3 +159,35 @@ def test_describe() -> None:
     assert [j["joint"] for j in described] == list(d.joints)
     assert [j["samples"] for j in described] == [9, 9, 6, 9, 9]
     assert described[0]["lower"] == 0.0 and described[0]["upper"] == pytest.approx(math.pi / 2)
+
+
+PRISMATIC_HAND = """<robot name="slider">
+  <link name="palm"/>
+  <joint name="thumb_j1" type="revolute"><parent link="palm"/><child link="thumb_l1"/>
+    <origin xyz="0.02 0.03 0"/><axis xyz="1 0 0"/><limit lower="0" upper="1.5708" effort="1" velocity="1"/></joint>
+  <link name="thumb_l1"/>
+  <joint name="thumb_tip_joint" type="fixed"><parent link="thumb_l1"/><child link="thumb_tip"/><origin xyz="0 0 0.05"/></joint>
+  <link name="thumb_tip"/>
+  <joint name="index_slide" type="prismatic"><parent link="palm"/><child link="index_l1"/>
+    <origin xyz="0 0 0.08"/><axis xyz="0 0 1"/><limit lower="0" upper="0.02" effort="1" velocity="1"/></joint>
+  <link name="index_l1"/>
+  <joint name="index_tip_joint" type="fixed"><parent link="index_l1"/><child link="index_tip"/><origin xyz="0 0 0.05"/></joint>
+  <link name="index_tip"/>
+</robot>
+"""
+
+
+def test_prismatic_joints_are_sized_like_a_quarter_turn(tmp_path, capsys):
+    from handpinch.cli import main
+    from handpinch.hand import load_hand
+
+    path = tmp_path / "slider.urdf"
+    path.write_text(PRISMATIC_HAND)
+    hand = load_hand(path)
+    assert hand.digit("index").units == ("m",) and hand.digit("thumb").units == ("rad",)
+    for res, n in (("res1", 9), ("res3", 30)):
+        assert JointGrid.for_digit(hand.digit("index"), res).shape == (n,)
+    assert JointGrid.for_digit(hand.digit("index"), step_deg=10).shape == (10,)
+    assert main(["info", str(path), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["digits"]["index"]["joints"][0]["unit"] == "m"

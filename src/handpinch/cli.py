@@ -119,7 +119,8 @@ def info_dict(hand, grids: dict[str, JointGrid], resolution: str, step: float | 
         "grid": {"resolution": None if step else resolution, "step_deg": step},
         "digits": {
             name: {
-                "joints": grids[name].describe(),
+                "joints": [{**j, "unit": u} for j, u in
+                           zip(grids[name].describe(), d.units or ("rad",) * d.dof, strict=True)],
                 "distal": d.distal,
                 "tip": d.tip,
                 "points": list(d.points),
@@ -165,7 +166,7 @@ def _cmd_info(args) -> int:
     for name, digit in info["digits"].items():
         print(f"  {name:<7} {digit['samples']:>12,} configurations   tip {digit['tip']}, distal {digit['distal']}")
         for j in digit["joints"]:
-            print(f"          {j['joint']:<28} [{j['lower']:+.4f}, {j['upper']:+.4f}] rad  {j['samples']:>3} samples")
+            print(f"          {j['joint']:<28} [{j['lower']:+.4f}, {j['upper']:+.4f}] {j['unit']:<3}  {j['samples']:>3} samples")
     return 0
 
 

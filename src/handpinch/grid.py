@@ -138,7 +138,17 @@ class JointGrid:
                 raise NotFoundError("joint", joint, digit.joints, where=f"digit {digit.name}")
             k = digit.joints.index(joint)
             lower[k], upper[k] = lo, hi
-        return cls.from_ranges(digit.joints, lower, upper, resolution=resolution, step_deg=step_deg)
+        # A prismatic joint's range is in metres, so the angular rule cannot size it: it gets the
+        # samples of a 90-degree revolute joint at the same resolution or step.
+        units = getattr(digit, "units", ()) or ("rad",) * len(digit.joints)
+        samples = {}
+        for joint, unit in zip(digit.joints, units, strict=True):
+            if unit == "m":
+                quarter = math.pi / 2
+                samples[joint] = (samples_for_step(0.0, quarter, step_deg) if step_deg is not None
+                                  else samples_for_range(0.0, quarter, resolution or "res1"))
+        return cls.from_ranges(digit.joints, lower, upper, resolution=resolution, step_deg=step_deg,
+                               samples=samples)
 
     @property
     def shape(self) -> tuple[int, ...]:

@@ -31,6 +31,7 @@ class Digit:
     chain : Pinocchio joint ids from the digit's root to its distal joint (mimic joints included).
     distal : frame of the distal joint; tip : frame of the fingertip.
     points : frames of the phalanx points root to tip (the last is the tip).
+    units : per joint, ``rad`` (revolute) or ``m`` (prismatic).
     """
 
     name: str
@@ -41,6 +42,7 @@ class Digit:
     distal: str
     tip: str
     points: tuple[str, ...]
+    units: tuple[str, ...] = ()
 
     @property
     def dof(self) -> int:
@@ -378,7 +380,14 @@ def _resolve_digit(model: pin.Model, data: pin.Data, spec: DigitSpec, where: str
         distal=distal,
         tip=spec.tip,
         points=tuple(points),
+        units=tuple("m" if _is_prismatic(model.joints[jid]) else "rad" for jid in ids),
     )
+
+
+def _is_prismatic(joint) -> bool:
+    # Pinocchio names its prismatic joints JointModelPX/PY/PZ and JointModelPrismaticUnaligned.
+    name = joint.shortname()
+    return name.startswith("JointModelP") and not name.startswith("JointModelPlanar")
 
 
 def _model_range(model: pin.Model, jid: int) -> tuple[float, float]:
