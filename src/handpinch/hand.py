@@ -220,13 +220,8 @@ def _complete_spec(model: pin.Model, mf, given: HandSpec | None, where: str) -> 
         rotation = tuple(tuple(float(v) for v in row) for row in found.rotation)
         if origin is None:
             origin = tuple(float(v) for v in found.origin)
-    _HANDEDNESS[id(model)] = handedness
     return replace(given, digits=digits, hand_rotation=rotation, hand_origin=origin,
-                   digits_given=True)
-
-
-# Handedness found by detection, passed from _complete_spec to build_hand by model identity.
-_HANDEDNESS: dict[int, str] = {}
+                   digits_given=True, handedness=handedness)
 
 
 def _point_frame(model: pin.Model, name: str) -> int:
@@ -303,7 +298,7 @@ def build_hand(
         source=source,
         package_dirs=package_dirs,
         spec=spec,
-        handedness=_HANDEDNESS.pop(id(model), "right"),
+        handedness=spec.handedness or "right",
     )
 
 

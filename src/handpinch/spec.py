@@ -76,6 +76,7 @@ class HandSpec:
     couplings : ``joint -> (follows, multiplier, offset)``: ``q_joint = multiplier * q_follows
         + offset``, for couplings the model does not express (MJCF tendons, linkages).
     digits_given : True when the spec lists digits (detection does not add or drop any).
+    handedness : ``right`` or ``left`` as detected (thumb on +y_o or -y_o); None means right.
     """
 
     digits: dict[str, DigitSpec]
@@ -88,6 +89,7 @@ class HandSpec:
     ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
     couplings: dict[str, tuple[str, float, float]] = field(default_factory=dict)
     digits_given: bool = True
+    handedness: str | None = None
 
 
 def spec_from_names(model: pin.Model) -> HandSpec | None:
