@@ -70,8 +70,7 @@ def chain(hand: Hand, d: Digit, grid_joints: Sequence[str]) -> tuple[np.ndarray,
             ref, scaling, offset = mimicked[jid], float(inner.scaling), float(inner.offset)
         motion = _motion_axis(model, jid)
         if motion is None:
-            raise ModelError(
-                f"{hand.name}: joint '{model.names[jid]}' of digit {d.name} is not a 1-DoF joint"
+            raise ModelError(hand.name, f"joint '{model.names[jid]}' of digit {d.name} is not a 1-DoF joint"
             )
         axis, prismatic = motion
         if ref != jid and scaling != 0.0:  # a mimic's motion subspace is scaling * axis
@@ -123,7 +122,7 @@ def attach(hand: Hand, links: list[Link], frame: str) -> tuple[int, np.ndarray]:
     f = hand.model.frames[hand.frame_id(frame)]
     ids = [link.joint_id for link in links]
     if f.parentJoint not in ids:
-        raise ModelError(f"{hand.name}: frame '{frame}' is not on the digit's chain")
+        raise ModelError(hand.name, f"frame '{frame}' is not on the digit's chain")
     return ids.index(f.parentJoint), np.append(f.placement.translation, 1.0).reshape(4, 1)
 
 

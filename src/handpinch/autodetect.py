@@ -88,8 +88,7 @@ def find_chains(model: pin.Model, where: str) -> list[list[int]]:
         if any(_independent(model, j) for j in chain):
             chains.append(chain)
     if len(chains) < 2:
-        raise SpecError(
-            f"{where}: found {len(chains)} digit chain(s) below the palm; a hand needs at least two "
+        raise SpecError(where, None, f"found {len(chains)} digit chain(s) below the palm; a hand needs at least two "
             "(give the digits in a hand spec, or --root to cut the hand out of a larger robot)"
         )
     return chains

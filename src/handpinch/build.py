@@ -28,11 +28,11 @@ def render_xacro(path: str | Path, args: Mapping[str, str] | None = None) -> str
     """
     path = Path(path)
     if not path.is_file():
-        raise ModelError(f"{path}: no such xacro file")
+        raise ModelError(path, "no such xacro file")
     try:
         doc = xacro.process_file(str(path), mappings={k: str(v) for k, v in (args or {}).items()})
     except Exception as exc:  # xacro raises bare XacroException, XML and NameErrors alike
-        raise ModelError(f"{path}: xacro failed: {exc}") from None
+        raise ModelError(path, f"xacro failed: {exc}") from None
     # xacro prepends a banner with the absolute source path; drop it so output is reproducible.
     for node in list(doc.childNodes):
         if node.nodeType == node.COMMENT_NODE:
@@ -56,7 +56,7 @@ def build_cases(out_dir: str | Path | None = None) -> list[Path]:
     """Write ``case1.urdf`` .. ``case4.urdf`` into ``out_dir`` (default: the shipped ``urdf/``)."""
     out = Path(out_dir) if out_dir is not None else data_dir("urdf")
     if out.exists() and not out.is_dir():
-        raise ModelError(f"{out}: exists and is not a folder")
+        raise ModelError(out, "exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for case in CASES:

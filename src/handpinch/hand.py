@@ -156,7 +156,7 @@ def load_hand(
             model = pin.buildModelFromUrdf(str(path), mimic=True)
             hand_spec = spec_from_names(model)
             if hand_spec is None:
-                raise ModelError(f"{path}: does not follow handpinch's joint naming; rebuild it with handpinch build")
+                raise ModelError(path, "does not follow handpinch's joint naming; rebuild it with handpinch build")
             hand_spec = HandSpec(digits=hand_spec.digits, hand_length=paper.HAND_LENGTH, name=text)
             return build_hand(model, hand_spec, source=path, package_dirs=tuple(package_dirs))
     given = spec if isinstance(spec, HandSpec) or spec is None else read_spec(spec)
@@ -287,7 +287,7 @@ def build_hand(
     if hand_length is None:
         hand_length = _estimate_hand_length(model, data, digits, world_from_hand)
     if not np.isfinite(hand_length) or hand_length <= 0:
-        raise SpecError(f"{where}: hand length must be positive, got {hand_length}")
+        raise SpecError(where, None, f"hand length must be positive, got {hand_length}")
     return Hand(
         name=name,
         model=model,
@@ -311,7 +311,7 @@ def _hand_placement(model: pin.Model, data: pin.Data, spec: HandSpec, where: str
     if spec.hand_rotation is not None:
         rotation = np.asarray(spec.hand_rotation, dtype=float)
         if rotation.shape != (3, 3) or not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6):
-            raise SpecError(f"{where}: hand_rotation must be a 3x3 rotation matrix")
+            raise SpecError(where, None, "hand_rotation must be a 3x3 rotation matrix")
         placement[:3, :3] = rotation
     if spec.hand_origin is not None:
         placement[:3, 3] = np.asarray(spec.hand_origin, dtype=float)
@@ -326,12 +326,11 @@ def _resolve_digit(model: pin.Model, data: pin.Data, spec: DigitSpec, where: str
             raise NotFoundError("joint", joint, joint_names, where=f"{where} (digit {spec.name})")
         jid = model.getJointId(joint)
         if model.joints[jid].nv != 1 or model.joints[jid].nq == 0:
-            raise SpecError(
-                f"{where}: joint '{joint}' of digit {spec.name} is not a 1-DoF independent joint"
+            raise SpecError(where, None, f"joint '{joint}' of digit {spec.name} is not a 1-DoF independent joint"
             )
         ids.append(jid)
     if not ids:
-        raise SpecError(f"{where}: digit {spec.name} has no movable joint")
+        raise SpecError(where, None, f"digit {spec.name} has no movable joint")
     frame_names = [f.name for f in model.frames]
     if not model.existFrame(spec.tip):
         raise NotFoundError("frame", spec.tip, frame_names, where=f"{where} (tip of {spec.name})")
@@ -339,8 +338,7 @@ def _resolve_digit(model: pin.Model, data: pin.Data, spec: DigitSpec, where: str
     supports = list(model.supports[tip_joint])
     for joint, jid in zip(spec.joints, ids, strict=True):
         if jid not in supports:
-            raise SpecError(
-                f"{where}: joint '{joint}' is not on the chain from the root to '{spec.tip}'"
+            raise SpecError(where, None, f"joint '{joint}' is not on the chain from the root to '{spec.tip}'"
             )
     # The grid's axes run root to tip whatever order the spec lists the joints in.
     order = sorted(range(len(ids)), key=lambda k: supports.index(ids[k]))
@@ -359,11 +357,10 @@ def _resolve_digit(model: pin.Model, data: pin.Data, spec: DigitSpec, where: str
     for joint, jid in zip(spec.joints, ids, strict=True):
         lo, hi = spec.ranges.get(joint, _model_range(model, jid))
         if not (np.isfinite(lo) and np.isfinite(hi)):
-            raise SpecError(
-                f"{where}: joint '{joint}' has no finite range (continuous?); give one in the spec"
+            raise SpecError(where, None, f"joint '{joint}' has no finite range (continuous?); give one in the spec"
             )
         if lo > hi:
-            raise SpecError(f"{where}: joint '{joint}' has an inverted range [{lo}, {hi}]")
+            raise SpecError(where, None, f"joint '{joint}' has an inverted range [{lo}, {hi}]")
         lower.append(lo)
         upper.append(hi)
     return Digit(

@@ -131,12 +131,12 @@ def read_spec(path: str | os.PathLike) -> HandSpec:
     """
     path = Path(path)
     if not path.is_file():
-        raise SpecError(f"{path}: no such hand spec file")
+        raise SpecError(path, None, "no such hand spec file")
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         first = " ".join(str(exc).split())
-        raise SpecError(f"{path}: not a valid YAML hand spec: {first}") from None
+        raise SpecError(path, None, f"not a valid YAML hand spec: {first}") from None
     if data is None:
         data = {}
     return spec_from_dict(data, str(path))
@@ -164,7 +164,7 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
     if raw_digits is not None:
         _mapping(raw_digits, where, "digits")
         if not raw_digits:
-            raise SpecError(f"{where}: the spec lists no digits (digits is empty); list at least "
+            raise SpecError(where, None, "the spec lists no digits (digits is empty); list at least "
                             "a thumb and a finger, or leave 'digits' out to detect them")
         for name, d in raw_digits.items():
             d = {} if d is None else d
@@ -174,7 +174,7 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
             if isinstance(tip, dict):
                 _known(tip, ("parent", "xyz", "name"), where, f"digits.{name}.tip")
                 if "parent" not in tip:
-                    raise SpecError(f"{where}: digits.{name}.tip needs 'parent' (a link or frame)")
+                    raise SpecError(where, None, f"digits.{name}.tip needs 'parent' (a link or frame)")
                 tip_offset = (_str(tip["parent"], where, f"digits.{name}.tip.parent"),
                               _vec3(tip.get("xyz", [0, 0, 0]), where, f"digits.{name}.tip.xyz"))
                 tip = _str(tip.get("name", f"{name}_tip"), where, f"digits.{name}.tip.name")
@@ -196,14 +196,14 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
         _mapping(c, where, f"couplings.{joint}")
         _known(c, ("follows", "multiplier", "offset"), where, f"couplings.{joint}")
         if "follows" not in c:
-            raise SpecError(f"{where}: couplings.{joint} needs 'follows: <joint>'")
+            raise SpecError(where, None, f"couplings.{joint} needs 'follows: <joint>'")
         couplings[str(joint)] = (_str(c["follows"], where, f"couplings.{joint}.follows"), _num(c.get("multiplier", 1.0), where, f"couplings.{joint}.multiplier"),
                                  _num(c.get("offset", 0.0), where, f"couplings.{joint}.offset"))
     hl = data.get("hand_length")
     if hl is not None:
         hl = _num(hl, where, "hand_length")
         if hl <= 0:
-            raise SpecError(f"{where}: hand_length must be positive, got {hl}")
+            raise SpecError(where, None, f"hand_length must be positive, got {hl}")
     return HandSpec(
         digits=digits,
         hand_frame=hand_frame,
@@ -220,18 +220,18 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
 
 def _mapping(value: Any, where: str, what: str) -> None:
     if not isinstance(value, dict):
-        raise SpecError(f"{where}: {what} must be a mapping, got {type(value).__name__}")
+        raise SpecError(where, None, f"{what} must be a mapping, got {type(value).__name__}")
 
 
 def _known(value: dict, keys: tuple[str, ...], where: str, what: str) -> None:
     unknown = [k for k in value if k not in keys]
     if unknown:
-        raise SpecError(f"{where}: unknown key '{unknown[0]}' in {what}; valid: {', '.join(keys)}")
+        raise SpecError(where, None, f"unknown key '{unknown[0]}' in {what}; valid: {', '.join(keys)}")
 
 
 def _str(value: Any, where: str, what: str) -> str:
     if not isinstance(value, str) or not value:
-        raise SpecError(f"{where}: {what} must be a name (a non-empty string), got {value!r}")
+        raise SpecError(where, None, f"{what} must be a name (a non-empty string), got {value!r}")
     return value
 
 
@@ -244,25 +244,25 @@ def _names(value: Any, where: str, what: str) -> tuple[str, ...]:
     if value is None:
         return ()
     if not isinstance(value, (list, tuple)):
-        raise SpecError(f"{where}: {what} must be a list of names, got {value!r}")
+        raise SpecError(where, None, f"{what} must be a list of names, got {value!r}")
     return tuple(_str(v, where, f"{what}[{i}]") for i, v in enumerate(value))
 
 
 def _num(value: Any, where: str, what: str) -> float:
     if isinstance(value, bool):
-        raise SpecError(f"{where}: {what} must be a number, got {value!r}")
+        raise SpecError(where, None, f"{what} must be a number, got {value!r}")
     try:
         out = float(value)
     except (TypeError, ValueError):
-        raise SpecError(f"{where}: {what} must be a number, got {value!r}") from None
+        raise SpecError(where, None, f"{what} must be a number, got {value!r}") from None
     if not math.isfinite(out):
-        raise SpecError(f"{where}: {what} must be finite, got {value!r}")
+        raise SpecError(where, None, f"{what} must be finite, got {value!r}")
     return out
 
 
 def _seq(value: Any, where: str, what: str, n: int, items: str = "numbers") -> list:
     if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise SpecError(f"{where}: {what} must be a list of {n} {items}, got {value!r}")
+        raise SpecError(where, None, f"{what} must be a list of {n} {items}, got {value!r}")
     return list(value)
 
 
@@ -279,7 +279,7 @@ def _ranges(value: Any, where: str, what: str) -> dict[str, tuple[float, float]]
     for joint, pair in value.items():
         lo, hi = (_num(v, where, f"{what}.{joint}") for v in _seq(pair, where, f"{what}.{joint}", 2))
         if lo > hi:
-            raise SpecError(f"{where}: {what}.{joint} is inverted [{lo}, {hi}]")
+            raise SpecError(where, None, f"{what}.{joint} is inverted [{lo}, {hi}]")
         out[str(joint)] = (lo, hi)
     return out
 
@@ -320,7 +320,7 @@ def write_spec(hand: Hand, path: str | os.PathLike) -> None:
     try:
         Path(path).write_text(header + text, encoding="utf-8")
     except OSError as exc:
-        raise SpecError(f"{path}: cannot write the hand spec: {exc.strerror}") from None
+        raise SpecError(path, None, f"cannot write the hand spec: {exc.strerror}") from None
 
 
 def with_name(spec: HandSpec, name: str) -> HandSpec:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .errors import ModelError, NotFoundError, SpecError
+from ..errors import ModelError, NotFoundError, SpecError
 
 #: File endings load_hand understands.
 MODEL_SUFFIXES = (".urdf", ".xacro", ".xml", ".mjcf")
@@ -52,27 +52,26 @@ class ModelFile:
 def parse_xml_text(data: bytes, where: str) -> ET.Element:
     """Parse XML bytes, refusing DTDs and entities (billion laughs, external entities)."""
     if not data.strip():
-        raise ModelError(f"{where}: empty file")
+        raise ModelError(where, "empty file")
     if b"\x00" in data[:4096]:
-        raise ModelError(f"{where}: not an XML text file (binary content)")
+        raise ModelError(where, "not an XML text file (binary content)")
     if _DECLARATION.search(data):
-        raise ModelError(
-            f"{where}: XML DOCTYPE/ENTITY declarations are refused (entity expansion is unsafe)"
+        raise ModelError(where, "XML DOCTYPE/ENTITY declarations are refused (entity expansion is unsafe)"
         )
     try:
         return ET.fromstring(data)
     except ET.ParseError as exc:
-        raise ModelError(f"{where}: malformed XML: {exc}") from None
+        raise ModelError(where, f"malformed XML: {exc}") from None
 
 
 def read_xml(path: Path) -> ET.Element:
     """Read and parse an XML file safely; ModelError names the file on any problem."""
     if not path.exists():
-        raise ModelError(f"{path}: no such file")
+        raise ModelError(path, "no such file")
     if path.is_dir():
-        raise ModelError(f"{path}: is a folder, not a model file")
+        raise ModelError(path, "is a folder, not a model file")
     if path.stat().st_size > _MAX_BYTES:
-        raise ModelError(f"{path}: larger than {_MAX_BYTES // 2**20} MB; refused")
+        raise ModelError(path, f"larger than {_MAX_BYTES // 2**20} MB; refused")
     return parse_xml_text(path.read_bytes(), str(path))
 
 
@@ -80,13 +79,13 @@ def open_model(path: Path, package_dirs: tuple[str, ...] = (), xacro_args=None) 
     """Read a ``.urdf``, ``.xacro`` or MJCF file into a validated ModelFile."""
     path = Path(path)
     if not path.exists():
-        raise ModelError(f"{path}: no such file (expected one of {', '.join(MODEL_SUFFIXES)})")
+        raise ModelError(path, f"no such file (expected one of {', '.join(MODEL_SUFFIXES)})")
     if path.is_dir():
-        raise ModelError(f"{path}: is a folder, not a model file")
+        raise ModelError(path, "is a folder, not a model file")
     dirs = tuple(Path(d).resolve() for d in package_dirs)
     folder = path.resolve().parent
     if path.suffix == ".xacro":
-        from .build import render_xacro
+        from ..build import render_xacro
 
         read_xml(path)  # refuse entity tricks before xacro's own parser sees the file
         text = render_xacro(path, xacro_args)
@@ -94,7 +93,7 @@ def open_model(path: Path, package_dirs: tuple[str, ...] = (), xacro_args=None) 
     elif path.suffix in MODEL_SUFFIXES:
         root = read_xml(path)
     else:
-        raise ModelError(f"{path}: unknown model type '{path.suffix}'; use {', '.join(MODEL_SUFFIXES)}")
+        raise ModelError(path, f"unknown model type '{path.suffix}'; use {', '.join(MODEL_SUFFIXES)}")
     if root.tag == "robot":
         model = ModelFile(path, "urdf", root, folder, dirs)
         _check_urdf(model)
@@ -104,7 +103,7 @@ def open_model(path: Path, package_dirs: tuple[str, ...] = (), xacro_args=None) 
         _check_mjcf(model)
         _drop_free_joints(root)
     else:
-        raise ModelError(f"{path}: root element <{root.tag}> is neither URDF <robot> nor MJCF <mujoco>")
+        raise ModelError(path, f"root element <{root.tag}> is neither URDF <robot> nor MJCF <mujoco>")
     return model
 
 
@@ -122,7 +121,7 @@ def build_model(mf: ModelFile) -> pin.Model:
             return pin.buildModelFromMJCF(str(target))
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with parser text
         reason = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
-        raise ModelError(f"{mf.path}: Pinocchio cannot read this {mf.kind.upper()}: {reason}") from None
+        raise ModelError(mf.path, f"Pinocchio cannot read this {mf.kind.upper()}: {reason}") from None
 
 
 # --------------------------------------------------------------------------- URDF checks
@@ -134,7 +133,7 @@ def _number(text: str | None, default: float, what: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise ModelError(f"{what}: '{text}' is not a number") from None
+        raise ModelError(what, f"'{text}' is not a number") from None
 
 
 def _check_urdf(mf: ModelFile) -> None:
@@ -146,7 +145,7 @@ def _check_urdf(mf: ModelFile) -> None:
         for tag in ("parent", "child"):
             el = j.find(tag)
             if el is not None and el.get("link") not in links:
-                raise ModelError(f"{where}: joint '{name}' names a missing {tag} link '{el.get('link')}'")
+                raise ModelError(where, f"joint '{name}' names a missing {tag} link '{el.get('link')}'")
         limit = j.find("limit")
         if limit is not None and j.get("type") in ("revolute", "prismatic"):
             lo = _number(limit.get("lower"), 0.0, f"{where}: joint '{name}' lower limit")
@@ -154,8 +153,7 @@ def _check_urdf(mf: ModelFile) -> None:
             _check_range(where, name, lo, hi)
         mimic = j.find("mimic")
         if mimic is not None and mimic.get("joint") not in joints:
-            raise ModelError(
-                f"{where}: mimic joint '{name}' follows a missing joint '{mimic.get('joint')}'"
+            raise ModelError(where, f"mimic joint '{name}' follows a missing joint '{mimic.get('joint')}'"
             )
     for mesh in mf.root.iter("mesh"):
         resolve_mesh(mf, mesh.get("filename", ""), mf.folder)
@@ -163,9 +161,9 @@ def _check_urdf(mf: ModelFile) -> None:
 
 def _check_range(where: str, joint: str, lo: float, hi: float) -> None:
     if not (np.isfinite(lo) and np.isfinite(hi)):
-        raise ModelError(f"{where}: joint '{joint}' has a non-finite limit [{lo}, {hi}]")
+        raise ModelError(where, f"joint '{joint}' has a non-finite limit [{lo}, {hi}]")
     if lo > hi:
-        raise ModelError(f"{where}: joint '{joint}' has an inverted limit [{lo}, {hi}]")
+        raise ModelError(where, f"joint '{joint}' has an inverted limit [{lo}, {hi}]")
 
 
 def resolve_mesh(mf: ModelFile, filename: str, base: Path) -> Path | None:
@@ -177,7 +175,7 @@ def resolve_mesh(mf: ModelFile, filename: str, base: Path) -> Path | None:
     """
     where = str(mf.path)
     if not filename:
-        raise ModelError(f"{where}: a <mesh> has no file name")
+        raise ModelError(where, "a <mesh> has no file name")
     allowed = (mf.folder, *mf.package_dirs)
     if filename.startswith("package://"):
         rest = filename[len("package://") :]
@@ -190,8 +188,7 @@ def resolve_mesh(mf: ModelFile, filename: str, base: Path) -> Path | None:
     for candidate in candidates:
         real = Path(os.path.realpath(candidate))
         if not any(real == a or a in real.parents for a in allowed):
-            raise ModelError(
-                f"{where}: mesh '{filename}' resolves outside the model folder {mf.folder}; refused "
+            raise ModelError(where, f"mesh '{filename}' resolves outside the model folder {mf.folder}; refused "
                 "(pass --package-dir to allow another folder)"
             )
         if real.is_file():
@@ -205,7 +202,7 @@ def resolve_mesh(mf: ModelFile, filename: str, base: Path) -> Path | None:
 def _expand_includes(mf: ModelFile, element: ET.Element, base: Path, depth: int) -> None:
     """Replace each ``<include file=...>`` by the children of the included ``<mujoco>``."""
     if depth > 8:
-        raise ModelError(f"{mf.path}: <include> nested deeper than 8 levels")
+        raise ModelError(mf.path, "<include> nested deeper than 8 levels")
     for index, child in reversed(list(enumerate(element))):
         if child.tag != "include":
             _expand_includes(mf, child, base, depth)
@@ -213,12 +210,12 @@ def _expand_includes(mf: ModelFile, element: ET.Element, base: Path, depth: int)
         name = child.get("file", "")
         target = Path(os.path.realpath(mf.folder / name))
         if mf.folder not in target.parents:
-            raise ModelError(f"{mf.path}: include '{name}' is outside the model folder; refused")
+            raise ModelError(mf.path, f"include '{name}' is outside the model folder; refused")
         if not target.is_file():
-            raise ModelError(f"{mf.path}: include '{name}' not found (looked for {target})")
+            raise ModelError(mf.path, f"include '{name}' not found (looked for {target})")
         included = read_xml(target)
         if included.tag != "mujoco":
-            raise ModelError(f"{target}: included file's root is <{included.tag}>, not <mujoco>")
+            raise ModelError(target, f"included file's root is <{included.tag}>, not <mujoco>")
         _expand_includes(mf, included, base, depth + 1)
         element.remove(child)
         for k, grand in enumerate(list(included)):
@@ -261,7 +258,7 @@ def _check_mjcf(mf: ModelFile) -> None:
             j1, j2 = c.get("joint1"), c.get("joint2")
             for j in (j1, j2):
                 if j is not None and j not in names:
-                    raise ModelError(f"{where}: equality constraint names a missing joint '{j}'")
+                    raise ModelError(where, f"equality constraint names a missing joint '{j}'")
             if j2 is None:
                 continue  # joint1 locked to a constant: nothing to couple
             coef = [float(v) for v in c.get("polycoef", "0 1 0 0 0").split()] + [0.0] * 5
@@ -303,17 +300,17 @@ def apply_couplings(
         dep, ind = model.getJointId(joint), model.getJointId(follows)
         for jid in (dep, ind):
             if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
-                raise SpecError(f"{where}: coupling '{joint}' follows '{follows}': "
+                raise SpecError(where, None, f"coupling '{joint}' follows '{follows}': "
                                 f"'{model.names[jid]}' is not an independent 1-DoF joint")
         if ind > dep:
             if abs(multiplier) < 1e-12:
-                raise SpecError(f"{where}: coupling of '{joint}' has multiplier 0 and cannot be "
+                raise SpecError(where, None, f"coupling of '{joint}' has multiplier 0 and cannot be "
                                 "expressed (it follows a joint further down the model)")
             dep, ind, multiplier, offset = ind, dep, 1.0 / multiplier, -offset / multiplier
         try:
             model = pin.transformJointIntoMimic(model, ind, dep, float(multiplier), float(offset))
         except Exception as exc:  # Pinocchio's own checks, e.g. mismatched joint types
-            raise SpecError(f"{where}: cannot couple '{joint}' to '{follows}': {exc}") from None
+            raise SpecError(where, None, f"cannot couple '{joint}' to '{follows}': {exc}") from None
     return model
 
 
@@ -338,4 +335,4 @@ def lock_outside(model: pin.Model, root: str | None, where: str) -> pin.Model:
     try:
         return pin.buildReducedModel(model, lock, pin.neutral(model))
     except Exception as exc:  # a locked joint still mimicked by a kept one, for instance
-        raise ModelError(f"{where}: cannot lock the joints outside the hand: {exc}") from None
+        raise ModelError(where, f"cannot lock the joints outside the hand: {exc}") from None
