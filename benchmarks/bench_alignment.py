@@ -29,8 +29,8 @@ for extra in (HERE, HERE.parent / "src", HERE.parent / "tests"):
 
 from handpinch.detect.alignment import AlignmentResult, detect_alignment  # noqa: E402
 from handpinch.grid import JointGrid  # noqa: E402
-from handpinch.hand import load_hand  # noqa: E402
 from handpinch.kinematics import sample_digit  # noqa: E402
+from handpinch.load import load_hand  # noqa: E402
 from handpinch.paper import FINGERS, published  # noqa: E402
 
 T = TypeVar("T")

@@ -30,8 +30,8 @@ def measure(sample: int, seed: int) -> dict:
     import pinocchio as pin
 
     from handpinch.grid import JointGrid
-    from handpinch.hand import load_hand
     from handpinch.kinematics import sample_digit
+    from handpinch.load import load_hand
 
     hand = load_hand("case4")
     d = hand.digit("thumb")

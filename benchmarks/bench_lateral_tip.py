@@ -33,8 +33,8 @@ for extra in (HERE, HERE.parent / "src", HERE.parent / "tests"):
         sys.path.insert(0, str(extra))
 
 from handpinch.grid import JointGrid  # noqa: E402
-from handpinch.hand import load_hand  # noqa: E402
 from handpinch.kinematics import DigitSamples, sample_digit  # noqa: E402
+from handpinch.load import load_hand  # noqa: E402
 from handpinch.paper import FINGERS, TIP_FINGER_RANGE  # noqa: E402
 
 LATERAL_STRIDE = {1: 1, 2: 4, 3: 16, 4: 80}

@@ -11,7 +11,7 @@ import pytest
 import handpinch
 from handpinch.errors import HandpinchError, NotFoundError
 from handpinch.evaluate import Settings, evaluate
-from handpinch.hand import build_hand
+from handpinch.load import build_hand
 from handpinch.results import Evaluation
 from handpinch.spec import HandSpec
 

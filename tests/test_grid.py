@@ -11,7 +11,7 @@ import pytest
 from handpinch.cli import main
 from handpinch.errors import HandpinchError, NotFoundError
 from handpinch.grid import JointGrid, samples_for_range, samples_for_step
-from handpinch.hand import load_hand
+from handpinch.load import load_hand
 from handpinch.paper import CASES
 
 DEG = math.pi / 180
@@ -179,7 +179,7 @@ PRISMATIC_HAND = """<robot name="slider">
 
 def test_prismatic_joints_are_sized_like_a_quarter_turn(tmp_path, capsys):
     from handpinch.cli import main
-    from handpinch.hand import load_hand
+    from handpinch.load import load_hand
 
     path = tmp_path / "slider.urdf"
     path.write_text(PRISMATIC_HAND)

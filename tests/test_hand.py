@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from handpinch.errors import NotFoundError, SpecError
-from handpinch.hand import load_hand
 from handpinch.kinematics import sample_digit
+from handpinch.load import load_hand
 from handpinch.spec import read_spec, write_spec
 
 HERE = Path(__file__).parent

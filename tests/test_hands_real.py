@@ -13,8 +13,8 @@ import pinocchio as pin
 import pytest
 
 from handpinch.cli import main
-from handpinch.hand import load_hand
 from handpinch.kinematics import configuration, sample_digit
+from handpinch.load import load_hand
 
 REPO = Path(__file__).resolve().parents[1]
 HANDS = REPO.parent / "shared" / "hands"

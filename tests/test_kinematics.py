@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 from handpinch.errors import MemoryBudgetError, ModelError
 from handpinch.grid import JointGrid
-from handpinch.hand import Hand, build_hand, load_hand
+from handpinch.hand import Hand
 from handpinch.kinematics import (
     DigitSamples,
     check_memory,
@@ -27,6 +27,7 @@ from handpinch.kinematics import (
     iter_blocks,
     sample_digit,
 )
+from handpinch.load import build_hand, load_hand
 from handpinch.paper import CASES
 from handpinch.spec import DigitSpec, HandSpec
 

@@ -11,8 +11,9 @@ and run the pinch detectors::
 
 from .errors import HandpinchError, MemoryBudgetError, ModelError, NotFoundError, SpecError
 from .grid import JointGrid
-from .hand import Digit, Hand, load_hand
+from .hand import Digit, Hand
 from .kinematics import DigitSamples, sample_digit
+from .load import load_hand
 from .spec import DigitSpec, HandSpec
 
 __version__ = "0.1.0"

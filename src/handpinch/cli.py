@@ -90,7 +90,7 @@ def _xacro_args(items: Sequence[str]) -> dict[str, str]:
 
 def load_from_args(args: argparse.Namespace):
     """Load the hand named on the command line."""
-    from .hand import load_hand
+    from .load import load_hand
 
     kwargs = {}
     if args.root:

@@ -16,7 +16,8 @@ import numpy as np
 from .. import paper
 from ..evaluate import ProgressFactory, evaluate
 from ..grid import JointGrid
-from ..hand import Hand, load_hand
+from ..hand import Hand
+from ..load import load_hand
 from ..results import Evaluation
 from .tables import Table, comparison_table
 
