@@ -7,11 +7,9 @@ before the detectors see model-unit positions.
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -273,66 +271,3 @@ def _suffix_ranges(joints: tuple[str, ...], ranges: Mapping[str, tuple[float, fl
             if j == suffix or j.endswith("_" + suffix):
                 out[j] = rng
     return out
-
-
-# --------------------------------------------------------------------------- CLI edge
-
-
-def tqdm_progress(enabled: bool) -> ProgressFactory | None:
-    """A progress factory drawing tqdm bars on stderr, or None when disabled or not a terminal."""
-    if not enabled or not sys.stderr.isatty():
-        return None
-    from tqdm import tqdm
-
-    def factory(what: str, total: int):
-        bar = tqdm(total=total, desc=what, unit="cfg", unit_scale=True, file=sys.stderr, leave=False)
-
-        def advance(done: int) -> None:
-            bar.update(done - bar.n)
-
-        return advance, bar.close
-
-    return factory
-
-
-def run_evaluate_command(args) -> int:
-    """``handpinch evaluate``: evaluate, print a table, write JSON / npz."""
-    from .cli import load_from_args
-    from .report.tables import evaluation_table
-
-    hand = load_from_args(args)
-    if not (np.isfinite(args.eps) and args.eps > 0):
-        raise HandpinchError(f"--eps must be positive and finite, got {args.eps}")
-    eps = args.eps
-    if args.angle_tol is not None:
-        if not 0 < args.angle_tol < 90:
-            raise HandpinchError(f"--angle-tol must be between 0 and 90 degrees, got {args.angle_tol}")
-        eps = 1.0 - np.cos(np.radians(args.angle_tol))
-    distance = args.eps if args.distance_tol is None else args.distance_tol
-    if not (np.isfinite(distance) and distance > 0):
-        raise HandpinchError(f"--distance-tol must be positive and finite, got {distance}")
-    pinches = [p.strip() for p in args.pinch.split(",") if p.strip()]
-    if not pinches:
-        raise HandpinchError("--pinch names no pinch type; choose from alignment,no_thumb,lateral,tip")
-    # Refuse unusable output paths before the work, not after it.
-    if args.json not in (None, "-") and Path(args.json).is_dir():
-        raise HandpinchError(f"--json {args.json}: is a folder; give a file name")
-    if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
-        raise HandpinchError(f"--out {args.out}: exists and is not a folder")
-    settings = Settings(resolution=args.res, step_deg=args.step, eps=float(eps),
-                        lateral_eps=distance, tip_eps=distance)
-    ev = evaluate(hand, settings, pinches=pinches, progress=tqdm_progress(not args.quiet))
-    if args.json == "-":
-        print(ev.to_json(indent=2))
-    else:
-        print(evaluation_table(ev))
-    if args.json and args.json != "-":
-        Path(args.json).write_text(ev.to_json(indent=2), encoding="utf-8")
-        print(f"wrote {args.json}", file=sys.stderr)
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "results.json").write_text(ev.to_json(indent=2), encoding="utf-8")
-        ev.save(out / "results.npz")
-        print(f"wrote {out / 'results.json'} and {out / 'results.npz'}", file=sys.stderr)
-    return 0

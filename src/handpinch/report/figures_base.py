@@ -8,12 +8,18 @@ renders PNG through Agg.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.figure import Figure
 
+from .._optional import require
 from ..colours import DIGIT_COLOURS, digit_colour  # noqa: F401  (re-exported)
 from ..paper import DIGITS
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+else:  # matplotlib is the [report] extra: one line saying so when it is missing
+    Figure = require("matplotlib.figure", "report").Figure
 
 #: Colour of "evaluated but not detected" points and of the finger-mean line.
 NEUTRAL = "#b0b0b0"

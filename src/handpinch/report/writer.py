@@ -11,7 +11,6 @@ import time
 from pathlib import Path
 
 from .. import __version__
-from ..errors import HandpinchError
 from ..results import _plain
 from .reproduce import Reproduction, summary_lines
 
@@ -130,27 +129,3 @@ def _html(rep: Reproduction, meta: dict, pngs: dict[str, Path]) -> str:
         f"<h2>Figures</h2>{''.join(figs)}"
         f"<h2>Run</h2><pre>{html.escape(json.dumps(meta, indent=2))}</pre></body></html>"
     )
-
-
-def run_reproduce_command(args) -> int:
-    """``handpinch reproduce``: compute, print the side-by-side tables, write the report."""
-    from ..evaluate import tqdm_progress
-    from .reproduce import reproduce
-
-    def log(msg: str) -> None:
-        if not args.quiet:
-            print(msg, file=sys.stderr, flush=True)
-
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise HandpinchError(f"--out {out}: exists and is not a folder")
-    t = time.perf_counter()
-    rep = reproduce(quick=args.quick, progress=tqdm_progress(not args.quiet), log=log)
-    for table in rep.tables.values():
-        print(table.to_text())
-        print()
-    for line in summary_lines(rep):
-        print(line)
-    paths = write_report(rep, args.out)
-    print(f"report written to {Path(args.out) / 'report.html'} ({len(paths)} files, {time.perf_counter() - t:.0f} s)")
-    return 0

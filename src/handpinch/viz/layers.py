@@ -65,13 +65,22 @@ def digit_colour(digit: str, order: Iterable[str] = ()) -> tuple[float, float, f
     return rgb(_hex_colour(digit, order))
 
 
+#: matplotlib's "plasma" from 0.05 to 0.90 in ten even steps (dark purple to yellow), so the
+#: viewer draws spans as the report's figures do without needing matplotlib.
+_SPAN_SCALE = np.array([
+    (0.1641, 0.0202, 0.5775), (0.3251, 0.0069, 0.6395), (0.4773, 0.0070, 0.6595),
+    (0.6107, 0.0902, 0.6200), (0.7234, 0.1962, 0.5390), (0.8161, 0.3024, 0.4518),
+    (0.8932, 0.4110, 0.3698), (0.9555, 0.5331, 0.2855), (0.9899, 0.6638, 0.2049),
+    (0.9886, 0.8096, 0.1454),
+])
+
+
 def span_colour(span: float, span_max: float) -> tuple[float, float, float]:
     """Colour of a pinch span on a sequential scale (short spans dark, long spans bright)."""
-    from matplotlib import colormaps
-
     t = 0.0 if span_max <= 0 else float(np.clip(span / span_max, 0.0, 1.0))
-    r, g, b, _ = colormaps["plasma"](0.05 + 0.85 * t)
-    return (float(r), float(g), float(b))
+    stops = np.linspace(0.0, 1.0, len(_SPAN_SCALE))
+    r, g, b = (float(np.interp(t, stops, _SPAN_SCALE[:, k])) for k in range(3))
+    return (r, g, b)
 
 
 def subsample(points: np.ndarray, max_points: int, seed: int = 0) -> np.ndarray:
@@ -117,9 +126,10 @@ class TipCache:
         if key not in self._cache:
             d = self.hand.digit(digit)
             if tuple(grid.joints) != tuple(d.joints):
-                from ..errors import HandpinchError
+                from ..errors import ResultsError
 
-                raise HandpinchError(
+                raise ResultsError(
+                    None,
                     f"results for digit {digit} use joints {list(grid.joints)}, but hand "
                     f"'{self.hand.name}' has {list(d.joints)}: were they computed for another hand?"
                 )
@@ -212,9 +222,9 @@ def detection_layers(
 def _layer(hand, path, tips, mask, colour, label, max_points, visible) -> list[PointLayer]:
     mask = np.asarray(mask, dtype=bool)
     if mask.shape != (tips.shape[0],):
-        from ..errors import HandpinchError
+        from ..errors import ResultsError
 
-        raise HandpinchError(f"{label}: mask of {mask.shape[0]} configurations for a grid of {tips.shape[0]}")
+        raise ResultsError(None, f"{label}: mask of {mask.shape[0]} configurations for a grid of {tips.shape[0]}")
     hits = tips[mask]
     if hits.shape[0] == 0:
         return []

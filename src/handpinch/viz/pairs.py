@@ -21,7 +21,7 @@ from ..detect.alignment import aligned_pairs
 from ..detect.geometry import norm3
 from ..detect.lateral import lateral_pairs
 from ..detect.tip import tip_pairs
-from ..errors import HandpinchError, NotFoundError
+from ..errors import NotFoundError, ResultsError
 from ..hand import Hand
 from ..kinematics import configuration, sample_digit
 from ..results import DigitResult, Evaluation, PinchResult
@@ -87,14 +87,14 @@ def pinch_example(
     ------
     NotFoundError
         The pinch, finger or span is not in the results (the message lists the valid ones).
-    HandpinchError
+    ResultsError
         Nothing was detected there.
     """
     result = evaluation.pinches.get(pinch)
     if result is None:
         raise NotFoundError("pinch type in the results", pinch, evaluation.pinches)
     if result.not_applicable or not result.digits:
-        raise HandpinchError(f"{pinch} pinch is not applicable to {evaluation.hand}: {result.not_applicable}")
+        raise ResultsError(None, f"{pinch} pinch is not applicable to {evaluation.hand}: {result.not_applicable}")
     reference = "thumb" if pinch in ("lateral", "tip") else (
         result.settings.get("reference") or next(iter(result.digits)))
     partners = [d for d in result.digits if d != reference]
@@ -120,7 +120,7 @@ def pinch_example(
     where = f"{pinch} pinch of {reference} with {finger}" + (
         f" at span {result.spans[span_index]:g} HL" if span_index is not None else "")
     if ref_idx.size == 0 or part_idx.size == 0:
-        raise HandpinchError(f"nothing detected for the {where} in these results")
+        raise ResultsError(None, f"nothing detected for the {where} in these results")
 
     tips = ref_s.tip[ref_idx]
     tries = ref_idx[np.argsort(norm3(tips - tips.mean(axis=0)), kind="stable")[:_MAX_TRIES]]
@@ -149,8 +149,8 @@ def pinch_example(
                 best = (int(tries[lo + pairs[:, 0].min()]), int(part_idx[first[k]]))
                 break
     if best is None:
-        raise HandpinchError(f"no pair found for the {where} among {tries.size} "
-                             "detected reference configurations (were the results computed for this hand?)")
+        raise ResultsError(None, f"no pair found for the {where} among {tries.size} "
+                                        "detected reference configurations (were the results computed for this hand?)")
     t, j = best
     q = configuration(hand, ref_d, ref.grid.angles(t))
     q = configuration(hand, part_d, part.grid.angles(j), q)
@@ -161,7 +161,7 @@ def _pick_span(result: PinchResult, part: DigitResult, span_hl: float | None, fi
     counts = np.count_nonzero(part.by_span, axis=1)
     if span_hl is None:
         if not counts.any():
-            raise HandpinchError(f"nothing detected for {finger} in {result.pinch} pinch at any span")
+            raise ResultsError(None, f"nothing detected for {finger} in {result.pinch} pinch at any span")
         return int(np.argmax(counts))
     s = int(np.argmin(np.abs(result.spans - span_hl)))
     if abs(result.spans[s] - span_hl) > 1e-6 + 1e-3 * abs(span_hl):
@@ -169,8 +169,8 @@ def _pick_span(result: PinchResult, part: DigitResult, span_hl: float | None, fi
                             [f"{v:g}" for v in result.spans])
     if counts[s] == 0:
         with_hits = [f"{v:g}" for v, c in zip(result.spans, counts, strict=True) if c]
-        raise HandpinchError(f"nothing detected for {finger} in {result.pinch} pinch at span "
-                             f"{span_hl:g} HL; spans with detections: {', '.join(with_hits) or 'none'}")
+        raise ResultsError(None, f"nothing detected for {finger} in {result.pinch} pinch at span "
+                                        f"{span_hl:g} HL; spans with detections: {', '.join(with_hits) or 'none'}")
     return s
 
 

@@ -17,9 +17,12 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Protocol
 
-import meshcat
-import umsgpack
-from meshcat.servers.tree import SceneTree, find_node, walk
+from .._optional import require
+
+meshcat = require("meshcat", "viz")
+umsgpack = require("umsgpack", "viz")
+_tree = require("meshcat.servers.tree", "viz")
+SceneTree, find_node, walk = _tree.SceneTree, _tree.find_node, _tree.walk
 
 _VIEWER_JS = Path(os.path.dirname(meshcat.__file__)) / "viewer" / "dist" / "main.min.js"
 

@@ -46,9 +46,9 @@ class LocalServer:
 
     def __init__(self, port: int = 0) -> None:
         if not 0 <= int(port) < 65536:
-            from ..errors import HandpinchError
+            from ..errors import OptionError
 
-            raise HandpinchError(f"--port must be in 0..65535, got {port}")
+            raise OptionError("port", f"must be in 0..65535, got {port}")
         cmd = [sys.executable, "-u", "-m", "handpinch.viz.server", "--port", str(int(port)),
                "--parent", str(os.getpid())]
         # A new session, so that interrupting a notebook cell (SIGINT to the kernel's process
@@ -92,10 +92,11 @@ class LocalServer:
         and the URL to stdout when a window connects; that output is captured and dropped, so
         the URL is printed once, by whoever serves the scene.
         """
-        import meshcat.visualizer
+        from .._optional import require
 
+        visualizer = require("meshcat.visualizer", "viz")
         with contextlib.redirect_stdout(io.StringIO()):
-            return meshcat.visualizer.ViewerWindow(self.zmq_url, start_server=False, server_args=[])
+            return visualizer.ViewerWindow(self.zmq_url, start_server=False, server_args=[])
 
     @property
     def running(self) -> bool:
@@ -161,12 +162,14 @@ def _install_handlers() -> None:
 
 
 def _serve(port: int, parent: int | None) -> None:
-    import tornado.ioloop
-    import tornado.web
-    import zmq
-    from meshcat.servers import zmqserver
+    from .._optional import require
 
-    class LoopbackApplication(tornado.web.Application):
+    tornado_ioloop = require("tornado.ioloop", "viz")
+    tornado_web = require("tornado.web", "viz")
+    zmq = require("zmq", "viz")
+    zmqserver = require("meshcat.servers.zmqserver", "viz")
+
+    class LoopbackApplication(tornado_web.Application):
         servers: list = []
 
         def listen(self, port, address=LOOPBACK, **kwargs):  # the bridge passes no address
@@ -194,14 +197,14 @@ def _serve(port: int, parent: int | None) -> None:
         bridge.web_url = f"http://{LOOPBACK}:{bridge.fileserver_port}/static/"
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
-    loop = tornado.ioloop.IOLoop.current()
+    loop = tornado_ioloop.IOLoop.current()
     signal.signal(signal.SIGTERM, lambda *_: loop.add_callback_from_signal(loop.stop))
     if parent:
         def watch() -> None:
             if os.getppid() != parent:  # reparented: the parent is gone
                 loop.stop()
 
-        tornado.ioloop.PeriodicCallback(watch, _WATCH_PERIOD_S * 1000).start()
+        tornado_ioloop.PeriodicCallback(watch, _WATCH_PERIOD_S * 1000).start()
     try:
         loop.start()
     except KeyboardInterrupt:

@@ -21,14 +21,11 @@ import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-import meshcat
-import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
-import umsgpack
-from pinocchio.visualize import MeshcatVisualizer
 
-from ..errors import HandpinchError
+from .._optional import require
+from ..errors import HandpinchError, OptionError
 from ..hand import Hand
 from ..results import Evaluation
 from . import layers as L
@@ -36,6 +33,12 @@ from .legend import hex_colour, legend_html
 from .pairs import PinchExample, pinch_example
 from .recorder import SceneRecorder, static_html
 from .server import LocalServer
+
+meshcat = require("meshcat", "viz")
+mg = require("meshcat.geometry", "viz")
+umsgpack = require("umsgpack", "viz")
+# Pinocchio's meshcat bridge imports meshcat itself, so it is looked up only once meshcat is there.
+MeshcatVisualizer = require("pinocchio.visualize", "viz").MeshcatVisualizer
 
 # Direction the camera looks from, in the hand frame: palm side (+x_o), toward the thumb (+y_o)
 # and a little from the fingertips' side (+z_o).
@@ -80,7 +83,7 @@ class HandViewer:
         show_hand: bool = True,
     ) -> None:
         if int(max_points) <= 0:
-            raise HandpinchError(f"max_points must be positive, got {max_points}")
+            raise OptionError("max_points", f"must be positive, got {max_points}")
         self.hand = hand
         self.max_points = int(max_points)
         self.point_size = float(point_size) * hand.hand_length
@@ -108,7 +111,7 @@ class HandViewer:
         """Put the hand (``/handpinch/hand``) in configuration ``q`` (a full Pinocchio q)."""
         q = np.asarray(q, dtype=float)
         if q.shape != (self.hand.model.nq,):
-            raise HandpinchError(f"q must have {self.hand.model.nq} values, got shape {q.shape}")
+            raise OptionError("q", f"must have {self.hand.model.nq} values, got shape {q.shape}")
         if self._hand_viz is not None:
             self._hand_viz.display(q)
 
@@ -166,7 +169,7 @@ class HandViewer:
         """
         if not isinstance(example, PinchExample):
             if evaluation is None:
-                raise HandpinchError("give the evaluation to look an example up in")
+                raise OptionError("evaluation", "give the evaluation to look an example up in")
             example = pinch_example(self.hand, evaluation, *example)
         base = f"{L.ROOT}/postures/{example.name}"
         if copy and self._hand_viz is not None:
@@ -213,7 +216,7 @@ class HandViewer:
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(self.static_html(), encoding="utf-8")
         except OSError as exc:
-            raise HandpinchError(f"{path}: cannot write the page: {exc.strerror or exc}") from None
+            raise OptionError("path", f"{path}: cannot write the page: {exc.strerror or exc}") from None
         return path
 
     def notebook_html(self, height: int = 480):

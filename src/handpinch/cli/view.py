@@ -9,25 +9,31 @@ Ctrl-C, and the server process is stopped on the way out.
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import time
 from pathlib import Path
 
-from ..errors import HandpinchError
-from .layers import DEFAULT_MAX_POINTS
+from .._optional import require
+from ..errors import OptionError
+from .common import check_output_file, load_from_args, xacro_args
 
 #: Environment variable giving the per-cloud cap when ``--max-points`` is not given.
 MAX_POINTS_ENV = "HANDPINCH_VIEW_MAX_POINTS"
+#: The per-cloud cap when neither the flag nor the environment gives one (viz.DEFAULT_MAX_POINTS;
+#: repeated here so that reading options needs no viewer installed).
+DEFAULT_MAX_POINTS = 20_000
 
 
-def max_points_from(args) -> int:
+def max_points_from(args: argparse.Namespace) -> int:
     """The per-cloud cap: ``--max-points`` if given, else ``$HANDPINCH_VIEW_MAX_POINTS``, else 20,000.
 
     Raises
     ------
-    HandpinchError
-        The value is not a whole number, or is less than 1.
+    OptionError
+        The value is not a whole number, or is less than 1; the option is the flag or the
+        environment variable the value came from.
     """
     value = getattr(args, "max_points", None)
     where = "--max-points"
@@ -38,27 +44,30 @@ def max_points_from(args) -> int:
     try:
         cap = int(value)
     except (TypeError, ValueError):
-        raise HandpinchError(f"{where} {value!r}: expected a whole number of at least 1") from None
+        raise OptionError(where, f"expected a whole number of at least 1, got {value!r}") from None
     if cap < 1:
-        raise HandpinchError(f"{where} {cap}: the point cap must be at least 1")
+        raise OptionError(where, f"the point cap must be at least 1, got {cap}")
     return cap
 
 
-def run_view_command(args) -> int:
-    """Build the scene from the parsed arguments, then write it (``--static``) or serve it."""
-    from ..cli import _xacro_args, load_from_args
-    from ..results import Evaluation
-    from .viewer import hand_viewer
+def _check_options(args: argparse.Namespace) -> tuple[Path | None, Path | None, int]:
+    static = check_output_file("--static", args.static)
+    results = Path(args.results) if args.results else None
+    if results is not None and not results.is_file():
+        raise OptionError("--results", f"{results}: no such file (write one with 'handpinch evaluate --out DIR')")
+    if not 0 <= args.port < 65536:
+        raise OptionError("--port", f"must be in 0..65535, got {args.port}")
+    return static, results, max_points_from(args)
 
-    static = Path(args.static) if args.static else None
-    if static is not None and static.is_dir():
-        raise HandpinchError(f"--static {static}: is a folder; give a file name such as scene.html")
-    results = None
-    if args.results:
-        path = Path(args.results)
-        if not path.is_file():
-            raise HandpinchError(f"--results {path}: no such file (write one with 'handpinch evaluate --out DIR')")
-        results = Evaluation.load(path)
+
+def run(args: argparse.Namespace) -> int:
+    """Build the scene from the parsed arguments, then write it (``--static``) or serve it."""
+    static, results_path, cap = _check_options(args)
+    require("meshcat", "viz")
+    from ..results import Evaluation
+    from ..viz import hand_viewer
+
+    results = Evaluation.load(results_path) if results_path is not None else None
     hand = load_from_args(args)
     if results is not None:
         # Results that know how to check their hand say so; the viewer also compares the joint
@@ -66,8 +75,7 @@ def run_view_command(args) -> int:
         check_hand = getattr(results, "check_hand", None)
         if callable(check_hand):
             check_hand(hand)
-    cap = max_points_from(args)
-    viewer = hand_viewer(hand, results, max_points=cap, xacro_args=_xacro_args(args.xacro_arg or []))
+    viewer = hand_viewer(hand, results, max_points=cap, xacro_args=xacro_args(args.xacro_arg or []))
     shown = sum(x.shown for x in viewer.layers)
     print(f"{hand.name}: {len(viewer.layers)} point clouds, {shown:,} points "
           f"(at most {cap:,} per cloud), {len(viewer.examples)} example postures", file=sys.stderr)

@@ -1,0 +1,75 @@
+"""``handpinch info``: what was detected in a hand, and the size of its grids."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Iterable
+
+from ..grid import JointGrid
+from ..hand import Hand
+from .common import check_output_file, check_step, grids_from, load_from_args
+
+
+def info_dict(hand: Hand, grids: dict[str, JointGrid], resolution: str, step: float | None) -> dict:
+    """What ``handpinch info --json`` prints."""
+    return {
+        "hand": {
+            "name": hand.name,
+            "source": str(hand.source) if hand.source else None,
+            "hand_length": hand.hand_length,
+            "world_from_hand": hand.world_from_hand.tolist(),
+            "handedness": hand.handedness,
+        },
+        "grid": {"resolution": None if step else resolution, "step_deg": step},
+        "digits": {
+            name: {
+                "joints": [{**j, "unit": u} for j, u in
+                           zip(grids[name].describe(), d.units or ("rad",) * d.dof, strict=True)],
+                "distal": d.distal,
+                "tip": d.tip,
+                "points": list(d.points),
+                "samples": grids[name].size,
+            }
+            for name, d in hand.digits.items()
+        },
+    }
+
+
+def _vec(v: Iterable[float]) -> str:
+    return "(" + ", ".join(f"{x:+.3f}" for x in v) + ")"
+
+
+def _print_text(hand: Hand, info: dict, grid_name: str) -> None:
+    print(f"hand {hand.name}  (HL = {hand.hand_length:g} model units, grid {grid_name})")
+    if hand.source:
+        print(f"  source {hand.source}")
+    axes = hand.world_from_hand[:3, :3]
+    print(f"  hand frame in the model's world: x_o {_vec(axes[:, 0])}  y_o {_vec(axes[:, 1])}  "
+          f"z_o {_vec(axes[:, 2])}  origin {_vec(hand.world_from_hand[:3, 3])}  ({hand.handedness} hand)")
+    for name, digit in info["digits"].items():
+        print(f"  {name:<7} {digit['samples']:>12,} configurations   tip {digit['tip']}, distal {digit['distal']}")
+        for j in digit["joints"]:
+            print(f"          {j['joint']:<28} [{j['lower']:+.4f}, {j['upper']:+.4f}] {j['unit']:<3}  "
+                  f"{j['samples']:>3} samples")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the hand's digits, joints, ranges and grid sizes (text or ``--json``)."""
+    check_step(args.step)
+    spec_out = check_output_file("--write-spec", args.write_spec)
+    hand = load_from_args(args)
+    grids = grids_from(hand, args)
+    if spec_out is not None:
+        from ..spec import write_spec
+
+        write_spec(hand, spec_out)
+        print(f"wrote {spec_out}", file=sys.stderr)
+    info = info_dict(hand, grids, args.res, args.step)
+    if args.json:
+        json.dump(info, sys.stdout, indent=2)
+        print()
+        return 0
+    _print_text(hand, info, f"step {args.step} deg" if args.step else args.res)
+    return 0

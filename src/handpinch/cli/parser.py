@@ -1,0 +1,76 @@
+"""The argument parser of the ``handpinch`` command."""
+
+from __future__ import annotations
+
+import argparse
+
+from .. import paper
+from ..grid import RESOLUTIONS
+from ..results import PINCHES
+
+
+def _add_hand_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("hand", help="case1..case4 (the paper's hands) or a path to a .urdf, .xacro or MJCF .xml")
+    p.add_argument("--spec", metavar="FILE", help="hand spec (YAML) overriding digit detection")
+    p.add_argument("--root", metavar="LINK", help="cut the hand out of a larger robot at this link")
+    p.add_argument("--package-dir", metavar="DIR", action="append", default=[],
+                   help="folder where package:// mesh paths resolve (repeatable)")
+    p.add_argument("--xacro-arg", metavar="NAME:=VALUE", action="append", default=[],
+                   help="argument for a .xacro model (repeatable)")
+
+
+def _add_grid_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--res", choices=RESOLUTIONS, default="res1", help="paper resolution preset (default res1)")
+    p.add_argument("--step", type=float, metavar="DEG", help="grid step in degrees (overrides --res)")
+
+
+def _add_evaluate(sub) -> None:
+    p = sub.add_parser("evaluate", help="detect pinch configurations of a hand")
+    _add_hand_arguments(p)
+    _add_grid_arguments(p)
+    p.add_argument("--eps", type=float, default=paper.ALIGNMENT_EPS,
+                   help=f"the paper's tolerance for every pinch (default {paper.ALIGNMENT_EPS:g}): "
+                        "|1 - v_t.v_f| for alignment, hand lengths for the lateral and tip distances")
+    p.add_argument("--angle-tol", type=float, metavar="DEG",
+                   help="alignment tolerance as an angle between distal phalanges (sets eps = 1 - cos DEG)")
+    p.add_argument("--distance-tol", type=float, metavar="HL",
+                   help="lateral and tip distance tolerance in hand lengths (default: --eps)")
+    p.add_argument("--pinch", default=",".join(PINCHES),
+                   help=f"comma-separated: {','.join(PINCHES)} (default all)")
+    p.add_argument("--json", metavar="FILE", help="write results as JSON ('-' for stdout)")
+    p.add_argument("--out", metavar="DIR", help="write results.json and results.npz (masks) to DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for the docs and tests)."""
+    top = argparse.ArgumentParser(
+        prog="handpinch",
+        description="Screen which pinch grasps a robotic hand can form, from its kinematics alone.",
+    )
+    sub = top.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("build", help="generate urdf/case1..4.urdf from the xacro macros")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: the shipped urdf/)")
+
+    p = sub.add_parser("info", help="digits, joints, ranges and grid sizes of a hand")
+    _add_hand_arguments(p)
+    _add_grid_arguments(p)
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.add_argument("--write-spec", metavar="FILE", help="write the detected hand spec (YAML) to FILE")
+
+    _add_evaluate(sub)
+
+    p = sub.add_parser("reproduce", help="the paper's tables and figures, ours beside theirs")
+    p.add_argument("--out", metavar="DIR", default="report", help="report folder (default report/)")
+    p.add_argument("--quick", action="store_true", help="alignment at Res 1 instead of Res 3 (about half a minute)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    p = sub.add_parser("view", help="look at a hand and its pinch detections in the browser")
+    _add_hand_arguments(p)
+    p.add_argument("--results", metavar="FILE", help="results.npz written by 'handpinch evaluate --out'")
+    p.add_argument("--static", metavar="FILE.html", help="write a self-contained HTML scene and exit")
+    p.add_argument("--port", type=int, default=0, help="port of the local viewer server (default: any free)")
+    p.add_argument("--max-points", type=int, default=None, metavar="N",
+                   help="largest number of points drawn per cloud (default 20000 or $HANDPINCH_VIEW_MAX_POINTS)")
+    return top
