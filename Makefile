@@ -1,10 +1,11 @@
 # Two commands on a fresh machine: `make reproduce` (the paper, ours beside theirs) and `make test`.
+# Setup installs `.[dev]`: the core and every extra (viewer, report, sweep, MJCF, notebooks).
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup reproduce quick test bench urdf lint clean
+.PHONY: setup reproduce quick test bench urdf lint typecheck clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +32,10 @@ urdf: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
+	$(MAKE) typecheck
+
+typecheck: $(STAMP)
+	$(BIN)/mypy
 
 clean:
-	rm -rf $(VENV) report .pytest_cache .hypothesis
+	rm -rf $(VENV) report .pytest_cache .hypothesis .mypy_cache

@@ -24,7 +24,7 @@ from ..detect.tip import tip_pairs
 from ..errors import NotFoundError, ResultsError
 from ..hand import Hand
 from ..kinematics import configuration, sample_digit
-from ..results import DigitResult, Evaluation, PinchResult
+from ..results import Evaluation
 from .layers import span_key
 
 # Reference configurations searched, most typical first, before giving up.
@@ -110,21 +110,22 @@ def pinch_example(
     hl = hand.hand_length
 
     span_index = None
-    if result.spans is not None and ref.by_span is not None and part.by_span is not None:
-        span_index = _pick_span(result, part, span_hl, finger)
+    spans = result.spans
+    if spans is not None and ref.by_span is not None and part.by_span is not None:
+        span_index = _pick_span(result.pinch, spans, part.by_span, span_hl, finger)
         ref_mask = ref.by_span[span_index] & ref.by_partner.get(finger, np.ones_like(ref.mask))
         part_mask = part.by_span[span_index]
     else:
         ref_mask, part_mask = ref.by_partner.get(finger, ref.mask), part.mask
     ref_idx, part_idx = np.flatnonzero(ref_mask), np.flatnonzero(part_mask)
     where = f"{pinch} pinch of {reference} with {finger}" + (
-        f" at span {result.spans[span_index]:g} HL" if span_index is not None else "")
+        f" at span {spans[span_index]:g} HL" if spans is not None and span_index is not None else "")
     if ref_idx.size == 0 or part_idx.size == 0:
         raise ResultsError(None, f"nothing detected for the {where} in these results")
 
     tips = ref_s.tip[ref_idx]
     tries = ref_idx[np.argsort(norm3(tips - tips.mean(axis=0)), kind="stable")[:_MAX_TRIES]]
-    span = float(result.spans[span_index]) if span_index is not None else None
+    span = float(spans[span_index]) if spans is not None and span_index is not None else None
     best: tuple[int, int] | None = None
     if pinch in ("alignment", "no_thumb"):
         # Alignment only asks for parallel, overlapping distal phalanges, which may be far
@@ -150,27 +151,26 @@ def pinch_example(
                 break
     if best is None:
         raise ResultsError(None, f"no pair found for the {where} among {tries.size} "
-                                        "detected reference configurations (were the results computed for this hand?)")
+                                 "detected reference configurations (were the results computed for this hand?)")
     t, j = best
     q = configuration(hand, ref_d, ref.grid.angles(t))
     q = configuration(hand, part_d, part.grid.angles(j), q)
     return PinchExample(pinch, reference, finger, span, t, j, q, ref_s.tip[t].copy(), part_s.tip[j].copy())
 
 
-def _pick_span(result: PinchResult, part: DigitResult, span_hl: float | None, finger: str) -> int:
-    counts = np.count_nonzero(part.by_span, axis=1)
+def _pick_span(pinch: str, spans: np.ndarray, by_span: np.ndarray, span_hl: float | None, finger: str) -> int:
+    counts = np.count_nonzero(by_span, axis=1)
     if span_hl is None:
         if not counts.any():
-            raise ResultsError(None, f"nothing detected for {finger} in {result.pinch} pinch at any span")
+            raise ResultsError(None, f"nothing detected for {finger} in {pinch} pinch at any span")
         return int(np.argmax(counts))
-    s = int(np.argmin(np.abs(result.spans - span_hl)))
-    if abs(result.spans[s] - span_hl) > 1e-6 + 1e-3 * abs(span_hl):
-        raise NotFoundError(f"span (HL) of {result.pinch} pinch", f"{span_hl:g}",
-                            [f"{v:g}" for v in result.spans])
+    s = int(np.argmin(np.abs(spans - span_hl)))
+    if abs(spans[s] - span_hl) > 1e-6 + 1e-3 * abs(span_hl):
+        raise NotFoundError(f"span (HL) of {pinch} pinch", f"{span_hl:g}", [f"{v:g}" for v in spans])
     if counts[s] == 0:
-        with_hits = [f"{v:g}" for v, c in zip(result.spans, counts, strict=True) if c]
-        raise ResultsError(None, f"nothing detected for {finger} in {result.pinch} pinch at span "
-                                        f"{span_hl:g} HL; spans with detections: {', '.join(with_hits) or 'none'}")
+        with_hits = [f"{v:g}" for v, c in zip(spans, counts, strict=True) if c]
+        raise ResultsError(None, f"nothing detected for {finger} in {pinch} pinch at span "
+                                 f"{span_hl:g} HL; spans with detections: {', '.join(with_hits) or 'none'}")
     return s
 
 
@@ -195,6 +195,6 @@ def _pairs(pinch, result, ref_s, part_s, part_d, tries, part_idx, span_hl, hl) -
         return np.unique(found.reshape(-1, 2), axis=0)
     points = np.stack([part_s.positions[f] for f in part_d.points], axis=1)[part_idx]
     samples = int(result.settings.get("samples", 11))
-    found = [lateral_pairs(ref_distal, ref_tip, points, span, k, eps, samples, limit=_LATERAL_LIMIT)
-             for k in range(points.shape[1] - 1)]
-    return np.unique(np.concatenate(found).reshape(-1, 2), axis=0)
+    per_segment = [lateral_pairs(ref_distal, ref_tip, points, span, k, eps, samples, limit=_LATERAL_LIMIT)
+                   for k in range(points.shape[1] - 1)]
+    return np.unique(np.concatenate(per_segment).reshape(-1, 2), axis=0)

@@ -15,16 +15,21 @@ import html
 import os
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from .._optional import require
 
-meshcat = require("meshcat", "viz")
-umsgpack = require("umsgpack", "viz")
-_tree = require("meshcat.servers.tree", "viz")
-SceneTree, find_node, walk = _tree.SceneTree, _tree.find_node, _tree.walk
+if TYPE_CHECKING:
+    import meshcat
+    import umsgpack
+    from meshcat.servers.tree import SceneTree, find_node, walk
+else:  # the [viz] extra: one line naming it when a package is missing
+    meshcat = require("meshcat", "viz")
+    umsgpack = require("umsgpack", "viz")
+    _tree = require("meshcat.servers.tree", "viz")
+    SceneTree, find_node, walk = _tree.SceneTree, _tree.find_node, _tree.walk
 
-_VIEWER_JS = Path(os.path.dirname(meshcat.__file__)) / "viewer" / "dist" / "main.min.js"
+_VIEWER_JS = Path(os.path.dirname(str(meshcat.__file__))) / "viewer" / "dist" / "main.min.js"
 
 
 class LiveWindow(Protocol):

@@ -20,6 +20,7 @@ import subprocess
 import sys
 import threading
 import weakref
+from typing import IO, cast
 
 LOOPBACK = "127.0.0.1"
 # Seconds between the child's checks that its parent is still alive.
@@ -55,6 +56,8 @@ class LocalServer:
         # group) does not take the viewer down; the watchdog and the handlers below cover exit.
         self._proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                       stdin=subprocess.DEVNULL, start_new_session=True)
+        # Both are pipes (PIPE above), never None.
+        self._out, self._err = cast(IO[bytes], self._proc.stdout), cast(IO[bytes], self._proc.stderr)
         self.pid = self._proc.pid
         _live.add(self)
         _install_handlers()
@@ -64,14 +67,14 @@ class LocalServer:
             self.close()
             raise
         # Drain the child's stderr so that its log lines can never fill the pipe and block it.
-        threading.Thread(target=self._proc.stderr.read, daemon=True).start()
+        threading.Thread(target=self._err.read, daemon=True).start()
 
     def _read_urls(self) -> tuple[str, str]:
         urls: dict[str, str] = {}
         timer = threading.Timer(_START_TIMEOUT_S, self._proc.kill)
         timer.start()
         try:
-            for raw in self._proc.stdout:
+            for raw in self._out:
                 line = raw.decode("utf-8", "replace").strip()
                 key, _, value = line.partition("=")
                 if key in ("zmq_url", "web_url"):
@@ -80,7 +83,7 @@ class LocalServer:
                     return urls["zmq_url"], urls["web_url"]
         finally:
             timer.cancel()
-        err = self._proc.stderr.read().decode("utf-8", "replace").strip().splitlines()
+        err = self._err.read().decode("utf-8", "replace").strip().splitlines()
         from ..errors import HandpinchError
 
         raise HandpinchError(f"the viewer server did not start: {err[-1] if err else 'no output'}")
@@ -92,11 +95,10 @@ class LocalServer:
         and the URL to stdout when a window connects; that output is captured and dropped, so
         the URL is printed once, by whoever serves the scene.
         """
-        from .._optional import require
+        import meshcat.visualizer
 
-        visualizer = require("meshcat.visualizer", "viz")
         with contextlib.redirect_stdout(io.StringIO()):
-            return visualizer.ViewerWindow(self.zmq_url, start_server=False, server_args=[])
+            return meshcat.visualizer.ViewerWindow(self.zmq_url, start_server=False, server_args=[])
 
     @property
     def running(self) -> bool:
@@ -162,14 +164,13 @@ def _install_handlers() -> None:
 
 
 def _serve(port: int, parent: int | None) -> None:
-    from .._optional import require
+    # The child runs only once the parent has imported meshcat (handpinch._optional.require).
+    import tornado.ioloop
+    import tornado.web
+    import zmq
+    from meshcat.servers import zmqserver
 
-    tornado_ioloop = require("tornado.ioloop", "viz")
-    tornado_web = require("tornado.web", "viz")
-    zmq = require("zmq", "viz")
-    zmqserver = require("meshcat.servers.zmqserver", "viz")
-
-    class LoopbackApplication(tornado_web.Application):
+    class LoopbackApplication(tornado.web.Application):
         servers: list = []
 
         def listen(self, port, address=LOOPBACK, **kwargs):  # the bridge passes no address
@@ -197,14 +198,14 @@ def _serve(port: int, parent: int | None) -> None:
         bridge.web_url = f"http://{LOOPBACK}:{bridge.fileserver_port}/static/"
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
-    loop = tornado_ioloop.IOLoop.current()
+    loop = tornado.ioloop.IOLoop.current()
     signal.signal(signal.SIGTERM, lambda *_: loop.add_callback_from_signal(loop.stop))
     if parent:
         def watch() -> None:
             if os.getppid() != parent:  # reparented: the parent is gone
                 loop.stop()
 
-        tornado_ioloop.PeriodicCallback(watch, _WATCH_PERIOD_S * 1000).start()
+        tornado.ioloop.PeriodicCallback(watch, _WATCH_PERIOD_S * 1000).start()
     try:
         loop.start()
     except KeyboardInterrupt:

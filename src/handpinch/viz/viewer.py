@@ -20,6 +20,7 @@ import html
 import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -34,11 +35,17 @@ from .pairs import PinchExample, pinch_example
 from .recorder import SceneRecorder, static_html
 from .server import LocalServer
 
-meshcat = require("meshcat", "viz")
-mg = require("meshcat.geometry", "viz")
-umsgpack = require("umsgpack", "viz")
-# Pinocchio's meshcat bridge imports meshcat itself, so it is looked up only once meshcat is there.
-MeshcatVisualizer = require("pinocchio.visualize", "viz").MeshcatVisualizer
+if TYPE_CHECKING:
+    import meshcat
+    import meshcat.geometry as mg
+    import umsgpack
+    from pinocchio.visualize import MeshcatVisualizer
+else:  # the [viz] extra: one line naming it when a package is missing
+    meshcat = require("meshcat", "viz")
+    mg = require("meshcat.geometry", "viz")
+    umsgpack = require("umsgpack", "viz")
+    # Pinocchio's meshcat bridge imports meshcat itself, so it is looked up once meshcat is there.
+    MeshcatVisualizer = require("pinocchio.visualize", "viz").MeshcatVisualizer
 
 # Direction the camera looks from, in the hand frame: palm side (+x_o), toward the thumb (+y_o)
 # and a little from the fingertips' side (+z_o).
@@ -247,7 +254,9 @@ class HandViewer:
     def close(self) -> None:
         """Stop the live server, if any (the recorded scene stays)."""
         if self.server is not None:
-            window, self.recorder.forward = self.recorder.forward, None
+            # The forwarded window is the one serve() connected: a meshcat ViewerWindow.
+            window: Any = self.recorder.forward
+            self.recorder.forward = None
             if window is not None:
                 window.zmq_socket.close(linger=0)
             self.server.close()

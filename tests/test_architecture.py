@@ -1,0 +1,173 @@
+"""The package's shape: the command line is an edge nothing imports, imports form no cycle, and
+the core works without the optional packages (viewer, report, progress bars)."""
+
+from __future__ import annotations
+
+import ast
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import handpinch
+
+PACKAGE = Path(handpinch.__file__).resolve().parent
+
+#: Import edges known to close a cycle, to be removed (then this set is emptied, not extended).
+#: hand.py <-> spec.py: ``Hand`` carries a ``HandSpec`` and the spec reads a loaded ``Hand``.
+KNOWN_CYCLE_EDGES: set[tuple[str, str]] = {("handpinch.spec", "handpinch.hand")}
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _modules() -> dict[str, Path]:
+    return {_module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def _imports(name: str, path: Path, known: set[str]) -> set[str]:
+    """handpinch modules that ``name`` imports anywhere in its body (module or function level)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base_parts = package.split(".")
+                base_parts = base_parts[: len(base_parts) - (node.level - 1)]
+                base = ".".join(base_parts + ([node.module] if node.module else []))
+            else:
+                base = node.module or ""
+            # ``from . import x`` imports the submodule x when there is one.
+            targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in known else base for a in node.names]
+        else:
+            continue
+        for target in targets:
+            # The nearest enclosing module we know (``handpinch.viz.layers.X`` -> the module).
+            while target and target not in known:
+                target = target.rpartition(".")[0]
+            if target and target != name:
+                found.add(target)
+    return found
+
+
+def _graph() -> dict[str, set[str]]:
+    modules = _modules()
+    known = set(modules)
+    return {name: _imports(name, path, known) for name, path in modules.items()}
+
+
+def _find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import cycle as a list of modules (first == last), or None."""
+    state: dict[str, int] = {}  # 1 on the stack, 2 done
+    stack: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                return stack[stack.index(nxt):] + [nxt]
+            if nxt not in state:
+                found = visit(nxt)
+                if found:
+                    return found
+        stack.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state:
+            found = visit(node)
+            if found:
+                return found
+    return None
+
+
+def test_the_import_graph_is_read_correctly():
+    graph = _graph()
+    assert "handpinch.errors" in graph["handpinch.cli.common"]  # relative, module level
+    assert "handpinch.load" in graph["handpinch.cli.common"]  # relative, inside a function
+    assert "handpinch.viz" in graph["handpinch.cli.view"]
+    assert "handpinch.cli.build" in graph["handpinch.cli"]  # ``from . import build``
+    assert _find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_nothing_outside_the_command_line_imports_it():
+    offenders = {name: sorted(t for t in targets if t == "handpinch.cli" or t.startswith("handpinch.cli."))
+                 for name, targets in _graph().items()
+                 if not (name == "handpinch.cli" or name.startswith("handpinch.cli."))}
+    offenders = {k: v for k, v in offenders.items() if v}
+    assert not offenders, f"modules importing handpinch.cli: {offenders}"
+
+
+def test_the_import_graph_has_no_cycle():
+    graph = _graph()
+    for source, target in KNOWN_CYCLE_EDGES:
+        graph.get(source, set()).discard(target)
+    cycle = _find_cycle(graph)
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+_BLOCK = textwrap.dedent("""
+    import importlib.abc
+    import sys
+
+    BLOCKED = {"meshcat", "matplotlib", "tqdm"}
+
+    class Block(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):
+            if name.partition(".")[0] in BLOCKED:
+                raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+            return None
+
+    sys.meta_path.insert(0, Block())
+""")
+
+
+def _run_without_optional(code: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(PACKAGE.parent),
+                                                                      os.environ.get("PYTHONPATH")]))}
+    return subprocess.run([sys.executable, "-c", _BLOCK + textwrap.dedent(code)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_the_core_works_without_the_optional_packages(tmp_path):
+    run = _run_without_optional("""
+        import sys
+        import handpinch
+        from handpinch.evaluate import evaluate
+
+        hand = handpinch.load_hand("case1")
+        ev = evaluate(hand, step_deg=45)
+        print(sorted(ev.pinches), ev.pinches["alignment"].digits["thumb"].evaluated)
+        try:
+            import matplotlib
+        except ModuleNotFoundError:
+            print("blocked")
+        assert not {"meshcat", "matplotlib", "tqdm"} & set(sys.modules)
+    """, tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert "['alignment', 'lateral', 'no_thumb', 'tip']" in run.stdout and "blocked" in run.stdout
+
+
+def test_the_viewer_without_meshcat_says_which_extra_to_install(tmp_path):
+    run = _run_without_optional("""
+        import sys
+        from handpinch.cli import main
+
+        sys.exit(main(["view", "case1", "--static", "x.html"]))
+    """, tmp_path)
+    assert run.returncode == 2, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "pip install handpinch[viz]" in lines[0] and "meshcat" in lines[0], lines
+    assert not (tmp_path / "x.html").exists()
