@@ -4,13 +4,18 @@ the core works without the optional packages (viewer, report, progress bars)."""
 from __future__ import annotations
 
 import ast
+import json
 import os
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 import handpinch
+from handpinch._optional import MissingDependency, require
+from handpinch.errors import HandpinchError
 
 PACKAGE = Path(handpinch.__file__).resolve().parent
 
@@ -171,3 +176,13 @@ def test_the_viewer_without_meshcat_says_which_extra_to_install(tmp_path):
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and "pip install handpinch[viz]" in lines[0] and "meshcat" in lines[0], lines
     assert not (tmp_path / "x.html").exists()
+
+
+def test_require_returns_the_module_or_names_the_extra():
+    assert require("json", "viz") is json
+    with pytest.raises(MissingDependency) as exc:
+        require("handpinch_no_such_package.sub", "mjcf")
+    err = exc.value
+    assert isinstance(err, HandpinchError) and isinstance(err, ImportError)
+    assert (err.module, err.extra) == ("handpinch_no_such_package", "mjcf")
+    assert str(err) == "MJCF compilation needs handpinch_no_such_package: pip install handpinch[mjcf]"

@@ -8,8 +8,11 @@ from pathlib import Path
 
 import pytest
 
+# The [notebooks] extra: the kernel tools, and the viewer and figures the notebooks show.
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
+pytest.importorskip("meshcat")
+pytest.importorskip("matplotlib")
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 # Each notebook runs in well under a minute at Res 1; this catches a hang, not a slow machine.

@@ -17,10 +17,10 @@ __all__ = ["MissingDependency", "require"]
 #: What each extra is for, to name the feature in the message.
 _FEATURES = {
     "viz": "the 3D viewer",
-    "report": "the report figures",
-    "mjcf": "compiling MJCF models",
-    "sweep": "design sweeps",
-    "notebooks": "the notebooks",
+    "report": "the report",
+    "mjcf": "MJCF compilation",
+    "sweep": "the sweep engine",
+    "notebooks": "running the notebooks",
 }
 
 
