@@ -1,5 +1,9 @@
 """Run the pinch detectors a user asks for on a hand and collect an Evaluation.
 
+Each pinch type is one row of ``RUNNERS``: the digits it reads and the function that turns
+their samples into its result. ``evaluate`` samples every digit it needs once, reports a pinch
+the hand cannot form as not applicable, and runs the others under one progress wrapper.
+
 Units: alignment's ``eps`` is dimensionless (``|1 - v_t . v_f|``); spans and the distance
 tolerance of lateral and tip pinch are in hand lengths and are converted with ``hand.span_m``
 before the detectors see model-unit positions.
@@ -10,67 +14,24 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from . import paper
-from .detect.geometry import spans as span_values
-from .errors import HandpinchError, NotFoundError
+from .errors import HandpinchError, NotFoundError, OptionError
 from .grid import JointGrid
 from .hand import Hand
 from .kinematics import DigitSamples, sample_digit
 from .results import PINCHES, DigitResult, Evaluation, PinchResult
+from .settings import Settings
 
 #: A progress factory: ``(description, total) -> (advance(n_done), close())``.
 ProgressFactory = Callable[[str, int], tuple[Callable[[int], None], Callable[[], None]]]
-
-
-@dataclass(frozen=True)
-class Settings:
-    """Options of one evaluation; the defaults are the paper's.
-
-    Attributes
-    ----------
-    resolution : grid preset (``res1``..``res3``); ``step_deg`` overrides it.
-    eps : alignment tolerance on ``|1 - v_t . v_f|`` (dimensionless).
-    overlap : ``open`` (L > 0, Algorithm 1) or ``closed`` (L >= 0, Section 4.1 text).
-    lateral_eps, tip_eps : distance tolerances in hand lengths.
-    lateral_spans, tip_spans : spans in hand lengths.
-    lateral_samples : points per segment in lateral pinch.
-    tip_ranges : per-finger joint range overrides used only for tip pinch; maps a joint-name
-        suffix (``mcp_fe`` matches ``index_mcp_fe``) to ``(lower, upper)`` in radians.
-    tip_full_denominator : with ``tip_ranges``, divide by the full grid's size (the paper's
-        inferred setting) instead of the restricted grid's.
-    """
-
-    resolution: str = "res1"
-    step_deg: float | None = None
-    eps: float = 1e-5
-    overlap: str = "open"
-    lateral_eps: float = paper.LATERAL_SETTINGS["eps"]
-    lateral_spans: tuple[float, ...] = tuple(
-        span_values(paper.LATERAL_SETTINGS["span_max"], paper.LATERAL_SETTINGS["span_step"]).tolist())
-    lateral_samples: int = paper.LATERAL_SETTINGS["samples"]
-    tip_eps: float = paper.TIP_SETTINGS["eps"]
-    tip_spans: tuple[float, ...] = tuple(span_values(paper.TIP_SETTINGS["span_max"], paper.TIP_SETTINGS["span_step"]).tolist())
-    tip_ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
-    tip_full_denominator: bool = True
-
-    def to_dict(self) -> dict:
-        """Plain-data form for JSON."""
-        return {
-            "resolution": None if self.step_deg else self.resolution,
-            "step_deg": self.step_deg,
-            "eps": self.eps,
-            "overlap": self.overlap,
-            "lateral": {"eps_hl": self.lateral_eps, "spans_hl": list(self.lateral_spans),
-                        "samples": self.lateral_samples},
-            "tip": {"eps_hl": self.tip_eps, "spans_hl": list(self.tip_spans),
-                    "finger_ranges": {k: list(v) for k, v in self.tip_ranges.items()},
-                    "full_denominator": self.tip_full_denominator},
-        }
+#: Called by a detector with the number of reference configurations done so far.
+Advance = Callable[[int], None] | None
 
 
 def evaluate(
@@ -86,174 +47,176 @@ def evaluate(
     Parameters
     ----------
     hand : the hand (``handpinch.load_hand``).
-    settings : options; keyword ``overrides`` replace single fields (``resolution="res3"``).
+    settings : options (``handpinch.settings.Settings``); default the paper's.
     pinches : any of ``alignment``, ``no_thumb``, ``lateral``, ``tip``.
     progress : optional progress factory (the CLI passes tqdm bars).
+    overrides : flat options over ``settings``: ``resolution``, ``step_deg``, ``eps``,
+        ``overlap``, ``lateral_eps``, ``lateral_spans``, ``lateral_samples``, ``tip_eps``,
+        ``tip_spans``, ``tip_ranges``, ``tip_full_denominator`` (``settings.OPTIONS``).
 
     Returns
     -------
     Evaluation
         Per pinch and digit: masks, counts and ratios. A pinch the hand cannot form (no thumb,
         no index finger, too few fingers) is reported as not applicable.
+
+    Raises
+    ------
+    OptionError
+        An unknown option, or a value the settings refuse (the message names the option).
+    NotFoundError
+        An unknown pinch type.
     """
-    settings = settings or Settings()
-    if overrides:
-        settings = Settings(**{**settings.__dict__, **overrides})
-    if settings.overlap not in ("open", "closed"):
-        raise HandpinchError(f"overlap must be 'open' or 'closed', got {settings.overlap!r}")
+    if settings is None:
+        settings = Settings()
+    elif not isinstance(settings, Settings):
+        raise OptionError("settings", f"must be a handpinch.settings.Settings, got {type(settings).__name__}")
+    settings = settings.with_options(**overrides)
     wanted = list(dict.fromkeys(pinches))
     for p in wanted:
-        if p not in PINCHES:
+        if p not in RUNNERS:
             raise NotFoundError("pinch type", p, PINCHES)
     timing: dict[str, float] = {}
     t0 = time.perf_counter()
-    grids = {
-        name: JointGrid.for_digit(d, settings.resolution, step_deg=settings.step_deg)
-        for name, d in hand.digits.items()
-    }
-    # Only lateral pinch needs the index's phalanx points; everything else needs distal and tip.
-    # Sample only the digits the chosen pinches read; only lateral pinch needs the index's
-    # phalanx points, everything else needs distal joint and tip.
-    needed = {d for p in wanted for d in _DIGITS_READ[p](hand)}
+    grids = {name: JointGrid.for_digit(d, settings.grid.resolution, step_deg=settings.grid.step_deg)
+             for name, d in hand.digits.items()}
+    # Sample only the digits the chosen pinches read, each once; only lateral pinch needs the
+    # index's phalanx points, everything else needs distal joint and tip.
+    reads = {p: RUNNERS[p].digits(hand) for p in wanted}
+    with_points = {d for p in wanted if RUNNERS[p].phalanx_points for d in reads[p][1:]}
     samples = {}
     for name, grid in grids.items():
-        if name not in needed:
-            continue
-        d = hand.digit(name)
-        frames = [d.distal, d.tip, *(d.points if (name == "index" and "lateral" in wanted) else ())]
-        samples[name] = sample_digit(hand, name, grid, frames=frames)
+        if any(name in r for r in reads.values()):
+            d = hand.digit(name)
+            frames = [d.distal, d.tip, *(d.points if name in with_points else ())]
+            samples[name] = sample_digit(hand, name, grid, frames=frames)
     timing["kinematics"] = time.perf_counter() - t0
-    runners = {"alignment": _alignment, "no_thumb": _no_thumb, "lateral": _lateral, "tip": _tip}
     results = {}
     for pinch in wanted:
         t = time.perf_counter()
-        result = runners[pinch](hand, samples, settings, progress)
+        result = _run(pinch, hand, {d: samples[d] for d in reads[pinch]}, settings, progress)
         timing[pinch] = time.perf_counter() - t
-        results[pinch] = PinchResult(**{**result.__dict__, "seconds": timing[pinch]})
+        results[pinch] = replace(result, seconds=timing[pinch])
     timing["total"] = time.perf_counter() - t0
     hand_info = {
         "hand_length": hand.hand_length,
         "digits": {name: {"joints": list(g.joints), "samples": g.size} for name, g in grids.items()},
     }
-    return Evaluation(hand.name, hand_info, settings.to_dict(), results, timing)
+    return Evaluation(hand.name, hand_info, settings, results, timing)
 
 
 # --------------------------------------------------------------------------- per pinch
 
-#: Which digits each pinch reads. Lateral and no-thumb pinch need a digit named ``index``.
-_DIGITS_READ = {
-    "alignment": lambda hand: ("thumb", *hand.fingers),
-    "no_thumb": lambda hand: hand.fingers if "index" in hand.digits else (),
-    "lateral": lambda hand: ("thumb", "index"),
-    "tip": lambda hand: ("thumb", *hand.fingers),
-}
+
+@dataclass(frozen=True)
+class PinchRunner:
+    """How one pinch type is evaluated.
+
+    Attributes
+    ----------
+    label : its name on progress bars.
+    reference : the digit whose configurations its detector streams (the progress total).
+    partners : hand -> the other digits it reads.
+    requires : the reason it is not applicable, when the hand lacks the reference or every partner.
+    run : ``(hand, samples, settings, advance) -> PinchResult``; ``samples`` holds the
+        reference's first, then those of the partners the hand has.
+    phalanx_points : it reads the partners' phalanx points, not only distal joint and tip.
+    """
+
+    label: str
+    reference: str
+    partners: Callable[[Hand], Iterable[str]]
+    requires: str
+    run: Callable[[Hand, dict[str, DigitSamples], Settings, Advance], PinchResult]
+    phalanx_points: bool = False
+
+    def digits(self, hand: Hand) -> tuple[str, ...]:
+        """The digits of ``hand`` it reads, reference first; none without the reference."""
+        if self.reference not in hand.digits:
+            return ()
+        others = (d for d in self.partners(hand) if d in hand.digits and d != self.reference)
+        return (self.reference, *others)
 
 
-def _na(pinch: str, reason: str, settings: dict) -> PinchResult:
-    return PinchResult(pinch, settings, {}, not_applicable=reason)
+class _NotApplicable(Exception):
+    """Raised by a runner that finds the hand cannot form its pinch; the message says why."""
 
 
-def _bar(progress: ProgressFactory | None, what: str, total: int):
-    if progress is None:
-        return None, lambda: None
-    return progress(what, total)
-
-
-def _alignment(hand, samples, settings, progress) -> PinchResult:
-    from .detect.alignment import detect_alignment
-
-    opts = {"eps": settings.eps, "overlap": settings.overlap}
-    fingers = [f for f in hand.fingers if f in samples]
-    if "thumb" not in samples or not fingers:
-        return _na("alignment", "needs a thumb and at least one finger", opts)
-    ref = samples["thumb"]
-    advance, close = _bar(progress, f"{hand.name} alignment", ref.size)
+def _run(pinch: str, hand: Hand, samples: dict[str, DigitSamples], settings: Settings,
+         progress: ProgressFactory | None) -> PinchResult:
+    """One pinch under one progress bar, or its not-applicable result."""
+    runner = RUNNERS[pinch]
+    if runner.reference not in samples or len(samples) < 2:
+        return PinchResult(pinch, settings.for_pinch(pinch), {}, not_applicable=runner.requires)
+    advance, close = (None, lambda: None) if progress is None else progress(
+        f"{hand.name} {runner.label}", samples[runner.reference].size)
     try:
-        res = detect_alignment(ref.distal, ref.tip, {f: (samples[f].distal, samples[f].tip) for f in fingers},
-                               eps=settings.eps, overlap=settings.overlap, reference="thumb", progress=advance)
+        return runner.run(hand, samples, settings, advance)
+    except _NotApplicable as why:
+        return PinchResult(pinch, settings.for_pinch(pinch), {}, not_applicable=str(why))
     finally:
         close()
-    digits = {"thumb": DigitResult("thumb", ref.grid, res.reference_mask, ref.size, dict(res.reference_masks))}
-    for f in fingers:
-        digits[f] = DigitResult(f, samples[f].grid, res.partner_masks[f], samples[f].size, {"thumb": res.partner_masks[f]})
-    return PinchResult("alignment", opts, digits)
 
 
-def _no_thumb(hand, samples, settings, progress) -> PinchResult:
+def _alignment(pinch: str, hand: Hand, samples: dict[str, DigitSamples], settings: Settings,
+               advance: Advance) -> PinchResult:
+    """Alignment (reference: thumb) and no-thumb pinch (reference: index), Algorithm 1."""
     from .detect.alignment import detect_alignment
 
-    opts = {"eps": settings.eps, "overlap": settings.overlap}
-    fingers = [f for f in hand.fingers if f in samples]
-    if "index" not in samples or len(fingers) < 2:
-        return _na("no_thumb", "needs an index finger and at least one other finger", opts)
-    reference, partners = "index", [f for f in fingers if f != "index"]
+    opts = settings.for_pinch(pinch)
+    reference, *partners = samples
     ref = samples[reference]
-    advance, close = _bar(progress, f"{hand.name} no-thumb", ref.size)
-    try:
-        res = detect_alignment(ref.distal, ref.tip, {f: (samples[f].distal, samples[f].tip) for f in partners},
-                               eps=settings.eps, overlap=settings.overlap, reference=reference, progress=advance)
-    finally:
-        close()
+    res = detect_alignment(ref.distal, ref.tip, {f: (samples[f].distal, samples[f].tip) for f in partners},
+                           eps=opts.eps, overlap=opts.overlap, reference=reference, progress=advance)
     digits = {reference: DigitResult(reference, ref.grid, res.reference_mask, ref.size, dict(res.reference_masks))}
     for f in partners:
-        digits[f] = DigitResult(f, samples[f].grid, res.partner_masks[f], samples[f].size, {reference: res.partner_masks[f]})
-    return PinchResult("no_thumb", {**opts, "reference": reference}, digits)
+        digits[f] = DigitResult(f, samples[f].grid, res.partner_masks[f], samples[f].size,
+                                {reference: res.partner_masks[f]})
+    return PinchResult(pinch, opts, digits)
 
 
-def _lateral(hand, samples, settings, progress) -> PinchResult:
+def _lateral(hand: Hand, samples: dict[str, DigitSamples], settings: Settings, advance: Advance) -> PinchResult:
+    """Lateral pinch, Algorithm 2: the thumb's distal segment against the index phalanges."""
     from .detect.lateral import detect_lateral
 
-    spans = np.asarray(settings.lateral_spans, dtype=float)
-    opts = {"eps_hl": settings.lateral_eps, "samples": settings.lateral_samples}
-    index = "index"
-    if "thumb" not in samples or index not in samples:
-        return _na("lateral", "needs a thumb and a digit named index", opts)
-    thumb, idx = samples["thumb"], samples[index]
+    opts = settings.lateral
+    (_, thumb), (index, idx) = samples.items()
     points = idx.phalanx_points()
     if points.shape[1] < 2:
-        return _na("lateral", f"{index} has fewer than two phalanx points", opts)
-    advance, close = _bar(progress, f"{hand.name} lateral", thumb.size)
-    try:
-        res = detect_lateral(thumb.distal, thumb.tip, points, spans=hand.span_m(spans), eps=hand.span_m(settings.lateral_eps),
-                             samples=settings.lateral_samples, progress=advance)
-    finally:
-        close()
+        raise _NotApplicable(f"{index} has fewer than two phalanx points")
+    spans = np.asarray(opts.spans_hl, dtype=float)
+    res = detect_lateral(thumb.distal, thumb.tip, points, spans=hand.span_m(spans), eps=hand.span_m(opts.eps_hl),
+                         samples=opts.samples, progress=advance)
     digits = {
         "thumb": DigitResult("thumb", thumb.grid, res.thumb_detected, thumb.size, {index: res.thumb_detected},
                              by_span=res.thumb.any(axis=1), by_segment=res.thumb.any(axis=0)),
         index: DigitResult(index, idx.grid, res.index_detected, idx.size, {"thumb": res.index_detected},
                            by_span=res.index.any(axis=1), by_segment=res.index.any(axis=0)),
     }
-    return PinchResult("lateral", {**opts, "index": index}, digits, spans=spans)
+    return PinchResult("lateral", opts, digits, spans=spans)
 
 
-def _tip(hand, samples, settings, progress) -> PinchResult:
+def _tip(hand: Hand, samples: dict[str, DigitSamples], settings: Settings, advance: Advance) -> PinchResult:
+    """Tip pinch, Algorithm 3: thumb tip against each fingertip, optionally on restricted grids."""
     from .detect.tip import detect_tip
 
-    spans = np.asarray(settings.tip_spans, dtype=float)
-    opts = {"eps_hl": settings.tip_eps, "finger_ranges": {k: list(v) for k, v in settings.tip_ranges.items()},
-            "full_denominator": settings.tip_full_denominator}
-    fingers = [f for f in hand.fingers if f in samples]
-    if "thumb" not in samples or not fingers:
-        return _na("tip", "needs a thumb and at least one finger", opts)
-    thumb = samples["thumb"]
+    opts = settings.tip
+    spans = np.asarray(opts.spans_hl, dtype=float)
+    thumb, fingers = samples["thumb"], [f for f in samples if f != "thumb"]
     partner_samples: dict[str, DigitSamples] = {}
     denominators = {}
     for f in fingers:
         digit = hand.digit(f)
-        ranges = _suffix_ranges(digit.joints, settings.tip_ranges)
+        ranges = _suffix_ranges(digit.joints, opts.finger_ranges)
         if ranges:
-            grid = JointGrid.for_digit(digit, settings.resolution, step_deg=settings.step_deg, ranges=ranges)
+            grid = JointGrid.for_digit(digit, settings.grid.resolution, step_deg=settings.grid.step_deg,
+                                       ranges=ranges)
             partner_samples[f] = sample_digit(hand, f, grid)
         else:
             partner_samples[f] = samples[f]
-        denominators[f] = samples[f].size if settings.tip_full_denominator else partner_samples[f].size
-    advance, close = _bar(progress, f"{hand.name} tip", thumb.size)
-    try:
-        res = detect_tip(thumb.distal, thumb.tip, {f: (s.distal, s.tip) for f, s in partner_samples.items()},
-                         spans=hand.span_m(spans), eps=hand.span_m(settings.tip_eps), progress=advance)
-    finally:
-        close()
+        denominators[f] = samples[f].size if opts.full_denominator else partner_samples[f].size
+    res = detect_tip(thumb.distal, thumb.tip, {f: (s.distal, s.tip) for f, s in partner_samples.items()},
+                     spans=hand.span_m(spans), eps=hand.span_m(opts.eps_hl), progress=advance)
     thumb_by_span = np.zeros((spans.size, thumb.size), dtype=bool)
     for f in fingers:
         thumb_by_span |= res.thumb[f]
@@ -273,6 +236,23 @@ def _suffix_ranges(joints: tuple[str, ...], ranges: Mapping[str, tuple[float, fl
             if j == suffix or j.endswith("_" + suffix):
                 out[j] = rng
     return out
+
+
+def _fingers(hand: Hand) -> tuple[str, ...]:
+    return hand.fingers
+
+
+#: Every pinch type, in the order of ``PINCHES``. Lateral and no-thumb pinch need a digit
+#: named ``index``.
+RUNNERS: dict[str, PinchRunner] = {
+    "alignment": PinchRunner("alignment", "thumb", _fingers, "needs a thumb and at least one finger",
+                             partial(_alignment, "alignment")),
+    "no_thumb": PinchRunner("no-thumb", paper.NO_THUMB_REFERENCE, _fingers,
+                            "needs an index finger and at least one other finger", partial(_alignment, "no_thumb")),
+    "lateral": PinchRunner("lateral", "thumb", lambda hand: ("index",), "needs a thumb and a digit named index",
+                           _lateral, phalanx_points=True),
+    "tip": PinchRunner("tip", "thumb", _fingers, "needs a thumb and at least one finger", _tip),
+}
 
 
 # --------------------------------------------------------------------------- CLI edge

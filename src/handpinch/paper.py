@@ -45,14 +45,61 @@ CASES: dict[str, PaperCase] = {
 #: Hand length of the paper's normalised hand (Table 3); spans and tolerances are in HL.
 HAND_LENGTH = 1.0
 
-#: Settings of each evaluation in the paper (Section 5).
-ALIGNMENT_EPS = 1e-5
+# ---------------------------------------------------------------- evaluation settings
+# Every default of handpinch's evaluation options is defined here, once: ``handpinch.settings``
+# (and the detectors' keyword defaults) read these names, so changing one changes them all.
+
+#: The tolerance the paper uses for every pinch (Section 5): on ``|1 - v_t . v_f|`` for
+#: alignment (dimensionless) and on distances, in hand lengths, for lateral and tip pinch.
+EPS = 1e-5
+#: The grid preset of the paper's lateral and tip evaluations; handpinch's default grid.
+RESOLUTION = "res1"
+
+#: Alignment and no-thumb pinch (Tables 12, 13): tolerance, grid and overlap rule (``open``:
+#: L > 0 as in Algorithm 1; ``closed``: L >= 0 as in the text of Section 4.1).
+ALIGNMENT_EPS = EPS
 ALIGNMENT_RESOLUTION = "res3"
-FIG8B_EPS = (1e-3, 1e-4, 1e-5)
-LATERAL_SETTINGS = {"resolution": "res1", "eps": 1e-5, "span_max": 1.0, "span_step": 0.1, "samples": 11}
-TIP_SETTINGS = {"resolution": "res1", "eps": 1e-5, "span_max": 1.2, "span_step": 0.1}
+ALIGNMENT_OVERLAP = "open"
+#: The reference digit of no-thumb pinch: the index against the other fingers.
+NO_THUMB_REFERENCE = "index"
+#: The tolerances of Fig. 8(b).
+FIG8B_EPS = (1e-3, 1e-4, EPS)
+
+
+@dataclass(frozen=True)
+class SpanSweep:
+    """The settings of a pinch evaluated over a range of spans (lateral and tip pinch).
+
+    Attributes
+    ----------
+    resolution : grid preset of the paper's evaluation.
+    eps_hl : distance tolerance, hand lengths.
+    span_max_hl, span_step_hl : spans ``0, step, ..., max``, hand lengths.
+    """
+
+    resolution: str
+    eps_hl: float
+    span_max_hl: float
+    span_step_hl: float
+
+    @property
+    def spans_hl(self) -> tuple[float, ...]:
+        """The spans, hand lengths, as ``k * step`` (what the detectors are given)."""
+        from .detect.geometry import spans
+
+        return tuple(float(v) for v in spans(self.span_max_hl, self.span_step_hl))
+
+
+#: Lateral pinch (Table 14, Fig. 11): spans 0..1.0 HL, and points sampled per phalanx segment.
+LATERAL = SpanSweep(RESOLUTION, eps_hl=EPS, span_max_hl=1.0, span_step_hl=0.1)
+LATERAL_SAMPLES = 11
+#: Tip pinch (Table 15, Fig. 13): spans 0..1.2 HL.
+TIP = SpanSweep(RESOLUTION, eps_hl=EPS, span_max_hl=1.2, span_step_hl=0.1)
 #: The inferred tip-pinch finger range (docs/reproduction.md): theta3 (MCP F/E) restricted to [-pi/2, 0].
+#: Reproducing Table 15 passes it; by default tip pinch uses the model's own finger ranges.
 TIP_FINGER_RANGE = {"mcp_fe": (-math.pi / 2, 0.0)}
+#: With a tip finger range, divide by the full grid's size (the reading that reproduces Table 15).
+TIP_FULL_DENOMINATOR = True
 
 
 def get_case(name: str) -> PaperCase:

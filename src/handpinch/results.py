@@ -1,17 +1,19 @@
-"""Evaluation results as dataclasses, with JSON export and pickle-free ``.npz`` save/load."""
+"""Evaluation results as dataclasses, with JSON export; ``results_io`` reads and writes ``.npz``."""
 
 from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import HandpinchError
+from .errors import NotFoundError, ResultsError
 from .grid import JointGrid
+from .settings import PINCH_SETTINGS, PinchSettings, Settings
 
 if TYPE_CHECKING:
     from .hand import Hand
@@ -24,7 +26,10 @@ PINCH_TITLES = {
     "lateral": "lateral pinch (thumb pad vs index phalanges)",
     "tip": "tip pinch (fingertip distance)",
 }
-_FORMAT = "handpinch-evaluation-1"
+#: Version of the results format, the same for JSON and ``.npz``. ``results_io`` writes this one
+#: and reads it and every older one; bump it when what is written changes.
+FORMAT_VERSION = 2
+FORMAT = f"handpinch-evaluation-{FORMAT_VERSION}"
 
 
 @dataclass(frozen=True)
@@ -76,16 +81,29 @@ class DigitResult:
 class PinchResult:
     """One pinch type evaluated on a hand.
 
-    ``spans`` are in hand lengths (lateral and tip pinch); ``not_applicable`` gives the reason
-    when the hand cannot form this pinch (e.g. it has no index finger), with ``digits`` empty.
+    ``settings`` are the typed settings the pinch was evaluated with
+    (``Settings.for_pinch``); a mapping in their dict form is converted, spans taken from
+    ``spans`` when it has none. ``spans`` are in hand lengths (lateral and tip pinch);
+    ``not_applicable`` gives the reason when the hand cannot form this pinch (e.g. it has no
+    index finger), with ``digits`` empty.
     """
 
     pinch: str
-    settings: dict[str, Any]
+    settings: PinchSettings
     digits: dict[str, DigitResult]
     spans: np.ndarray | None = None
     seconds: float = 0.0
     not_applicable: str | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.settings, Mapping):
+            if self.pinch not in PINCH_SETTINGS:
+                raise NotFoundError("pinch type", self.pinch, PINCH_SETTINGS)
+            kind = PINCH_SETTINGS[self.pinch]
+            data = dict(self.settings)
+            if self.spans is not None and "spans_hl" in kind.__dataclass_fields__:
+                data.setdefault("spans_hl", [float(v) for v in self.spans])
+            object.__setattr__(self, "settings", kind.from_dict(data))
 
     def tally(self) -> dict[str, Any]:
         """Per digit counts as plain data."""
@@ -101,7 +119,7 @@ class Evaluation:
     Attributes
     ----------
     hand : hand name; hand_info : digits, joints and grid sizes as plain data.
-    settings : resolution, eps and the other options used.
+    settings : the options used (a mapping in ``Settings.to_dict``'s form is converted).
     pinches : pinch type -> PinchResult.
     timing_s : seconds spent per stage.
     source : the file the results were loaded from, if any (named in error messages).
@@ -109,10 +127,14 @@ class Evaluation:
 
     hand: str
     hand_info: dict[str, Any]
-    settings: dict[str, Any]
+    settings: Settings
     pinches: dict[str, PinchResult]
     timing_s: dict[str, float] = field(default_factory=dict)
     source: Path | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.settings, Mapping):
+            object.__setattr__(self, "settings", Settings.from_dict(self.settings))
 
     def ratio(self, pinch: str, digit: str) -> float:
         """Detection ratio of a digit for a pinch (NaN where not applicable)."""
@@ -125,9 +147,9 @@ class Evaluation:
         """The JSON shape of ``handpinch evaluate --json``."""
         results = {name: p.tally() for name, p in self.pinches.items()}
         return {
-            "format": _FORMAT,
+            "format": FORMAT,
             "hand": {"name": self.hand, **self.hand_info},
-            "settings": self.settings,
+            "settings": self.settings.to_dict(),
             "results": results,
             "spans_hl": {
                 name: p.spans.tolist() for name, p in self.pinches.items() if p.spans is not None
@@ -140,149 +162,25 @@ class Evaluation:
         return json.dumps(_plain(self.to_dict()), **kwargs)
 
     def save(self, path: str | os.PathLike) -> Path:
-        """Write masks, grids and metadata to a ``.npz`` file (no pickle)."""
-        arrays: dict[str, np.ndarray] = {}
-        meta: dict[str, Any] = {"format": _FORMAT, "hand": self.hand, "hand_info": self.hand_info,
-                                "settings": self.settings, "timing_s": self.timing_s, "pinches": {}}
-        for pname, p in self.pinches.items():
-            pm: dict[str, Any] = {"settings": p.settings, "seconds": p.seconds,
-                                  "not_applicable": p.not_applicable, "digits": {}}
-            if p.spans is not None:
-                arrays[f"{pname}/spans"] = p.spans
-            for dname, r in p.digits.items():
-                key = f"{pname}/{dname}"
-                arrays[f"{key}/mask"] = r.mask
-                for k, v in enumerate(r.grid.values):
-                    arrays[f"{key}/grid/{k}"] = v
-                for partner, m in r.by_partner.items():
-                    arrays[f"{key}/partner/{partner}"] = m
-                if r.by_span is not None:
-                    arrays[f"{key}/by_span"] = r.by_span
-                if r.by_segment is not None:
-                    arrays[f"{key}/by_segment"] = r.by_segment
-                pm["digits"][dname] = {"joints": list(r.grid.joints), "evaluated": r.evaluated,
-                                       "partners": list(r.by_partner)}
-            meta["pinches"][pname] = pm
-        arrays["meta"] = np.array(json.dumps(_plain(meta)))
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, **arrays)
-        return path
+        """Write masks, grids and metadata to a ``.npz`` file (no pickle; ``results_io``)."""
+        from .results_io import save
+
+        return save(self, path)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Evaluation:
-        """Read an Evaluation written by ``save`` (never unpickles).
+        """Read an Evaluation written by ``save``, of this format or an older one (never unpickles).
 
         Raises
         ------
-        HandpinchError
-            The file is missing or is not a results file written by ``save`` (not an ``.npz``,
-            pickled data, metadata or arrays missing or malformed); the message names the file
-            and, where known, the key at fault.
+        ResultsError
+            The file is missing, is not a results file written by ``save`` (not an ``.npz``,
+            pickled data, metadata or arrays missing or malformed) or is of a format this version
+            does not read; the message names the file and, where known, the key at fault.
         """
-        path = Path(path)
-        if not path.is_file():
-            raise HandpinchError(f"{path}: no such results file")
-        try:
-            loaded = np.load(path, allow_pickle=False)
-        except Exception:  # noqa: BLE001 -- numpy's messages (pickle advice included) are not ours
-            raise HandpinchError(f"{path}: {_NOT_RESULTS}") from None
-        if not isinstance(loaded, np.lib.npyio.NpzFile):  # a bare .npy array
-            raise HandpinchError(f"{path}: {_NOT_RESULTS}")
-        try:
-            with loaded as npz:
-                arrays = {k: npz[k] for k in npz.files}
-        except Exception:  # noqa: BLE001 -- e.g. a pickled (object) array inside the archive
-            raise HandpinchError(f"{path}: {_NOT_RESULTS}") from None
-        try:
-            return cls._decode(arrays, path)
-        except _Malformed as exc:
-            raise HandpinchError(f"{path}: {_NOT_RESULTS}: {exc}") from None
-        except HandpinchError as exc:
-            raise HandpinchError(f"{path}: {_NOT_RESULTS}: {exc}") from None
-        except Exception:  # noqa: BLE001 -- anything else malformed: still our error
-            raise HandpinchError(f"{path}: {_NOT_RESULTS}") from None
+        from .results_io import load
 
-    @classmethod
-    def _decode(cls, arrays: dict[str, np.ndarray], path: Path) -> Evaluation:
-        if "meta" not in arrays:
-            raise _Malformed("no 'meta' entry")
-        raw = arrays.pop("meta")
-        if raw.ndim != 0 or raw.dtype.kind != "U":
-            raise _Malformed("'meta' is not a JSON string")
-        try:
-            meta = json.loads(str(raw))
-        except ValueError:
-            raise _Malformed("'meta' is not valid JSON") from None
-        _need(meta, dict, "meta")
-        if meta.get("format") != _FORMAT:
-            raise _Malformed(f"unknown format {meta.get('format')!r} in 'meta' (expected {_FORMAT!r})")
-        for key, kind in (("hand", str), ("hand_info", dict), ("settings", dict),
-                          ("timing_s", dict), ("pinches", dict)):
-            _need(meta.get(key, _MISSING), kind, f"meta.{key}")
-
-        def array(key: str, required: bool = True) -> np.ndarray | None:
-            if key not in arrays:
-                if required:
-                    raise _Malformed(f"missing array '{key}'")
-                return None
-            return arrays[key]
-
-        def mask(key: str, n: int, rows: bool = False, required: bool = True) -> np.ndarray | None:
-            """A bool array of shape (n,), or (any, n) with ``rows``."""
-            a = array(key, required)
-            if a is None:
-                return None
-            shape_ok = (a.ndim == 2 and a.shape[1] == n) if rows else a.shape == (n,)
-            if a.dtype != bool or not shape_ok:
-                want = f"(S, {n})" if rows else f"({n},)"
-                raise _Malformed(f"array '{key}' must be bool of shape {want}, got {a.dtype} {a.shape}")
-            return a
-
-        pinches = {}
-        for pname, pm in meta["pinches"].items():
-            where = f"meta.pinches.{pname}"
-            _need(pm, dict, where)
-            for key, kind in (("settings", dict), ("seconds", (int, float)), ("digits", dict)):
-                _need(pm.get(key, _MISSING), kind, f"{where}.{key}")
-            not_applicable = pm.get("not_applicable")
-            _need(not_applicable, (str, type(None)), f"{where}.not_applicable")
-            spans = array(f"{pname}/spans", required=False)
-            if spans is not None and (spans.ndim != 1 or spans.dtype.kind != "f"):
-                raise _Malformed(f"array '{pname}/spans' must be a 1-D float array")
-            digits = {}
-            for dname, dm in pm["digits"].items():
-                dwhere = f"{where}.digits.{dname}"
-                key = f"{pname}/{dname}"
-                _need(dm, dict, dwhere)
-                joints = _need(dm.get("joints", _MISSING), list, f"{dwhere}.joints")
-                for j in joints:
-                    _need(j, str, f"{dwhere}.joints")
-                evaluated = _need(dm.get("evaluated", _MISSING), int, f"{dwhere}.evaluated")
-                partners = _need(dm.get("partners", _MISSING), list, f"{dwhere}.partners")
-                values = []
-                for k in range(len(joints)):
-                    v = array(f"{key}/grid/{k}")
-                    if v.ndim != 1 or v.dtype.kind != "f":
-                        raise _Malformed(f"array '{key}/grid/{k}' must be a 1-D float array")
-                    values.append(v)
-                grid = JointGrid(tuple(joints), tuple(values))
-                n = grid.size
-                by_span = mask(f"{key}/by_span", n, rows=True, required=False)
-                by_segment = mask(f"{key}/by_segment", n, rows=True, required=False)
-                digits[dname] = DigitResult(
-                    digit=dname,
-                    grid=grid,
-                    mask=mask(f"{key}/mask", n),
-                    evaluated=evaluated,
-                    by_partner={str(q): mask(f"{key}/partner/{q}", n) for q in partners},
-                    by_span=by_span,
-                    by_segment=by_segment,
-                )
-            pinches[pname] = PinchResult(pname, pm["settings"], digits, spans,
-                                         float(pm["seconds"]), not_applicable)
-        return cls(meta["hand"], meta["hand_info"], meta["settings"], pinches, meta["timing_s"],
-                   source=path)
+        return load(path)
 
     def check_hand(self, hand: Hand) -> None:
         """Check that these results were computed for ``hand`` (e.g. before showing them on it).
@@ -292,15 +190,15 @@ class Evaluation:
 
         Raises
         ------
-        HandpinchError
-            They do not match; the message names both hands and what differs.
+        ResultsError
+            They do not match; the message names the results file (if loaded from one), both
+            hands and what differs.
         """
         hl = self.hand_info.get("hand_length") if isinstance(self.hand_info, dict) else None
 
         def fail(reason: str) -> None:
             ours = f"'{self.hand}'" + (f" (HL {float(hl):g})" if isinstance(hl, (int, float)) else "")
-            place = f"{self.source}: " if self.source is not None else ""
-            raise HandpinchError(f"{place}results were computed for hand {ours}, not for "
+            raise ResultsError(self.source, f"results were computed for hand {ours}, not for "
                                  f"'{hand.name}' (HL {hand.hand_length:g}): {reason}")
 
         if isinstance(hl, (int, float)) and not isinstance(hl, bool):
@@ -335,26 +233,6 @@ class Evaluation:
                     if not (lo - tol <= first <= hi + tol and lo - tol <= last <= hi + tol):
                         fail(f"{pname} grid of joint '{joint}' ({name}) spans [{first:g}, {last:g}], "
                              f"outside the hand's range [{float(lo):g}, {float(hi):g}]")
-
-
-#: The message for a file that is not results written by ``Evaluation.save``.
-_NOT_RESULTS = "not a handpinch results file (.npz written by handpinch evaluate --out)"
-_MISSING = object()
-
-
-class _Malformed(Exception):
-    """Internal: a results file is malformed; the message says where."""
-
-
-def _need(value: Any, kind: type | tuple[type, ...], what: str) -> Any:
-    """``value`` if it is of ``kind`` (bool never counts as a number), else _Malformed naming ``what``."""
-    if value is _MISSING:
-        raise _Malformed(f"'{what}' is missing")
-    kinds = kind if isinstance(kind, tuple) else (kind,)
-    if (isinstance(value, bool) and bool not in kinds) or not isinstance(value, kinds):
-        names = " or ".join("null" if k is type(None) else k.__name__ for k in kinds)
-        raise _Malformed(f"'{what}' must be {names}, got {type(value).__name__}")
-    return value
 
 
 def _plain(obj: Any) -> Any:

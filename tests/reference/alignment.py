@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from handpinch import paper
 from handpinch.detect.alignment import AlignmentResult
 from handpinch.detect.geometry import dot3, unit_directions
 
@@ -18,8 +19,8 @@ def detect_alignment_reference(
     ref_tip: np.ndarray,
     partners: dict[str, tuple[np.ndarray, np.ndarray]],
     *,
-    eps: float = 1e-5,
-    overlap: str = "open",
+    eps: float = paper.ALIGNMENT_EPS,
+    overlap: str = paper.ALIGNMENT_OVERLAP,
     reference: str = "thumb",
 ) -> AlignmentResult:
     """Every (reference, partner) pair tested as in Algorithm 1."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from handpinch import paper
 from handpinch.detect.geometry import norm3, sample_parameters
 from handpinch.detect.geometry import spans as make_spans
 from handpinch.detect.lateral import LateralResult
@@ -19,11 +20,11 @@ def detect_lateral_reference(
     thumb_tip: np.ndarray,
     index_points: np.ndarray,
     spans: np.ndarray | None = None,
-    eps: float = 1e-5,
-    samples: int = 11,
+    eps: float = paper.LATERAL.eps_hl,
+    samples: int = paper.LATERAL_SAMPLES,
 ) -> LateralResult:
     """The masks ``thumb (S, K, N)`` and ``index (S, K, M)`` of Algorithm 2."""
-    d_span = make_spans(1.0, 0.1) if spans is None else np.asarray(spans, dtype=float)
+    d_span = make_spans(paper.LATERAL.span_max_hl, paper.LATERAL.span_step_hl) if spans is None else np.asarray(spans, dtype=float)
     s = sample_parameters(samples)
     a = index_points[:, :-1]  # (M, K, 3) segment starts
     b = index_points[:, 1:]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from handpinch import paper
 from handpinch.detect.geometry import dot3, norm3, unit_directions
 from handpinch.detect.geometry import spans as make_spans
 from handpinch.detect.tip import TipResult
@@ -19,10 +20,10 @@ def detect_tip_reference(
     thumb_tip: np.ndarray,
     fingers: dict[str, tuple[np.ndarray, np.ndarray]],
     spans: np.ndarray | None = None,
-    eps: float = 1e-5,
+    eps: float = paper.TIP.eps_hl,
 ) -> TipResult:
     """Per finger, the per-span masks ``thumb (S, N)`` and ``finger (S, M)`` of Algorithm 3."""
-    d_span = make_spans(1.2, 0.1) if spans is None else np.asarray(spans, dtype=float)
+    d_span = make_spans(paper.TIP.span_max_hl, paper.TIP.span_step_hl) if spans is None else np.asarray(spans, dtype=float)
     v_t = unit_directions(thumb_distal, thumb_tip)
     thumbs, fingers_out = {}, {}
     for name, (f_distal, f_tip) in fingers.items():

@@ -16,6 +16,7 @@ from handpinch.paper import published
 from handpinch.report import figures as F
 from handpinch.report.figures_base import subsample
 from handpinch.results import DigitResult, Evaluation, PinchResult
+from handpinch.settings import LateralSettings, Settings
 
 
 @pytest.fixture(scope="module")
@@ -40,9 +41,10 @@ def fake_evaluation(hand, pinch="alignment", seed=0, spans=None, digits=None, ep
         else:
             mask = rng.random(grid.size) < 0.2
         results[d] = DigitResult(d, grid, mask, grid.size, {}, by_span, by_segment)
-    settings = {"eps": eps} if spans is None else {"eps_hl": eps, "index": "index"}
-    pr = PinchResult(pinch, settings, results, spans=None if spans is None else np.asarray(spans))
-    return Evaluation(hand.name, {}, {"resolution": resolution, "eps": eps}, {pinch: pr})
+    options = {"eps": eps} if spans is None else {f"{pinch}_eps": eps, f"{pinch}_spans": list(spans)}
+    settings = Settings(resolution=resolution, **options)
+    pr = PinchResult(pinch, settings.for_pinch(pinch), results, spans=None if spans is None else np.asarray(spans))
+    return Evaluation(hand.name, {}, settings, {pinch: pr})
 
 
 def check(fig, n_axes, tmp_path, name, labelled=None):
@@ -139,8 +141,8 @@ def test_detected_regions(hands, tmp_path):
 
 def test_detected_regions_not_applicable(hands, tmp_path):
     h = hands["case1"]
-    pr = PinchResult("lateral", {}, {}, not_applicable="needs a thumb and an index finger")
-    ev = Evaluation(h.name, {}, {"resolution": "res1"}, {"lateral": pr})
+    pr = PinchResult("lateral", LateralSettings(), {}, not_applicable="needs a thumb and an index finger")
+    ev = Evaluation(h.name, {}, Settings(), {"lateral": pr})
     fig = F.detected_regions(h, ev, pinch="lateral")
     assert len(fig.axes) == 1
     assert "not applicable" in fig.axes[0].texts[0].get_text()

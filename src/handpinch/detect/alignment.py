@@ -28,10 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .geometry import dot3, unit_directions
-
-#: Overlap rules: ``open`` is Algorithm 1's ``L > 0``, ``closed`` the text's ``L >= 0``.
-OVERLAPS = ("open", "closed")
+from .. import paper
+from .geometry import OVERLAPS, dot3, unit_directions
 
 _PAIR_BYTES = 1024  # working memory per candidate pair in a dense block
 _REF_BYTES = 160  # working memory per streamed reference configuration
@@ -311,8 +309,8 @@ def detect_alignment(
     ref_tip: np.ndarray,
     partners: Mapping[str, tuple[np.ndarray, np.ndarray]],
     *,
-    eps: float = 1e-5,
-    overlap: str = "open",
+    eps: float = paper.ALIGNMENT_EPS,
+    overlap: str = paper.ALIGNMENT_OVERLAP,
     reference: str = "thumb",
     progress: Callable[[int], None] | None = None,
     max_block_bytes: int = 256 * 2**20,
@@ -328,7 +326,7 @@ def detect_alignment(
     partners : mapping of str to (ndarray (M, 3), ndarray (M, 3))
         Partner name to its ``(distal, tip)`` positions; sizes may differ between partners.
     eps : float
-        Parallel tolerance on ``|1 - v_t . v_f|`` (the paper uses 1e-5).
+        Parallel tolerance on ``|1 - v_t . v_f|``; default the paper's (``paper.ALIGNMENT_EPS``).
     overlap : {"open", "closed"}
         ``L > 0`` (Algorithm 1) or ``L >= 0`` (Sec. 4.1 text).
     reference : str
@@ -402,8 +400,8 @@ def aligned_pairs(
     partner_distal: np.ndarray,
     partner_tip: np.ndarray,
     *,
-    eps: float = 1e-5,
-    overlap: str = "open",
+    eps: float = paper.ALIGNMENT_EPS,
+    overlap: str = paper.ALIGNMENT_OVERLAP,
     limit: int = 10,
 ) -> np.ndarray:
     """Example aligned pairs, for showing a posture: the first ``limit`` in index order.

@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+#: Overlap rules of alignment: ``open`` (L > 0, Algorithm 1) or ``closed`` (L >= 0, Sec. 4.1 text).
+OVERLAPS = ("open", "closed")
+
 
 def dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Dot product over the last axis (length 3), evaluated as ``a0*b0 + a1*b1 + a2*b2``.

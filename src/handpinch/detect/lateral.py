@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handpinch import paper
 from handpinch.detect._screen import _TARGET, _check_points, _check_spans, _max_norm, _SpanScreen
 from handpinch.detect.geometry import norm3, sample_parameters
 from handpinch.detect.geometry import spans as make_spans
@@ -166,7 +167,7 @@ def _prepare(thumb_distal, thumb_tip, index_points, spans, eps, samples):
             f"index points must have shape (M, P, 3) with P >= 2 phalanx points, got "
             f"{index_points.shape}"
         )
-    values = _check_spans(spans, make_spans(1.0, 0.1), eps)
+    values = _check_spans(spans, make_spans(paper.LATERAL.span_max_hl, paper.LATERAL.span_step_hl), eps)
     s = sample_parameters(samples)
     segments = [_segments(index_points, k, s) for k in range(index_points.shape[1] - 1)]
     thumb_pts = thumb_distal[:, None, :] + s[None, :, None] * (thumb_tip - thumb_distal)[:, None, :]
@@ -190,8 +191,8 @@ def detect_lateral(
     thumb_tip: np.ndarray,
     index_points: np.ndarray,
     spans: np.ndarray | None = None,
-    eps: float = 1e-5,
-    samples: int = 11,
+    eps: float = paper.LATERAL.eps_hl,
+    samples: int = paper.LATERAL_SAMPLES,
     progress: Callable[[int], None] | None = None,
 ) -> LateralResult:
     """Detect lateral pinches between the thumb's distal segment and the index phalanges.
@@ -203,7 +204,7 @@ def detect_lateral(
     index_points : ndarray, shape (M, P, 3)
         Index knuckle, PIP, (DIP,) tip per configuration: ``K = P - 1`` segments.
     spans : ndarray, shape (S,), optional
-        Pinch spans; default ``spans(1.0, 0.1)`` (0, 0.1, ..., 1.0).
+        Pinch spans; default the paper's (``paper.LATERAL``: 0, 0.1, ..., 1.0).
     eps : float
         Tolerance on ``| |p_lat - p_lai| - span |``.
     samples : int
@@ -244,8 +245,8 @@ def lateral_pairs(
     index_points: np.ndarray,
     span: float,
     segment: int,
-    eps: float = 1e-5,
-    samples: int = 11,
+    eps: float = paper.LATERAL.eps_hl,
+    samples: int = paper.LATERAL_SAMPLES,
     limit: int = 5,
 ) -> np.ndarray:
     """A few lateral-pinch pairs on one index segment at one span, to show a posture.

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handpinch import paper
 from handpinch.detect._screen import _TARGET, _check_points, _check_spans, _max_norm, _SpanScreen
 from handpinch.detect.geometry import dot3, norm3, unit_directions
 from handpinch.detect.geometry import spans as make_spans
@@ -142,7 +143,7 @@ def detect_tip(
     thumb_tip: np.ndarray,
     fingers: Mapping[str, tuple[np.ndarray, np.ndarray]],
     spans: np.ndarray | None = None,
-    eps: float = 1e-5,
+    eps: float = paper.TIP.eps_hl,
     progress: Callable[[int], None] | None = None,
 ) -> TipResult:
     """Detect tip pinches between the thumb and each finger (Algorithm 3).
@@ -154,7 +155,7 @@ def detect_tip(
     fingers : mapping of str to (ndarray (M, 3), ndarray (M, 3))
         Per finger, its distal-joint and tip positions per configuration.
     spans : ndarray, shape (S,), optional
-        Pinch spans; default ``spans(1.2, 0.1)`` (0, 0.1, ..., 1.2).
+        Pinch spans; default the paper's (``paper.TIP``: 0, 0.1, ..., 1.2).
     eps : float
         Tolerance on ``| |p_et - p_ef| - span |``.
     progress : callable, optional
@@ -166,7 +167,7 @@ def detect_tip(
         Per-finger, per-span masks of the thumb and finger configurations detected.
     """
     thumb_distal, thumb_tip, fingers = _validate(thumb_distal, thumb_tip, fingers)
-    values = _check_spans(spans, make_spans(1.2, 0.1), eps)
+    values = _check_spans(spans, make_spans(paper.TIP.span_max_hl, paper.TIP.span_step_hl), eps)
     n = thumb_tip.shape[0]
     thumb = {name: np.zeros((values.size, n), dtype=bool) for name in fingers}
     finger = {name: np.zeros((values.size, f[1].shape[0]), dtype=bool) for name, f in fingers.items()}
@@ -191,7 +192,7 @@ def tip_pairs(
     finger_distal: np.ndarray,
     finger_tip: np.ndarray,
     span: float,
-    eps: float = 1e-5,
+    eps: float = paper.TIP.eps_hl,
     limit: int = 5,
 ) -> np.ndarray:
     """A few tip-pinch pairs of one finger at one span, to show a posture.

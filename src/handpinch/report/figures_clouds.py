@@ -19,6 +19,7 @@ from ..errors import NotFoundError
 from ..hand import Hand
 from ..kinematics import frame_positions, sample_digit
 from ..results import PINCH_TITLES, Evaluation
+from ..settings import AlignmentSettings, PinchSettings
 from .figures_base import (
     NEUTRAL,
     case_label,
@@ -140,7 +141,7 @@ def detected_regions(
     handles = [Line2D([], [], ls="", marker="o", ms=6, color=NEUTRAL, label="evaluated")]
     fig.legend(handles=handles + _legend(digits, suffix=" detected"), loc="outside lower center",
                ncols=len(digits) + 1, fontsize=9, frameon=False)
-    fig.suptitle(f"{title}\n({evaluation.settings.get('resolution') or 'custom grid'}; "
+    fig.suptitle(f"{title}\n({evaluation.settings.grid.resolution or 'custom grid'}; "
                  f"{_settings_text(result.settings)}; "
                  f"at most {max_points:,} random tips per set shown)", fontsize=10)
     return fig
@@ -194,7 +195,7 @@ def detected_regions_cases(
     fig.legend(handles=handles + _legend(digits, suffix=" detected"), loc="outside lower center",
                ncols=len(digits) + 1, fontsize=9, frameon=False)
     first = next(iter(evaluations.values()), None)
-    res = (first.settings.get("resolution") or "custom grid") if first else ""
+    res = (first.settings.grid.resolution or "custom grid") if first else ""
     fig.suptitle(f"{PINCH_TITLES.get(pinch, pinch)}: detected fingertips per case\n"
                  f"({res}; at most {max_points:,} random tips per digit and set shown)", fontsize=10)
     return fig
@@ -216,15 +217,15 @@ def _tip_clouds(hand: Hand, result, max_points: int) -> tuple[dict, dict]:
     return everything, detected
 
 
-def _settings_text(settings: dict) -> str:
+def _settings_text(settings: PinchSettings) -> str:
     """The tolerances of a pinch result, e.g. 'eps 1e-5, overlap open' or 'eps 1e-5 HL'."""
-    parts = []
-    for key, unit in (("eps", ""), ("eps_hl", " HL")):
-        if isinstance(settings.get(key), float):
-            parts.append(f"eps {settings[key]:g}".replace("e-0", "e-") + unit)
-    if isinstance(settings.get("overlap"), str):
-        parts.append(f"overlap {settings['overlap']}")
-    return ", ".join(parts) or "default settings"
+    if isinstance(settings, AlignmentSettings):
+        return f"{_eps_text(settings.eps)}, overlap {settings.overlap}"
+    return f"{_eps_text(settings.eps_hl)} HL"
+
+
+def _eps_text(eps: float) -> str:
+    return f"eps {eps:g}".replace("e-0", "e-")
 
 
 def _scatter_evaluated(ax, xyz: np.ndarray) -> None:

@@ -14,6 +14,7 @@ from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter
 
 from ..results import PINCH_TITLES, Evaluation
+from ..settings import LateralSettings, TipSettings
 from .figures_base import (
     MEAN_COLOUR,
     case_label,
@@ -130,7 +131,7 @@ def ratio_vs_eps(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncols=2, frameon=False, loc="upper right")
     first = next(iter(evaluations.values()), None)
-    res = (first.settings.get("resolution") or "custom grid") if first else ""
+    res = (first.settings.grid.resolution or "custom grid") if first else ""
     ax.set_title(f"{_pinch_title(pinch)} vs eps"
                  + (f" ({case_label(first.hand)}, {resolution_label(res)})" if first else ""), fontsize=10)
     return fig
@@ -187,7 +188,8 @@ def span_bars(evaluations: Mapping[str, Evaluation], pinch: str) -> Figure:
     handles = [Patch(color=digit_colour(d, digits), label=d) for d in digits]
     fig.legend(handles=handles, loc="outside lower center", ncols=max(len(digits), 1), fontsize=9, frameon=False)
     first = next(iter(evaluations.values()), None)
-    eps = first.pinches[pinch].settings.get("eps_hl") if first and pinch in first.pinches else None
+    swept = first.pinches[pinch].settings if first and pinch in first.pinches else None
+    eps = swept.eps_hl if isinstance(swept, LateralSettings | TipSettings) else None
     fig.suptitle(f"{_pinch_title(pinch)}: detection ratio per span"
                  + (f" (eps {_fmt(eps)} HL)" if isinstance(eps, float) else ""), fontsize=11)
     return fig
@@ -280,7 +282,7 @@ def _pinch_title(pinch: str) -> str:
 
 
 def _eps(ev: Evaluation) -> str:
-    return _fmt(ev.settings.get("eps"))
+    return _fmt(ev.settings.alignment.eps)
 
 
 def _fmt(value) -> str:
@@ -331,7 +333,7 @@ def _segment_panel(ax, result, present: list[str], digits: list[str]) -> None:
         x = np.arange(len(y)) + (j - (len(seg) - 1) / 2) * width
         ax.bar(x, y, width * 0.92, color=digit_colour(digit, digits))
     ax.set_xticks(np.arange(k), _segment_names(k), fontsize=8)
-    ax.set_xlabel(f"{result.settings.get('index', 'index')} phalanx", fontsize=8)
+    ax.set_xlabel("index phalanx", fontsize=8)
     ax.set_ylabel(_RATIO_LABEL, fontsize=8)
     ax.set_title("per phalanx (any span)", fontsize=9)
     ax.grid(axis="y", alpha=0.3)

@@ -19,6 +19,7 @@ from ..grid import JointGrid
 from ..hand import Hand
 from ..load import load_hand
 from ..results import Evaluation
+from ..settings import Settings
 from .tables import Table, comparison_table
 
 Log = Callable[[str], None]
@@ -136,15 +137,16 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
     # Tables 14 and 15: lateral and tip pinch at Res 1.
     t = time.perf_counter()
     lateral, tip, tip_model = {}, {}, {}
-    ls, ts = paper.LATERAL_SETTINGS, paper.TIP_SETTINGS
+    # The lateral and tip families default to the paper's sweeps (paper.LATERAL, paper.TIP).
+    lat = Settings(resolution=paper.LATERAL.resolution)
+    model_ranges = Settings(resolution=paper.TIP.resolution)
+    inferred = model_ranges.with_options(tip_ranges=paper.TIP_FINGER_RANGE,
+                                         tip_full_denominator=paper.TIP_FULL_DENOMINATOR)
     for case, hand in rep.hands.items():
-        lateral[case] = evaluate(hand, resolution=ls["resolution"], lateral_eps=ls["eps"],
-                                 pinches=("lateral",), progress=progress)
+        lateral[case] = evaluate(hand, lat, pinches=("lateral",), progress=progress)
         say(f"lateral {case}: {lateral[case].timing_s['total']:.1f} s")
-        tip[case] = evaluate(hand, resolution=ts["resolution"], tip_eps=ts["eps"], pinches=("tip",),
-                             tip_ranges=paper.TIP_FINGER_RANGE, tip_full_denominator=True, progress=progress)
-        tip_model[case] = evaluate(hand, resolution=ts["resolution"], tip_eps=ts["eps"], pinches=("tip",),
-                                   progress=progress)
+        tip[case] = evaluate(hand, inferred, pinches=("tip",), progress=progress)
+        tip_model[case] = evaluate(hand, model_ranges, pinches=("tip",), progress=progress)
         say(f"tip {case}: {tip[case].timing_s['total']:.1f} s")
     rep.evaluations.update(lateral=lateral, tip=tip, tip_model_ranges=tip_model)
     ours14 = {c: {d: 100 * r.ratio for d, r in ev.pinches["lateral"].digits.items()} for c, ev in lateral.items()}

@@ -109,9 +109,9 @@ def comparison_table(
 
 def evaluation_table(ev: Evaluation) -> str:
     """Terminal summary of an Evaluation: per pinch and digit, evaluated, detected and ratio."""
-    settings = ev.settings
-    res = settings.get("resolution") or f"step {settings.get('step_deg')} deg"
-    parts = [f"hand {ev.hand}  grid {res}  eps {settings.get('eps')}  ({ev.timing_s.get('total', 0):.1f} s)"]
+    grid = ev.settings.grid
+    res = grid.resolution or f"step {grid.step_deg:g} deg"
+    parts = [f"hand {ev.hand}  grid {res}  eps {ev.settings.alignment.eps}  ({ev.timing_s.get('total', 0):.1f} s)"]
     for name, p in ev.pinches.items():
         title = f"{name}: {PINCH_TITLES.get(name, name)}"
         if p.not_applicable:

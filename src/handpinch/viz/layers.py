@@ -188,7 +188,7 @@ def detection_layers(
         result = evaluation.pinches[pinch]
         on = bool(shown.get(pinch, False))
         # evaluate() lists the reference digit first; no_thumb also records it in its settings.
-        reference = result.settings.get("reference") or next(iter(result.digits))
+        reference = getattr(result.settings, "reference", None) or next(iter(result.digits))
         for digit, dr in result.digits.items():
             tips = cache.tips(digit, dr.grid)
             base = f"{ROOT}/detections/{pinch}/{digit}"

@@ -96,7 +96,7 @@ def pinch_example(
     if result.not_applicable or not result.digits:
         raise HandpinchError(f"{pinch} pinch is not applicable to {evaluation.hand}: {result.not_applicable}")
     reference = "thumb" if pinch in ("lateral", "tip") else (
-        result.settings.get("reference") or next(iter(result.digits)))
+        getattr(result.settings, "reference", None) or next(iter(result.digits)))
     partners = [d for d in result.digits if d != reference]
     if finger is None:
         finger = next((d for d in partners if result.digits[d].detected), partners[0] if partners else "")
@@ -184,17 +184,16 @@ def _pairs(pinch, result, ref_s, part_s, part_d, tries, part_idx, span_hl, hl) -
     every = max(1, tries.size * part_idx.size)  # no cap: the search has found them all anyway
     if pinch in ("alignment", "no_thumb"):
         found = aligned_pairs(ref_distal, ref_tip, part_s.distal[part_idx], part_s.tip[part_idx],
-                              eps=float(result.settings.get("eps", 1e-5)),
-                              overlap=result.settings.get("overlap", "open"), limit=every)
+                              eps=result.settings.eps, overlap=result.settings.overlap, limit=every)
         return np.unique(found.reshape(-1, 2), axis=0)
-    eps = float(result.settings.get("eps_hl", 1e-5)) * hl
+    eps = result.settings.eps_hl * hl
     span = float(span_hl) * hl
     if pinch == "tip":
         found = tip_pairs(ref_distal, ref_tip, part_s.distal[part_idx], part_s.tip[part_idx],
                           span, eps, limit=every)
         return np.unique(found.reshape(-1, 2), axis=0)
     points = np.stack([part_s.positions[f] for f in part_d.points], axis=1)[part_idx]
-    samples = int(result.settings.get("samples", 11))
+    samples = result.settings.samples
     found = [lateral_pairs(ref_distal, ref_tip, points, span, k, eps, samples, limit=_LATERAL_LIMIT)
              for k in range(points.shape[1] - 1)]
     return np.unique(np.concatenate(found).reshape(-1, 2), axis=0)

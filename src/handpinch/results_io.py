@@ -1,0 +1,260 @@
+"""Pickle-free ``.npz`` files of an :class:`~handpinch.results.Evaluation`, format-versioned.
+
+A file holds one JSON string, ``meta``, and named arrays (``PINCH``, ``DIGIT`` as evaluated)::
+
+    meta                        {"format", "hand", "hand_info", "settings", "timing_s",
+                                 "pinches": {PINCH: {"settings", "seconds", "not_applicable",
+                                                     "digits": {DIGIT: {"joints", "evaluated",
+                                                                        "partners"}}}}}
+    PINCH/spans                 (S,) float, hand lengths (lateral and tip pinch)
+    PINCH/DIGIT/mask            (N,) bool
+    PINCH/DIGIT/grid/K          1-D float, the samples of joint K
+    PINCH/DIGIT/partner/OTHER   (N,) bool
+    PINCH/DIGIT/by_span         (S, N) bool
+    PINCH/DIGIT/by_segment      (K, N) bool
+
+Formats, each read by this module:
+
+- ``handpinch-evaluation-1``: a pinch's ``settings`` are a partial dict (no spans, which are
+  the evaluation's; lateral pinch also names its index digit).
+- ``handpinch-evaluation-2``: a pinch's ``settings`` are its typed settings' ``to_dict``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from dataclasses import fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import HandpinchError, ResultsError
+from .grid import JointGrid
+from .results import FORMAT, DigitResult, Evaluation, PinchResult, _plain
+from .settings import PINCH_SETTINGS, PinchSettings, Settings
+
+#: The message for a file that is not results written by ``Evaluation.save``.
+NOT_RESULTS = "not a handpinch results file (.npz written by handpinch evaluate --out)"
+_MISSING = object()
+
+
+class _Malformed(Exception):
+    """Internal: a results file is malformed; the message says where."""
+
+
+def save(evaluation: Evaluation, path: str | os.PathLike) -> Path:
+    """Write ``evaluation`` to a ``.npz`` file of the current format; return its path."""
+    arrays: dict[str, np.ndarray] = {}
+    meta: dict[str, Any] = {"format": FORMAT, "hand": evaluation.hand, "hand_info": evaluation.hand_info,
+                            "settings": evaluation.settings.to_dict(), "timing_s": evaluation.timing_s,
+                            "pinches": {}}
+    for pname, p in evaluation.pinches.items():
+        pm: dict[str, Any] = {"settings": p.settings.to_dict(), "seconds": p.seconds,
+                              "not_applicable": p.not_applicable, "digits": {}}
+        if p.spans is not None:
+            arrays[f"{pname}/spans"] = p.spans
+        for dname, r in p.digits.items():
+            key = f"{pname}/{dname}"
+            arrays[f"{key}/mask"] = r.mask
+            for k, v in enumerate(r.grid.values):
+                arrays[f"{key}/grid/{k}"] = v
+            for partner, m in r.by_partner.items():
+                arrays[f"{key}/partner/{partner}"] = m
+            if r.by_span is not None:
+                arrays[f"{key}/by_span"] = r.by_span
+            if r.by_segment is not None:
+                arrays[f"{key}/by_segment"] = r.by_segment
+            pm["digits"][dname] = {"joints": list(r.grid.joints), "evaluated": r.evaluated,
+                                   "partners": list(r.by_partner)}
+        meta["pinches"][pname] = pm
+    arrays["meta"] = np.array(json.dumps(_plain(meta)))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, **arrays)
+    return path
+
+
+def load(path: str | os.PathLike) -> Evaluation:
+    """Read a results file of any format in ``READERS`` (never unpickles).
+
+    Raises
+    ------
+    ResultsError
+        The file is missing, not an ``.npz`` of arrays, malformed (the message names the key or
+        array at fault) or of a format this version does not read.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ResultsError(path, "no such results file")
+    try:
+        loaded = np.load(path, allow_pickle=False)
+    except Exception:  # noqa: BLE001 -- numpy's messages (pickle advice included) are not ours
+        raise ResultsError(path, NOT_RESULTS) from None
+    if not isinstance(loaded, np.lib.npyio.NpzFile):  # a bare .npy array
+        raise ResultsError(path, NOT_RESULTS)
+    try:
+        with loaded as npz:
+            arrays = {k: npz[k] for k in npz.files}
+    except Exception:  # noqa: BLE001 -- e.g. a pickled (object) array inside the archive
+        raise ResultsError(path, NOT_RESULTS) from None
+    try:
+        return _decode(arrays, path)
+    except ResultsError:
+        raise
+    except (_Malformed, HandpinchError) as exc:
+        raise ResultsError(path, f"{NOT_RESULTS}: {exc}") from None
+    except Exception:  # noqa: BLE001 -- anything else malformed: still our error
+        raise ResultsError(path, NOT_RESULTS) from None
+
+
+# --------------------------------------------------------------------------- format versions
+
+#: ``(pinch, its meta settings, the evaluation's settings, its spans or None) -> its settings``
+SettingsReader = Callable[[str, dict, Settings, "np.ndarray | None"], PinchSettings]
+
+
+def _pinch_settings_1(pinch: str, raw: dict, settings: Settings, spans: np.ndarray | None) -> PinchSettings:
+    """Format 1 recorded part of a pinch's settings; the rest is the evaluation's."""
+    base = settings.for_pinch(pinch)
+    names = {f.name for f in fields(base)}
+    known = {k: v for k, v in raw.items() if k in names}  # lateral's "index" is not a setting
+    if spans is not None and "spans_hl" in names:
+        known["spans_hl"] = spans.tolist()
+    return replace(base, **known)
+
+
+def _pinch_settings_2(pinch: str, raw: dict, settings: Settings, spans: np.ndarray | None) -> PinchSettings:
+    """Format 2 records each pinch's typed settings whole."""
+    return PINCH_SETTINGS[pinch].from_dict(raw)
+
+
+#: The formats ``load`` reads, each with how it records a pinch's settings.
+READERS: dict[str, SettingsReader] = {
+    "handpinch-evaluation-1": _pinch_settings_1,
+    FORMAT: _pinch_settings_2,
+}
+
+
+# --------------------------------------------------------------------------- decoding
+
+
+def _decode(arrays: dict[str, np.ndarray], path: Path) -> Evaluation:
+    meta = _meta(arrays)
+    fmt = meta.get("format", _MISSING)
+    if fmt is _MISSING:
+        raise _Malformed("'meta.format' is missing")
+    if not isinstance(fmt, str) or fmt not in READERS:
+        raise ResultsError(path, f"results format {fmt!r} is not one this handpinch reads "
+                                 f"({', '.join(READERS)}); was it written by a newer version?")
+    for key, kind in (("hand", str), ("hand_info", dict), ("settings", dict),
+                      ("timing_s", dict), ("pinches", dict)):
+        _need(meta.get(key, _MISSING), kind, f"meta.{key}")
+    settings = _settings(lambda: Settings.from_dict(meta["settings"]), "meta.settings")
+    store = _Arrays(arrays)
+    pinches = {}
+    for pname, pm in meta["pinches"].items():
+        pinches[pname] = _pinch(pname, pm, store, settings, READERS[fmt])
+    return Evaluation(meta["hand"], meta["hand_info"], settings, pinches, meta["timing_s"], source=path)
+
+
+def _meta(arrays: dict[str, np.ndarray]) -> dict:
+    if "meta" not in arrays:
+        raise _Malformed("no 'meta' entry")
+    raw = arrays.pop("meta")
+    if raw.ndim != 0 or raw.dtype.kind != "U":
+        raise _Malformed("'meta' is not a JSON string")
+    try:
+        meta = json.loads(str(raw))
+    except ValueError:
+        raise _Malformed("'meta' is not valid JSON") from None
+    return _need(meta, dict, "meta")
+
+
+def _pinch(pname: str, pm: Any, store: _Arrays, settings: Settings, reader: SettingsReader) -> PinchResult:
+    where = f"meta.pinches.{pname}"
+    _need(pm, dict, where)
+    if pname not in PINCH_SETTINGS:
+        raise _Malformed(f"unknown pinch type '{pname}' in 'meta.pinches' (valid: {', '.join(PINCH_SETTINGS)})")
+    for key, kind in (("settings", dict), ("seconds", (int, float)), ("digits", dict)):
+        _need(pm.get(key, _MISSING), kind, f"{where}.{key}")
+    not_applicable = _need(pm.get("not_applicable"), (str, type(None)), f"{where}.not_applicable")
+    spans = store.get(f"{pname}/spans", required=False)
+    if spans is not None and (spans.ndim != 1 or spans.dtype.kind != "f"):
+        raise _Malformed(f"array '{pname}/spans' must be a 1-D float array")
+    typed = _settings(lambda: reader(pname, pm["settings"], settings, spans), f"{where}.settings")
+    digits = {dname: _digit(f"{where}.digits.{dname}", f"{pname}/{dname}", dname, dm, store)
+              for dname, dm in pm["digits"].items()}
+    return PinchResult(pname, typed, digits, spans, float(pm["seconds"]), not_applicable)
+
+
+def _digit(where: str, key: str, dname: str, dm: Any, store: _Arrays) -> DigitResult:
+    _need(dm, dict, where)
+    joints = _need(dm.get("joints", _MISSING), list, f"{where}.joints")
+    for j in joints:
+        _need(j, str, f"{where}.joints")
+    evaluated = _need(dm.get("evaluated", _MISSING), int, f"{where}.evaluated")
+    partners = _need(dm.get("partners", _MISSING), list, f"{where}.partners")
+    values = []
+    for k in range(len(joints)):
+        v = store.get(f"{key}/grid/{k}")
+        if v.ndim != 1 or v.dtype.kind != "f":
+            raise _Malformed(f"array '{key}/grid/{k}' must be a 1-D float array")
+        values.append(v)
+    grid = JointGrid(tuple(joints), tuple(values))
+    n = grid.size
+    return DigitResult(
+        digit=dname,
+        grid=grid,
+        mask=store.mask(f"{key}/mask", n),
+        evaluated=evaluated,
+        by_partner={str(q): store.mask(f"{key}/partner/{q}", n) for q in partners},
+        by_span=store.mask(f"{key}/by_span", n, rows=True, required=False),
+        by_segment=store.mask(f"{key}/by_segment", n, rows=True, required=False),
+    )
+
+
+class _Arrays:
+    """The arrays of a results file, fetched by key with their shape and type checked."""
+
+    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
+        self._arrays = arrays
+
+    def get(self, key: str, required: bool = True) -> Any:
+        if key not in self._arrays:
+            if required:
+                raise _Malformed(f"missing array '{key}'")
+            return None
+        return self._arrays[key]
+
+    def mask(self, key: str, n: int, rows: bool = False, required: bool = True) -> Any:
+        """A bool array of shape (n,), or (any, n) with ``rows``."""
+        a = self.get(key, required)
+        if a is None:
+            return None
+        shape_ok = (a.ndim == 2 and a.shape[1] == n) if rows else a.shape == (n,)
+        if a.dtype != bool or not shape_ok:
+            want = f"(S, {n})" if rows else f"({n},)"
+            raise _Malformed(f"array '{key}' must be bool of shape {want}, got {a.dtype} {a.shape}")
+        return a
+
+
+def _settings(build: Callable[[], Any], where: str) -> Any:
+    """``build()``, its OptionError (a value the settings refuse) named as at ``where``."""
+    try:
+        return build()
+    except HandpinchError as exc:  # OptionError, NotFoundError
+        raise _Malformed(f"'{where}': {exc}") from None
+
+
+def _need(value: Any, kind: type | tuple[type, ...], what: str) -> Any:
+    """``value`` if it is of ``kind`` (bool never counts as a number), else _Malformed naming ``what``."""
+    if value is _MISSING:
+        raise _Malformed(f"'{what}' is missing")
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    if (isinstance(value, bool) and bool not in kinds) or not isinstance(value, kinds):
+        names = " or ".join("null" if k is type(None) else k.__name__ for k in kinds)
+        raise _Malformed(f"'{what}' must be {names}, got {type(value).__name__}")
+    return value
