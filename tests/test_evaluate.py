@@ -1,4 +1,4 @@
-"""evaluate(): settings, not-applicable pinches, JSON shape, pickle-free save/load."""
+"""evaluate(): options, the table of pinch runners, not-applicable pinches, JSON shape."""
 
 from __future__ import annotations
 
@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 
 import handpinch
-from handpinch.errors import HandpinchError, NotFoundError
-from handpinch.evaluate import Settings, evaluate
+from handpinch import paper
+from handpinch.errors import HandpinchError, NotFoundError, OptionError, ResultsError
+from handpinch.evaluate import RUNNERS, Settings, evaluate
 from handpinch.load import build_hand
-from handpinch.results import Evaluation
+from handpinch.results import FORMAT, PINCHES, Evaluation
+from handpinch.settings import AlignmentSettings, LateralSettings, NoThumbSettings, TipSettings
 from handpinch.spec import HandSpec
 
 
@@ -58,30 +60,12 @@ def test_json_shape(case1_eval):
     d = json.loads(case1_eval.to_json())
     assert d["hand"]["name"] == "case1"
     assert d["hand"]["digits"]["thumb"]["samples"] == 6561
-    assert d["settings"]["resolution"] == "res1" and d["settings"]["eps"] == 1e-5
+    assert d["format"] == FORMAT
+    assert d["settings"] == Settings().to_dict() and d["settings"]["resolution"] == "res1"
     cell = d["results"]["alignment"]["index"]
     assert cell["evaluated"] == 594 and cell["detected"] == case1_eval.pinches["alignment"].digits["index"].detected
     assert cell["ratio"] == pytest.approx(cell["detected"] / 594)
     assert "total" in d["timing_s"]
-
-
-def test_save_load_round_trip(case1_eval, tmp_path):
-    path = case1_eval.save(tmp_path / "r.npz")
-    back = Evaluation.load(path)
-    assert back.to_dict()["results"] == case1_eval.to_dict()["results"]
-    for name, p in case1_eval.pinches.items():
-        for d, r in p.digits.items():
-            assert np.array_equal(back.pinches[name].digits[d].mask, r.mask)
-            assert back.pinches[name].digits[d].grid.shape == r.grid.shape
-    with np.load(path, allow_pickle=False) as npz:  # readable without pickle
-        assert "meta" in npz.files
-
-
-def test_load_rejects_non_results(tmp_path):
-    bad = tmp_path / "x.npz"
-    bad.write_bytes(b"not a zip")
-    with pytest.raises(HandpinchError, match="not a handpinch results file"):
-        Evaluation.load(bad)
 
 
 def test_eps_changes_alignment(case1):
@@ -118,6 +102,59 @@ def test_unknown_pinch(case1):
         evaluate(case1, pinches=("pulp",))
 
 
+def test_flat_options_reach_the_detectors(case1):
+    """Today's flat names set the typed settings, and each pinch's results carry its own."""
+    ranges = {"mcp_fe": (-np.pi / 2, 0.0)}
+    ev = evaluate(case1, step_deg=45, eps=1e-3, overlap="closed", lateral_eps=2e-3, lateral_spans=[0.3, 0.6],
+                  lateral_samples=5, tip_eps=3e-3, tip_spans=(0.2, 0.4, 0.8), tip_ranges=ranges,
+                  tip_full_denominator=False)
+    s = ev.settings
+    assert s.grid.step_deg == 45.0 and s.grid.resolution is None
+    assert ev.pinches["alignment"].settings == AlignmentSettings(1e-3, "closed")
+    assert ev.pinches["no_thumb"].settings == NoThumbSettings(1e-3, "closed", paper.NO_THUMB_REFERENCE)
+    assert ev.pinches["lateral"].settings == LateralSettings(2e-3, (0.3, 0.6), 5)
+    assert ev.pinches["tip"].settings == TipSettings(3e-3, (0.2, 0.4, 0.8), ranges, False)
+    assert np.array_equal(ev.pinches["lateral"].spans, [0.3, 0.6])
+    assert np.array_equal(ev.pinches["tip"].spans, [0.2, 0.4, 0.8])
+    assert ev.pinches["lateral"].digits["index"].by_span.shape[0] == 2
+    index = ev.pinches["tip"].digits["index"]
+    assert index.evaluated == index.grid.size < ev.pinches["alignment"].digits["index"].evaluated
+    # The same options as a Settings give the same masks.
+    same = evaluate(case1, Settings(step_deg=45, eps=1e-3, overlap="closed"), pinches=("alignment",))
+    assert np.array_equal(same.pinches["alignment"].digits["thumb"].mask, ev.pinches["alignment"].digits["thumb"].mask)
+
+
+def test_bad_options_are_option_errors(case1):
+    with pytest.raises(OptionError) as info:
+        evaluate(case1, colour="red")
+    assert info.value.option == "colour" and "lateral_eps" in info.value.message
+    with pytest.raises(OptionError) as info:
+        evaluate(case1, tip_eps=-1)
+    assert info.value.option == "tip_eps"
+    with pytest.raises(OptionError, match="overlap: must be 'open' or 'closed'"):
+        evaluate(case1, overlap="half")
+    with pytest.raises(OptionError, match="settings: must be a handpinch.settings.Settings"):
+        evaluate(case1, {"eps": 1e-5})
+
+
+def test_one_runner_per_pinch_and_one_bar_per_run(case1):
+    assert list(RUNNERS) == list(PINCHES)
+    bars = []
+
+    def factory(what, total):
+        bar = {"what": what, "total": total, "done": [], "closed": False}
+        bars.append(bar)
+        return bar["done"].append, lambda: bar.update(closed=True)
+
+    ev = evaluate(case1, step_deg=45, progress=factory)
+    sizes = {d: g["samples"] for d, g in ev.hand_info["digits"].items()}
+    assert [b["what"] for b in bars] == [f"case1 {r.label}" for r in RUNNERS.values()]
+    for bar, runner in zip(bars, RUNNERS.values(), strict=True):
+        assert bar["total"] == sizes[runner.reference] and bar["closed"]
+        assert bar["done"] and bar["done"][-1] == bar["total"]
+    assert all(p.seconds > 0 for p in ev.pinches.values())
+
+
 def _names_spec(hand):
     from handpinch.spec import spec_from_names
 
@@ -134,61 +171,6 @@ def test_lateral_and_no_thumb_need_an_index(case1):
     assert set(ev.pinches["tip"].digits) == {"thumb", "middle", "ring", "little"}
 
 
-def _rewrite(src, dst, *, meta=None, drop=(), **replace):
-    """Copy a results file, replacing its meta (a JSON text) or arrays, or dropping arrays."""
-    with np.load(src, allow_pickle=False) as npz:
-        arrays = {k: npz[k] for k in npz.files if k not in drop}
-    if meta is not None:
-        arrays["meta"] = np.array(meta)
-    arrays.update({k.replace("__", "/"): v for k, v in replace.items()})
-    np.savez(dst, **arrays)
-    return dst
-
-
-NOT_RESULTS = "not a handpinch results file (.npz written by handpinch evaluate --out)"
-
-
-def test_load_rejects_malformed_files_with_our_message(case1_eval, tmp_path):
-    good = case1_eval.save(tmp_path / "good.npz")
-    with np.load(good, allow_pickle=False) as npz:
-        meta = json.loads(str(npz["meta"]))
-    no_pinches = {k: v for k, v in meta.items() if k != "pinches"}
-    no_joints = json.loads(json.dumps(meta))
-    del no_joints["pinches"]["alignment"]["digits"]["index"]["joints"]
-    text = tmp_path / "text.npz"
-    text.write_text("a,b\n1,2\n")
-    npy = tmp_path / "bare.npz"
-    with npy.open("wb") as f:
-        np.save(f, np.zeros(3))
-    cases = {
-        "text file": (text, ""),
-        "bare .npy": (npy, ""),
-        "meta a JSON list": (_rewrite(good, tmp_path / "a.npz", meta="[1, 2]"), "'meta' must be dict"),
-        "meta not JSON": (_rewrite(good, tmp_path / "b.npz", meta="{oops"), "'meta' is not valid JSON"),
-        "meta without pinches": (_rewrite(good, tmp_path / "c.npz", meta=json.dumps(no_pinches)),
-                                 "'meta.pinches' is missing"),
-        "digit without joints": (_rewrite(good, tmp_path / "d.npz", meta=json.dumps(no_joints)),
-                                 "'meta.pinches.alignment.digits.index.joints' is missing"),
-        "no meta": (_rewrite(good, tmp_path / "e.npz", drop=("meta",)), "no 'meta' entry"),
-        "missing mask": (_rewrite(good, tmp_path / "f.npz", drop=("alignment/index/mask",)),
-                         "missing array 'alignment/index/mask'"),
-        "mask not bool": (_rewrite(good, tmp_path / "g.npz", alignment__index__mask=np.zeros(594)),
-                          "array 'alignment/index/mask' must be bool of shape (594,)"),
-        "grid of text": (_rewrite(good, tmp_path / "h.npz", alignment__index__grid__0=np.array(["a"])),
-                         "array 'alignment/index/grid/0' must be a 1-D float array"),
-        "object array": (_rewrite(good, tmp_path / "i.npz", alignment__index__mask=np.array([None, 1])), ""),
-    }
-    for case, (path, detail) in cases.items():
-        with pytest.raises(HandpinchError) as info:
-            Evaluation.load(path)
-        message = str(info.value)
-        assert message.startswith(f"{path}: {NOT_RESULTS}"), (case, message)
-        assert detail in message, (case, message)
-        assert "pickle" not in message, (case, message)
-    with pytest.raises(HandpinchError, match="no such results file"):
-        Evaluation.load(tmp_path / "missing.npz")
-
-
 def test_check_hand_accepts_the_hand_it_was_computed_for(case1, case1_eval, tmp_path):
     case1_eval.check_hand(case1)
     back = Evaluation.load(case1_eval.save(tmp_path / "r.npz"))
@@ -200,7 +182,7 @@ def test_check_hand_refuses_another_hand(case1, case1_eval, tmp_path):
     from dataclasses import replace
 
     other = replace(case1, name="x", hand_length=0.19)
-    with pytest.raises(HandpinchError) as info:
+    with pytest.raises(ResultsError) as info:
         case1_eval.check_hand(other)
     assert "results were computed for hand 'case1' (HL 1), not for 'x' (HL 0.19)" in str(info.value)
     almost = replace(case1, hand_length=1.0 + 1e-12)  # within the relative tolerance

@@ -1,0 +1,232 @@
+"""Results files: the .npz codec round trip, files of format 1 still read, bad files refused."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from handpinch import paper
+from handpinch.errors import HandpinchError, ResultsError
+from handpinch.evaluate import evaluate
+from handpinch.load import build_hand
+from handpinch.results import FORMAT, Evaluation
+from handpinch.results_io import NOT_RESULTS, READERS
+from handpinch.settings import Settings, TipSettings
+from handpinch.spec import HandSpec, spec_from_names
+
+DATA = Path(__file__).parent / "data"
+#: The files of format 1 and the options they were evaluated with (tests/data).
+FORMAT1 = {
+    "results_format1": ("case1", {"step_deg": 45}, None),
+    "results_format1_ranges": ("case2", {"step_deg": 60, "overlap": "closed", "tip_ranges": paper.TIP_FINGER_RANGE},
+                               ("alignment", "tip")),
+}
+
+
+@pytest.fixture(scope="module")
+def coarse(case1):
+    return evaluate(case1, step_deg=45)
+
+
+def _meta(path):
+    with np.load(path, allow_pickle=False) as npz:
+        return json.loads(str(npz["meta"]))
+
+
+def _rewrite(src, dst, *, meta=None, drop=(), **replace):
+    """Copy a results file, replacing its meta (a JSON text or dict) or arrays, or dropping arrays."""
+    with np.load(src, allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files if k not in drop}
+    if meta is not None:
+        arrays["meta"] = np.array(meta if isinstance(meta, str) else json.dumps(meta))
+    arrays.update({k.replace("__", "/"): v for k, v in replace.items()})
+    np.savez(dst, **arrays)
+    return dst
+
+
+def assert_same(a: Evaluation, b: Evaluation, *, seconds: bool = True) -> None:
+    """Everything an Evaluation holds, compared field by field (arrays exactly)."""
+    assert a.hand == b.hand and a.hand_info == b.hand_info and a.settings == b.settings
+    assert list(a.pinches) == list(b.pinches)
+    for name, p in a.pinches.items():
+        q = b.pinches[name]
+        assert type(p.settings) is type(q.settings) and p.settings == q.settings, name
+        assert p.not_applicable == q.not_applicable
+        assert (p.spans is None) == (q.spans is None)
+        if p.spans is not None:
+            assert np.array_equal(p.spans, q.spans)
+        if seconds:
+            assert p.seconds == q.seconds
+        assert list(p.digits) == list(q.digits)
+        for d, r in p.digits.items():
+            s = q.digits[d]
+            assert r.evaluated == s.evaluated and r.grid.joints == s.grid.joints
+            assert all(np.array_equal(u, v) for u, v in zip(r.grid.values, s.grid.values, strict=True))
+            assert r.mask.dtype == s.mask.dtype == bool and np.array_equal(r.mask, s.mask), (name, d)
+            assert list(r.by_partner) == list(s.by_partner)
+            assert all(np.array_equal(r.by_partner[k], s.by_partner[k]) for k in r.by_partner)
+            for attr in ("by_span", "by_segment"):
+                u, v = getattr(r, attr), getattr(s, attr)
+                assert (u is None) == (v is None) and (u is None or np.array_equal(u, v)), (name, d, attr)
+
+
+# --------------------------------------------------------------------------- round trip
+
+
+def test_round_trip_keeps_everything(coarse, tmp_path):
+    path = coarse.save(tmp_path / "sub" / "r.npz")
+    back = Evaluation.load(path)
+    assert_same(coarse, back)
+    assert back.timing_s == coarse.timing_s and back.source == path
+    assert back.to_dict() == coarse.to_dict()
+    assert _meta(path)["format"] == FORMAT == "handpinch-evaluation-2"
+
+
+def test_round_trip_of_options_and_not_applicable_pinches(case1, tmp_path):
+    spec = spec_from_names(case1.model)
+    no_thumb = build_hand(case1.model, HandSpec(digits={d: s for d, s in spec.digits.items() if d != "thumb"},
+                                                hand_length=1.0))
+    ev = evaluate(no_thumb, step_deg=60, eps=1e-3, overlap="closed", lateral_samples=4, tip_spans=[0.25, 0.5])
+    assert ev.pinches["tip"].not_applicable and ev.pinches["lateral"].not_applicable
+    back = Evaluation.load(ev.save(tmp_path / "r.npz"))
+    assert_same(ev, back)
+    assert back.pinches["lateral"].settings.samples == 4
+    assert back.pinches["tip"].settings.spans_hl == (0.25, 0.5)
+    assert back.pinches["no_thumb"].settings.reference == paper.NO_THUMB_REFERENCE
+
+
+def test_files_are_plain_arrays(coarse, tmp_path):
+    path = coarse.save(tmp_path / "r.npz")
+    with np.load(path, allow_pickle=False) as npz:
+        kinds = {npz[k].dtype.kind for k in npz.files}
+    assert kinds <= {"b", "f", "U"}  # bool masks, float grids and spans, the JSON meta
+
+
+# --------------------------------------------------------------------------- format 1
+
+
+@pytest.mark.parametrize("stem", sorted(FORMAT1))
+def test_format1_files_load_and_match_a_fresh_evaluation(paper_hands, stem):
+    case, options, pinches = FORMAT1[stem]
+    old = Evaluation.load(DATA / f"{stem}.npz")
+    assert _meta(DATA / f"{stem}.npz")["format"] == "handpinch-evaluation-1"
+    fresh = evaluate(paper_hands[case], pinches=pinches or ("alignment", "no_thumb", "lateral", "tip"), **options)
+    assert_same(old, fresh, seconds=False)
+    # The JSON written alongside, by the same version, gives the same counts and ratios.
+    written = json.loads((DATA / f"{stem}.json").read_text())
+    now = old.to_dict()
+    assert set(now) == set(written) and now["format"] == FORMAT and written["format"] == "handpinch-evaluation-1"
+    assert now["results"] == written["results"] and now["settings"] == written["settings"]
+    assert now["hand"] == written["hand"] and now["spans_hl"] == written["spans_hl"]
+
+
+def test_format1_settings_become_typed(paper_hands):
+    old = Evaluation.load(DATA / "results_format1_ranges.npz")
+    tip = old.pinches["tip"].settings
+    assert isinstance(tip, TipSettings) and tip.finger_ranges == paper.TIP_FINGER_RANGE
+    assert tip.full_denominator is True and tip.spans_hl == paper.TIP.spans_hl
+    assert old.pinches["alignment"].settings.overlap == "closed"
+    assert old.settings.grid.resolution is None and old.settings.grid.step_deg == 60.0
+    # Written again, it is a file of the current format holding the same.
+    assert old.to_dict()["format"] == FORMAT
+
+
+def test_format1_file_saved_again_reads_as_format2(tmp_path):
+    old = Evaluation.load(DATA / "results_format1.npz")
+    path = old.save(tmp_path / "again.npz")
+    assert _meta(path)["format"] == FORMAT
+    assert_same(old, Evaluation.load(path))
+
+
+def test_every_reader_is_tested():
+    assert set(READERS) == {"handpinch-evaluation-1", FORMAT}
+
+
+# --------------------------------------------------------------------------- bad files
+
+
+def test_unknown_format_names_the_version(coarse, tmp_path):
+    good = coarse.save(tmp_path / "good.npz")
+    for fmt in ("handpinch-evaluation-99", 2, None):
+        path = _rewrite(good, tmp_path / "v.npz", meta={**_meta(good), "format": fmt})
+        with pytest.raises(ResultsError) as info:
+            Evaluation.load(path)
+        message = str(info.value)
+        assert message.startswith(f"{path}: results format {fmt!r} is not one this handpinch reads"), message
+        assert "handpinch-evaluation-1, handpinch-evaluation-2" in message
+        assert info.value.path == str(path)
+
+
+def test_malformed_files_name_what_is_wrong(coarse, tmp_path):
+    good = coarse.save(tmp_path / "good.npz")
+    meta = _meta(good)
+    n = coarse.pinches["alignment"].digits["index"].grid.size
+
+    def changed(edit):
+        m = json.loads(json.dumps(meta))
+        edit(m)
+        return m
+
+    text = tmp_path / "text.npz"
+    text.write_text("a,b\n1,2\n")
+    npy = tmp_path / "bare.npz"
+    with npy.open("wb") as f:
+        np.save(f, np.zeros(3))
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    cases = {
+        "text file": (text, ""),
+        "bare .npy": (npy, ""),
+        "truncated archive": (cut, ""),
+        "meta a JSON list": ("[1, 2]", "'meta' must be dict"),
+        "meta not JSON": ("{oops", "'meta' is not valid JSON"),
+        "no format": (changed(lambda m: m.pop("format")), "'meta.format' is missing"),
+        "meta without pinches": (changed(lambda m: m.pop("pinches")), "'meta.pinches' is missing"),
+        "digit without joints": (changed(lambda m: m["pinches"]["alignment"]["digits"]["index"].pop("joints")),
+                                 "'meta.pinches.alignment.digits.index.joints' is missing"),
+        "bad settings": (changed(lambda m: m["settings"].update(eps=-1)),
+                         "'meta.settings': alignment.eps: must be a positive finite number, got -1"),
+        "unknown setting": (changed(lambda m: m["settings"]["lateral"].update(colour="red")),
+                            "'meta.settings': lateral.colour: unknown setting"),
+        "bad pinch settings": (changed(lambda m: m["pinches"]["tip"]["settings"].update(spans_hl=[])),
+                               "'meta.pinches.tip.settings': tip.spans_hl: must name at least one span"),
+        "unknown pinch": (changed(lambda m: m["pinches"].update(pulp=m["pinches"]["tip"])),
+                          "unknown pinch type 'pulp' in 'meta.pinches'"),
+        "no meta": ("drop:meta", "no 'meta' entry"),
+        "missing mask": ("drop:alignment/index/mask", "missing array 'alignment/index/mask'"),
+        "mask not bool": ({"alignment__index__mask": np.zeros(n)},
+                          f"array 'alignment/index/mask' must be bool of shape ({n},)"),
+        "grid of text": ({"alignment__index__grid__0": np.array(["a"])},
+                         "array 'alignment/index/grid/0' must be a 1-D float array"),
+        "spans of ints": ({"tip__spans": np.arange(13)}, "array 'tip/spans' must be a 1-D float array"),
+        "object array": ({"alignment__index__mask": np.array([None, 1])}, ""),
+    }
+    for k, (case, (spec, detail)) in enumerate(cases.items()):
+        if isinstance(spec, Path):
+            path = spec
+        elif isinstance(spec, str) and spec.startswith("drop:"):
+            path = _rewrite(good, tmp_path / f"{k}.npz", drop=(spec[5:],))
+        elif isinstance(spec, dict) and "format" not in spec and "hand" not in spec:
+            path = _rewrite(good, tmp_path / f"{k}.npz", **spec)
+        else:
+            path = _rewrite(good, tmp_path / f"{k}.npz", meta=spec)
+        with pytest.raises(ResultsError) as info:
+            Evaluation.load(path)
+        message = str(info.value)
+        assert isinstance(info.value, HandpinchError) and info.value.path == str(path), case
+        assert message.startswith(f"{path}: {NOT_RESULTS}"), (case, message)
+        assert detail in message, (case, message)
+        assert "pickle" not in message and "Traceback" not in message, (case, message)
+    with pytest.raises(ResultsError, match="no such results file"):
+        Evaluation.load(tmp_path / "missing.npz")
+
+
+def test_results_carry_typed_settings(coarse):
+    assert isinstance(coarse.settings, Settings)
+    for name, p in coarse.pinches.items():
+        assert p.settings == coarse.settings.for_pinch(name)
+        assert {f.name for f in fields(p.settings)} <= set(p.settings.to_dict())
