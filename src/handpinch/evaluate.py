@@ -163,7 +163,7 @@ def _alignment(pinch: str, hand: Hand, samples: dict[str, DigitSamples], setting
     """Alignment (reference: thumb) and no-thumb pinch (reference: index), Algorithm 1."""
     from .detect.alignment import detect_alignment
 
-    opts = settings.for_pinch(pinch)
+    opts = settings.alignment
     reference, *partners = samples
     ref = samples[reference]
     res = detect_alignment(ref.distal, ref.tip, {f: (samples[f].distal, samples[f].tip) for f in partners},
@@ -172,7 +172,7 @@ def _alignment(pinch: str, hand: Hand, samples: dict[str, DigitSamples], setting
     for f in partners:
         digits[f] = DigitResult(f, samples[f].grid, res.partner_masks[f], samples[f].size,
                                 {reference: res.partner_masks[f]})
-    return PinchResult(pinch, opts, digits)
+    return PinchResult(pinch, settings.for_pinch(pinch), digits)
 
 
 def _lateral(hand: Hand, samples: dict[str, DigitSamples], settings: Settings, advance: Advance) -> PinchResult:

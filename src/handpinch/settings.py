@@ -82,7 +82,7 @@ class _Family:
         return {f.name: _plain(getattr(self, f.name)) for f in fields(self)}  # type: ignore[arg-type]
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]):
+    def from_dict(cls, data: Mapping[str, Any]) -> Any:
         """Build from ``to_dict``'s form; missing fields take their defaults.
 
         Raises
@@ -292,7 +292,7 @@ class Settings:
         tip: TipSettings | None = None,
         **options: Any,
     ) -> None:
-        given = {"grid": grid, "alignment": alignment, "lateral": lateral, "tip": tip}
+        given: dict[str, Any] = {"grid": grid, "alignment": alignment, "lateral": lateral, "tip": tip}
         for name, value in given.items():
             kind = _KINDS[name]
             if value is None:
@@ -344,7 +344,7 @@ class Settings:
         """
         if not isinstance(data, Mapping):
             raise OptionError("settings", f"must be a mapping, got {type(data).__name__}")
-        owner = {f.name: family for family in _TOP for f in fields(_KINDS[family])}
+        owner = {f.name: family for family in _TOP for f in fields(_KINDS[family])}  # type: ignore[arg-type]
         parts: dict[str, dict[str, Any]] = {family: {} for family in _TOP}
         for key, value in data.items():
             if key in _NESTED:
@@ -358,7 +358,7 @@ class Settings:
 
 
 #: The type of each family of ``Settings``.
-_KINDS: dict[str, type] = {"grid": GridSettings, "alignment": AlignmentSettings,
+_KINDS: dict[str, type[_Family]] = {"grid": GridSettings, "alignment": AlignmentSettings,
                            "lateral": LateralSettings, "tip": TipSettings}
 #: Families whose fields sit at the top of the dict form (the JSON contract's ``resolution``,
 #: ``eps``), and families nested under their own name (where a new family goes).
