@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from handpinch.cli import main
+from handpinch.results_io import load_results
 
 HERE = Path(__file__).parent
 MODELS = HERE / "models"
@@ -129,12 +130,11 @@ def test_bad_spec_value_exits_2_naming_file_and_key(case, tmp_path, capfd):
 def test_results_file_that_is_text_exits_with_our_message(tmp_path):
     """A text file given as results: our message, never numpy's advice to load it with pickle."""
     from handpinch.errors import HandpinchError
-    from handpinch.results import Evaluation
 
     bad = tmp_path / "r.npz"
     bad.write_text("hello, I am not an archive\n")
     with pytest.raises(HandpinchError) as info:
-        Evaluation.load(bad)
+        load_results(bad)
     message = str(info.value)
     assert message == f"{bad}: not a handpinch results file (.npz written by handpinch evaluate --out)"
     assert "pickle" not in message

@@ -11,6 +11,7 @@ from handpinch.cli.view import DEFAULT_MAX_POINTS, MAX_POINTS_ENV, max_points_fr
 from handpinch.errors import HandpinchError, OptionError
 from handpinch.evaluate import evaluate
 from handpinch.results import Evaluation
+from handpinch.results_io import save_results
 
 pytest.importorskip("meshcat")
 
@@ -24,7 +25,7 @@ def evaluation(case4):
 
 def test_view_command_writes_a_page_and_rejects_bad_input(evaluation, tmp_path, capsys):
     results = tmp_path / "results.npz"
-    evaluation.save(results)
+    save_results(evaluation, results)
     out = tmp_path / "sub" / "case4.html"
     assert cli_main(["view", "case4", "--results", str(results), "--static", str(out)]) == 0
     assert out.stat().st_size > 500_000 and "/handpinch/postures/" in out.read_text(encoding="utf-8")
@@ -43,7 +44,7 @@ def test_view_command_writes_a_page_and_rejects_bad_input(evaluation, tmp_path, 
 
 def test_view_command_asks_the_results_to_check_the_hand(evaluation, tmp_path, monkeypatch):
     results = tmp_path / "results.npz"
-    evaluation.save(results)
+    save_results(evaluation, results)
     checked = []
 
     def check_hand(self, hand):

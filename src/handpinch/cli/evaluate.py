@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from ..errors import OptionError
 from ..results import PINCHES
+from ..results_io import save_results
 from .common import (
     check_output_file,
     check_output_folder,
@@ -81,6 +82,6 @@ def run(args: argparse.Namespace) -> int:
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "results.json").write_text(ev.to_json(indent=2), encoding="utf-8")
-        ev.save(out / "results.npz")
+        save_results(ev, out / "results.npz")
         print(f"wrote {out / 'results.json'} and {out / 'results.npz'}", file=sys.stderr)
     return 0

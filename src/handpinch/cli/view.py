@@ -17,6 +17,7 @@ from pathlib import Path
 
 from .._optional import require
 from ..errors import OptionError
+from ..results_io import load_results
 from .common import check_output_file, load_from_args, xacro_args
 
 #: Environment variable giving the per-cloud cap when ``--max-points`` is not given.
@@ -64,10 +65,9 @@ def run(args: argparse.Namespace) -> int:
     """Build the scene from the parsed arguments, then write it (``--static``) or serve it."""
     static, results_path, cap = _check_options(args)
     require("meshcat", "viz")
-    from ..results import Evaluation
     from ..viz import hand_viewer
 
-    results = Evaluation.load(results_path) if results_path is not None else None
+    results = load_results(results_path) if results_path is not None else None
     hand = load_from_args(args)
     if results is not None:
         # Results that know how to check their hand say so; the viewer also compares the joint
