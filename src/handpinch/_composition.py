@@ -56,8 +56,7 @@ def chain(hand: Hand, d: Digit, grid_joints: Sequence[str]) -> tuple[np.ndarray,
     model = hand.model
     data = model.createData()
     pin.forwardKinematics(model, data, hand.q0)
-    hand_from_world = np.linalg.inv(hand.world_from_hand)
-    base = hand_from_world @ data.oMi[model.parents[d.chain[0]]].homogeneous
+    base = hand.hand_from_world @ data.oMi[model.parents[d.chain[0]]].homogeneous
     axis_of = {model.getJointId(name): k for k, name in enumerate(grid_joints)}
     mimicked = dict(zip(model.mimicking_joints, model.mimicked_joints, strict=True))
     links = []
@@ -70,8 +69,8 @@ def chain(hand: Hand, d: Digit, grid_joints: Sequence[str]) -> tuple[np.ndarray,
             ref, scaling, offset = mimicked[jid], float(inner.scaling), float(inner.offset)
         motion = _motion_axis(model, jid)
         if motion is None:
-            raise ModelError(hand.name, f"joint '{model.names[jid]}' of digit {d.name} is not a 1-DoF joint"
-            )
+            raise ModelError(hand.name, f"joint '{model.names[jid]}' of digit {d.name} is not a 1-DoF joint",
+                             joint=model.names[jid])
         axis, prismatic = motion
         if ref != jid and scaling != 0.0:  # a mimic's motion subspace is scaling * axis
             axis = axis / scaling
@@ -122,7 +121,8 @@ def attach(hand: Hand, links: list[Link], frame: str) -> tuple[int, np.ndarray]:
     f = hand.model.frames[hand.frame_id(frame)]
     ids = [link.joint_id for link in links]
     if f.parentJoint not in ids:
-        raise ModelError(hand.name, f"frame '{frame}' is not on the digit's chain")
+        raise ModelError(hand.name, f"frame '{frame}' is not on the digit's chain",
+                         joint=hand.model.names[f.parentJoint])
     return ids.index(f.parentJoint), np.append(f.placement.translation, 1.0).reshape(4, 1)
 
 

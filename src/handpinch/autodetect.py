@@ -27,15 +27,16 @@ The rules (``docs/hand-spec.md`` repeats them for designers):
 from __future__ import annotations
 
 import re
-import warnings
-import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
-from .errors import SpecError
-from .loaders import ModelFile, resolve_mesh
+from .errors import ModelError
+from .hand import frame_id
+from .loaders.geometry import distal_points
+from .loaders.modelfile import ModelFile
 
 FINGERS = ("index", "middle", "ring", "little")
 _HINTS = {
@@ -74,7 +75,7 @@ def find_chains(model: pin.Model, where: str) -> list[list[int]]:
     children: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
     for j in range(1, model.njoints):
         children[model.parents[j]].append(j)
-    size = {}
+    size: dict[int, int] = {}
     for j in reversed(range(model.njoints)):
         size[j] = 1 + sum(size[c] for c in children[j])
     palm = 0
@@ -88,9 +89,9 @@ def find_chains(model: pin.Model, where: str) -> list[list[int]]:
         if any(_independent(model, j) for j in chain):
             chains.append(chain)
     if len(chains) < 2:
-        raise SpecError(where, None, f"found {len(chains)} digit chain(s) below the palm; a hand needs at least two "
-            "(give the digits in a hand spec, or --root to cut the hand out of a larger robot)"
-        )
+        raise ModelError(where, f"found {len(chains)} digit chain(s) below the palm; a hand needs at "
+                         "least two (give the digits in a hand spec, or --root to cut the hand out of "
+                         "a larger robot)")
     return chains
 
 
@@ -99,12 +100,12 @@ def _independent(model: pin.Model, jid: int) -> bool:
     return joint.nq > 0 and joint.nv == 1 and joint.shortname() != "JointModelMimic"
 
 
-def _frames_on(model: pin.Model, joints) -> list[pin.Frame]:
+def _frames_on(model: pin.Model, joints: Iterable[int]) -> list[pin.Frame]:
     ids = set(joints)
     return [f for f in model.frames if f.parentJoint in ids and f.type in (pin.BODY, pin.OP_FRAME)]
 
 
-def _hint(model: pin.Model, chain: list[int]) -> str | None:
+def _hint(model: pin.Model, chain: Sequence[int]) -> str | None:
     """Digit name suggested by the chain's joint and link names (the most frequent one)."""
     names = [model.names[j] for j in chain] + [f.name for f in _frames_on(model, chain)]
     votes: dict[str, int] = {}
@@ -113,11 +114,17 @@ def _hint(model: pin.Model, chain: list[int]) -> str | None:
             for digit, prefixes in _HINTS.items():
                 if any(token.startswith(p) for p in prefixes) and not token.startswith("thr"):
                     votes[digit] = votes.get(digit, 0) + 1
-    return max(votes, key=votes.get) if votes else None
+    return max(votes, key=lambda d: votes[d]) if votes else None
 
 
-def _tip(model, data, mf, chain: list[int]) -> tuple[np.ndarray, str | None, tuple | None]:
-    """Tip point (world), and the frame it is, or (parent frame, offset) to add."""
+def _tip(
+    model: pin.Model, data: pin.Data, mf: ModelFile | None, chain: list[int]
+) -> tuple[np.ndarray, str, tuple[float, float, float] | None]:
+    """Tip point (world), and the frame it is (offset None), or the parent frame and offset to add.
+
+    Frame names are those that ``frame_id`` resolves to the frame meant, so the tip and the
+    offset's parent are found again by name when the spec is written out and read back.
+    """
     last = chain[-1]
     o_last = data.oMi[last]
     prev = data.oMi[chain[-2]].translation if len(chain) > 1 else data.oMi[model.parents[chain[0]]].translation
@@ -125,7 +132,8 @@ def _tip(model, data, mf, chain: list[int]) -> tuple[np.ndarray, str | None, tup
     length = float(np.linalg.norm(seg))
     direction = seg / length if length > 1e-9 else o_last.rotation[:, 2]
     named = [i for i, f in enumerate(model.frames) if f.parentJoint == last
-             and f.type in (pin.BODY, pin.OP_FRAME) and "tip" in f.name.lower()]
+             and f.type in (pin.BODY, pin.OP_FRAME) and "tip" in f.name.lower()
+             and frame_id(model, f.name) == i]
     if named:
         best = max(named, key=lambda i: float((data.oMf[i].translation - o_last.translation) @ direction))
         return data.oMf[best].translation.copy(), model.frames[best].name, None
@@ -140,13 +148,15 @@ def _tip(model, data, mf, chain: list[int]) -> tuple[np.ndarray, str | None, tup
     tip = o_last.act(offset)
     # Express the offset from the distal link when there is one: links are what designers name.
     bodies = [f for f in _frames_on(model, [last]) if f.type == pin.BODY]
-    if bodies:
-        body = bodies[0]
-        return tip, body.name, tuple(float(v) for v in body.placement.actInv(offset))
-    return tip, model.names[last], tuple(float(v) for v in offset)
+    parent = bodies[0].name if bodies else model.names[last]
+    if model.frames[frame_id(model, parent)].parentJoint != last:  # the name is another joint's
+        parent = model.names[last]
+    placement = model.frames[frame_id(model, parent)].placement
+    x, y, z = (float(v) for v in placement.actInv(offset))
+    return tip, parent, (x, y, z)
 
 
-def detect(model: pin.Model, mf=None, where: str = "hand") -> Detection:
+def detect(model: pin.Model, mf: ModelFile | None = None, where: str = "hand") -> Detection:
     """Detect digits and the hand frame of a model (see the module docstring for the rules).
 
     Parameters
@@ -161,7 +171,7 @@ def detect(model: pin.Model, mf=None, where: str = "hand") -> Detection:
     chains = []
     for ids in find_chains(model, where):
         tip, frame, offset = _tip(model, data, mf, ids)
-        tip_offset = (frame, offset) if offset is not None else None
+        tip_offset = None if offset is None else (frame, offset)
         chains.append(Chain(tuple(ids), tuple(model.names[j] for j in ids if _independent(model, j)),
                             data.oMi[ids[0]].translation.copy(), tip,
                             frame if offset is None else None, tip_offset))
@@ -198,7 +208,7 @@ def _find_thumb(chains: list[Chain], hints: list[str | None]) -> int | None:
         return None  # two chains: nothing tells a thumb from a finger without names
     score = []
     for k in range(len(chains)):
-        others = _unit(sum(d for i, d in enumerate(dirs) if i != k))
+        others = _unit(np.sum([d for i, d in enumerate(dirs) if i != k], axis=0))
         score.append(float(dirs[k] @ others))
     return int(np.argmin(score))
 
@@ -217,7 +227,7 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def _hand_frame(model, q0, chains, fingers, thumb) -> tuple[np.ndarray, np.ndarray]:
-    z = _unit(sum(_unit(chains[k].tip - chains[k].base) for k in fingers))
+    z = _unit(np.sum([_unit(chains[k].tip - chains[k].base) for k in fingers], axis=0))
     bases = np.array([chains[k].base for k in fingers])
     if len(fingers) >= 2:
         flat = bases - bases.mean(axis=0)
@@ -257,136 +267,3 @@ def _flexion(model, q0, chains, fingers) -> np.ndarray:
             pin.forwardKinematics(model, data, q)
             total += data.oMi[c.joints[-1]].act(tip_local) - c.tip
     return total
-
-
-# --------------------------------------------------------------------------- link geometry
-
-
-def distal_points(model: pin.Model, mf: ModelFile | None, joint_id: int) -> np.ndarray | None:
-    """Points of the geometry of the links moved by a joint, in that joint's frame.
-
-    Collision geometry is used when a link has any, else visual geometry. URDF boxes, cylinders,
-    spheres and meshes (read with trimesh) count; MJCF primitives count but MJCF meshes do not
-    (MuJoCo re-centres them at compile time). None when nothing is known.
-    """
-    if mf is None:
-        return None
-    out = []
-    for frame in model.frames:
-        if frame.parentJoint != joint_id or frame.type != pin.BODY:
-            continue
-        local = _urdf_link_points(mf, frame.name) if mf.kind == "urdf" else _mjcf_body_points(mf, frame.name)
-        if local is not None and len(local):
-            out.append(local @ frame.placement.rotation.T + frame.placement.translation)
-    return np.concatenate(out) if out else None
-
-
-def _box(half: np.ndarray) -> np.ndarray:
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
-    return signs * half
-
-
-def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
-    values = [float(v) for v in (text or "").split()]
-    return np.array((values + [default] * n)[:n], dtype=float)
-
-
-def _urdf_link_points(mf: ModelFile, link_name: str) -> np.ndarray | None:
-    link = next((lk for lk in mf.root.iter("link") if lk.get("name") == link_name), None)
-    if link is None:
-        return None
-    for tag in ("collision", "visual"):
-        pts = []
-        for el in link.findall(tag):
-            geom = el.find("geometry")
-            if geom is None or not len(geom):
-                continue
-            shape = geom[0]
-            local = None
-            if shape.tag == "box":
-                local = _box(_floats(shape.get("size"), 3) / 2)
-            elif shape.tag == "cylinder":
-                r, h = float(shape.get("radius", 0)), float(shape.get("length", 0))
-                local = _box(np.array([r, r, h / 2]))
-            elif shape.tag == "sphere":
-                local = _box(np.full(3, float(shape.get("radius", 0))))
-            elif shape.tag == "mesh":
-                local = _mesh_vertices(mf, shape.get("filename", ""))
-                if local is not None:
-                    local = local * _floats(shape.get("scale"), 3, 1.0) if shape.get("scale") else local
-            if local is None:
-                continue
-            origin = el.find("origin")
-            xyz = _floats(origin.get("xyz") if origin is not None else None, 3)
-            rpy = _floats(origin.get("rpy") if origin is not None else None, 3)
-            pts.append(local @ pin.rpy.rpyToMatrix(*rpy).T + xyz)
-        if pts:
-            return np.concatenate(pts)
-    return None
-
-
-def _mesh_vertices(mf: ModelFile, filename: str) -> np.ndarray | None:
-    path = resolve_mesh(mf, filename, mf.folder)
-    if path is None:
-        warnings.warn(f"{mf.path}: mesh '{filename}' not found; tip estimated without it", stacklevel=3)
-        return None
-    try:
-        import trimesh
-
-        mesh = trimesh.load(str(path), force="mesh", process=False)
-        vertices = np.asarray(mesh.vertices, dtype=float)
-    except Exception as exc:  # trimesh raises many kinds for unreadable meshes
-        warnings.warn(f"{mf.path}: mesh '{filename}' unreadable ({exc}); ignored", stacklevel=3)
-        return None
-    if len(vertices) > 20000:  # the extreme along one direction survives a strided sample well
-        vertices = vertices[:: len(vertices) // 20000 + 1]
-    return vertices
-
-
-def _mjcf_defaults(mf: ModelFile) -> dict[str, dict[str, str]]:
-    """Geom attributes per default class, inherited down the ``<default>`` tree."""
-    out: dict[str, dict[str, str]] = {}
-
-    def walk(node: ET.Element, inherited: dict[str, str]) -> None:
-        geom = node.find("geom")
-        attrs = {**inherited, **(geom.attrib if geom is not None else {})}
-        out[node.get("class", "main")] = attrs
-        for child in node.findall("default"):
-            walk(child, attrs)
-
-    for top in mf.root.findall("default"):
-        walk(top, {})
-    return out
-
-
-def _mjcf_body_points(mf: ModelFile, body_name: str) -> np.ndarray | None:
-    parents = {c: p for p in mf.root.iter() for c in p}
-    body = next((b for b in mf.root.iter("body") if b.get("name") == body_name), None)
-    if body is None:
-        return None
-    defaults = _mjcf_defaults(mf)
-    childclass, node = None, body
-    while node is not None and childclass is None:
-        childclass = node.get("childclass")
-        node = parents.get(node)
-    pts = []
-    for geom in body.findall("geom"):
-        attrs = {**defaults.get("main", {}), **defaults.get(geom.get("class", childclass or "main"), {}),
-                 **geom.attrib}
-        kind, size = attrs.get("type", "sphere"), _floats(attrs.get("size"), 3)
-        if kind == "box":
-            local = _box(size)
-        elif kind in ("capsule", "cylinder"):
-            if attrs.get("fromto"):
-                ends = _floats(attrs["fromto"], 6).reshape(2, 3)
-                pts.append(np.concatenate([ends + d for d in _box(np.full(3, size[0]))]))
-                continue
-            local = _box(np.array([size[0], size[0], size[1] + (size[0] if kind == "capsule" else 0)]))
-        elif kind in ("sphere", "ellipsoid"):
-            local = _box(size if kind == "ellipsoid" else np.full(3, size[0]))
-        else:
-            continue
-        quat = _floats(attrs.get("quat"), 4) if attrs.get("quat") else np.array([1.0, 0, 0, 0])
-        rot = pin.Quaternion(quat[0], quat[1], quat[2], quat[3]).normalized().matrix()
-        pts.append(local @ rot.T + _floats(attrs.get("pos"), 3))
-    return np.concatenate(pts) if pts else None

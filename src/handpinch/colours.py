@@ -5,6 +5,8 @@ from __future__ import annotations
 import zlib
 from collections.abc import Iterable
 
+from .errors import OptionError
+
 #: matplotlib's tab10 hues, so figures and the viewer read alike.
 DIGIT_COLOURS: dict[str, str] = {
     "thumb": "#ff7f0e",  # orange
@@ -27,6 +29,12 @@ def digit_colour(name: str, others: Iterable[str] = ()) -> str:
 
 
 def rgb(colour: str) -> tuple[float, float, float]:
-    """``#rrggbb`` as RGB in 0..1."""
+    """``#rrggbb`` as RGB in 0..1; OptionError names the colour when it is not of that form."""
     h = colour.lstrip("#")
-    return tuple(int(h[k : k + 2], 16) / 255.0 for k in (0, 2, 4))  # type: ignore[return-value]
+    try:
+        if len(h) != 6:
+            raise ValueError(h)
+        r, g, b = (int(h[k : k + 2], 16) / 255.0 for k in (0, 2, 4))
+    except ValueError:
+        raise OptionError("colour", f"expected #rrggbb, got {colour!r}") from None
+    return r, g, b

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import HandpinchError, NotFoundError
+from .errors import NotFoundError, OptionError
 
 RESOLUTIONS = ("res1", "res2", "res3")
 
@@ -44,7 +44,7 @@ def samples_for_range(lower: float, upper: float, resolution: str) -> int:
         raise NotFoundError("resolution", resolution, RESOLUTIONS)
     width_deg = math.degrees(upper - lower)
     if width_deg < 0:
-        raise HandpinchError(f"inverted joint range [{lower}, {upper}]")
+        raise OptionError("range", f"inverted joint range [{lower}, {upper}]")
     if width_deg < 1e-9:
         return 1
     level = RESOLUTIONS.index(resolution)
@@ -58,7 +58,7 @@ def samples_for_range(lower: float, upper: float, resolution: str) -> int:
 def samples_for_step(lower: float, upper: float, step_deg: float) -> int:
     """Number of samples so that consecutive samples are at most ``step_deg`` apart."""
     if not step_deg > 0:
-        raise HandpinchError(f"grid step must be positive, got {step_deg} deg")
+        raise OptionError("step_deg", f"grid step must be positive, got {step_deg} deg")
     width_deg = math.degrees(upper - lower)
     if width_deg < 1e-9:
         return 1
@@ -79,11 +79,12 @@ class JointGrid:
     values: tuple[np.ndarray, ...]
 
     def __post_init__(self) -> None:
+        """Refuse mismatched joints and sample arrays (OptionError names ``values``)."""
         if len(self.joints) != len(self.values):
-            raise ValueError(f"{len(self.joints)} joints but {len(self.values)} sample arrays")
+            raise OptionError("values", f"{len(self.joints)} joints but {len(self.values)} sample arrays")
         for joint, v in zip(self.joints, self.values, strict=True):
             if v.ndim != 1 or v.size == 0 or not np.all(np.isfinite(v)):
-                raise HandpinchError(f"joint '{joint}': samples must be a non-empty finite 1-D array")
+                raise OptionError("values", f"joint '{joint}': samples must be a non-empty finite 1-D array")
 
     @classmethod
     def from_ranges(
@@ -114,7 +115,7 @@ class JointGrid:
             else:
                 n = samples_for_range(lo, hi, resolution or "res1")
             if n < 1:
-                raise HandpinchError(f"joint '{joint}': sample count must be >= 1, got {n}")
+                raise OptionError("samples", f"joint '{joint}': sample count must be >= 1, got {n}")
             values.append(np.linspace(lo, hi, n))
         return cls(tuple(joints), tuple(values))
 

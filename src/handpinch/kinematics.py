@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._composition import Plan, attach, chain, placements
-from .errors import HandpinchError, MemoryBudgetError
+from .errors import MemoryBudgetError, OptionError
 from .grid import JointGrid
 from .hand import Digit, Hand
 
@@ -114,7 +114,7 @@ def check_memory(nbytes: int, what: str, limit: int | None = None) -> None:
         try:
             limit = int(float(env)) if env else int(0.8 * available_memory())
         except ValueError:
-            raise HandpinchError(f"HANDPINCH_MEMORY_LIMIT={env!r}: expected a number of bytes") from None
+            raise OptionError("HANDPINCH_MEMORY_LIMIT", f"expected a number of bytes, got {env!r}") from None
     if nbytes > limit:
         raise MemoryBudgetError(
             f"{what} needs {_format_bytes(nbytes)} but only {_format_bytes(limit)} may be used; "
@@ -213,7 +213,7 @@ def frame_positions(
     a = np.atleast_2d(np.asarray(angles, dtype=float))
     names = _frame_list(d, frames)
     if a.ndim != 2 or a.shape[1] != d.dof:
-        raise ValueError(f"digit {d.name} has {d.dof} joints, got angles of shape {a.shape}")
+        raise OptionError("angles", f"digit {d.name} has {d.dof} joints, got angles of shape {a.shape}")
     base, links = chain(hand, d, d.joints)
     attached = [attach(hand, links, name) for name in names]
     n = a.shape[0]

@@ -10,16 +10,13 @@ import math
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import pinocchio as pin
 import yaml
 
 from .errors import SpecError
 from .paper import DIGITS
-
-if TYPE_CHECKING:
-    from .hand import Hand
 
 #: Keys a spec file may have at the top level and per digit.
 TOP_KEYS = ("name", "root", "hand_length", "hand_frame", "digits", "ranges", "couplings")
@@ -144,8 +141,8 @@ def read_spec(path: str | os.PathLike) -> HandSpec:
 
 def spec_from_dict(data: Any, where: str) -> HandSpec:
     """A HandSpec from the plain data of a spec file (see ``read_spec``)."""
-    _mapping(data, where, "the spec")
-    _known(data, TOP_KEYS, where, "top level")
+    _mapping(data, where, None)
+    _known(data, TOP_KEYS, where, None)
     frame = data.get("hand_frame")
     hand_frame = rotation = origin = None
     if isinstance(frame, str):
@@ -155,7 +152,7 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
         _known(frame, ("rotation", "origin"), where, "hand_frame")
         if "rotation" in frame:
             rows = _seq(frame["rotation"], where, "hand_frame.rotation", 3, "rows")
-            rotation = tuple(_vec3(row, where, f"hand_frame.rotation row {i + 1}")
+            rotation = tuple(_vec3(row, where, f"hand_frame.rotation[{i}]")
                              for i, row in enumerate(rows))
         if "origin" in frame:
             origin = _vec3(frame["origin"], where, "hand_frame.origin")
@@ -164,7 +161,7 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
     if raw_digits is not None:
         _mapping(raw_digits, where, "digits")
         if not raw_digits:
-            raise SpecError(where, None, "the spec lists no digits (digits is empty); list at least "
+            raise SpecError(where, "digits", "the spec lists no digits (digits is empty); list at least "
                             "a thumb and a finger, or leave 'digits' out to detect them")
         for name, d in raw_digits.items():
             d = {} if d is None else d
@@ -174,7 +171,7 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
             if isinstance(tip, dict):
                 _known(tip, ("parent", "xyz", "name"), where, f"digits.{name}.tip")
                 if "parent" not in tip:
-                    raise SpecError(where, None, f"digits.{name}.tip needs 'parent' (a link or frame)")
+                    raise SpecError(where, f"digits.{name}.tip", "needs 'parent' (a link or frame)")
                 tip_offset = (_str(tip["parent"], where, f"digits.{name}.tip.parent"),
                               _vec3(tip.get("xyz", [0, 0, 0]), where, f"digits.{name}.tip.xyz"))
                 tip = _str(tip.get("name", f"{name}_tip"), where, f"digits.{name}.tip.name")
@@ -196,14 +193,15 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
         _mapping(c, where, f"couplings.{joint}")
         _known(c, ("follows", "multiplier", "offset"), where, f"couplings.{joint}")
         if "follows" not in c:
-            raise SpecError(where, None, f"couplings.{joint} needs 'follows: <joint>'")
-        couplings[str(joint)] = (_str(c["follows"], where, f"couplings.{joint}.follows"), _num(c.get("multiplier", 1.0), where, f"couplings.{joint}.multiplier"),
+            raise SpecError(where, f"couplings.{joint}", "needs 'follows: <joint>'")
+        couplings[str(joint)] = (_str(c["follows"], where, f"couplings.{joint}.follows"),
+                                 _num(c.get("multiplier", 1.0), where, f"couplings.{joint}.multiplier"),
                                  _num(c.get("offset", 0.0), where, f"couplings.{joint}.offset"))
     hl = data.get("hand_length")
     if hl is not None:
         hl = _num(hl, where, "hand_length")
         if hl <= 0:
-            raise SpecError(where, None, f"hand_length must be positive, got {hl}")
+            raise SpecError(where, "hand_length", f"must be positive, got {hl}")
     return HandSpec(
         digits=digits,
         hand_frame=hand_frame,
@@ -218,20 +216,24 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
     )
 
 
-def _mapping(value: Any, where: str, what: str) -> None:
+def _mapping(value: Any, where: str, what: str | None) -> None:
+    """Refuse a value that is not a mapping; ``what`` None means the spec as a whole."""
     if not isinstance(value, dict):
-        raise SpecError(where, None, f"{what} must be a mapping, got {type(value).__name__}")
+        message = f"must be a mapping, got {type(value).__name__}"
+        raise SpecError(where, what, message if what else f"the spec {message}")
 
 
-def _known(value: dict, keys: tuple[str, ...], where: str, what: str) -> None:
+def _known(value: dict, keys: tuple[str, ...], where: str, what: str | None) -> None:
+    """Refuse keys outside ``keys``; ``what`` is the enclosing key, None at the top level."""
     unknown = [k for k in value if k not in keys]
     if unknown:
-        raise SpecError(where, None, f"unknown key '{unknown[0]}' in {what}; valid: {', '.join(keys)}")
+        key = f"{what}.{unknown[0]}" if what else str(unknown[0])
+        raise SpecError(where, key, f"unknown key '{unknown[0]}'; valid: {', '.join(keys)}")
 
 
 def _str(value: Any, where: str, what: str) -> str:
     if not isinstance(value, str) or not value:
-        raise SpecError(where, None, f"{what} must be a name (a non-empty string), got {value!r}")
+        raise SpecError(where, what, f"must be a name (a non-empty string), got {value!r}")
     return value
 
 
@@ -244,25 +246,25 @@ def _names(value: Any, where: str, what: str) -> tuple[str, ...]:
     if value is None:
         return ()
     if not isinstance(value, (list, tuple)):
-        raise SpecError(where, None, f"{what} must be a list of names, got {value!r}")
+        raise SpecError(where, what, f"must be a list of names, got {value!r}")
     return tuple(_str(v, where, f"{what}[{i}]") for i, v in enumerate(value))
 
 
 def _num(value: Any, where: str, what: str) -> float:
     if isinstance(value, bool):
-        raise SpecError(where, None, f"{what} must be a number, got {value!r}")
+        raise SpecError(where, what, f"must be a number, got {value!r}")
     try:
         out = float(value)
     except (TypeError, ValueError):
-        raise SpecError(where, None, f"{what} must be a number, got {value!r}") from None
+        raise SpecError(where, what, f"must be a number, got {value!r}") from None
     if not math.isfinite(out):
-        raise SpecError(where, None, f"{what} must be finite, got {value!r}")
+        raise SpecError(where, what, f"must be finite, got {value!r}")
     return out
 
 
 def _seq(value: Any, where: str, what: str, n: int, items: str = "numbers") -> list:
     if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise SpecError(where, None, f"{what} must be a list of {n} {items}, got {value!r}")
+        raise SpecError(where, what, f"must be a list of {n} {items}, got {value!r}")
     return list(value)
 
 
@@ -279,44 +281,86 @@ def _ranges(value: Any, where: str, what: str) -> dict[str, tuple[float, float]]
     for joint, pair in value.items():
         lo, hi = (_num(v, where, f"{what}.{joint}") for v in _seq(pair, where, f"{what}.{joint}", 2))
         if lo > hi:
-            raise SpecError(where, None, f"{what}.{joint} is inverted [{lo}, {hi}]")
+            raise SpecError(where, f"{what}.{joint}", f"is inverted [{lo}, {hi}]")
         out[str(joint)] = (lo, hi)
     return out
 
 
-def spec_to_dict(hand: Hand) -> dict:
-    """The plain data of a spec that reproduces ``hand`` (what ``write_spec`` writes)."""
-    spec = hand.spec
-    digits = {}
-    for name, d in hand.digits.items():
-        entry: dict[str, Any] = {"joints": list(d.joints)}
-        ds = spec.digits.get(name) if spec is not None else None
-        if ds is not None and ds.tip_offset is not None:
-            parent, xyz = ds.tip_offset
-            entry["tip"] = {"parent": parent, "xyz": [round(float(v), 6) for v in xyz], "name": d.tip}
-        else:
-            entry["tip"] = d.tip
-        entry["ranges"] = {j: [float(lo), float(hi)] for j, lo, hi in zip(d.joints, d.lower, d.upper, strict=True)}
-        digits[name] = entry
-    rot = hand.world_from_hand[:3, :3]
-    out: dict[str, Any] = {"name": hand.name}
-    if spec is not None and spec.root:
+def _as_spec(spec: Any) -> HandSpec:
+    """``spec`` itself, or the resolved spec of a loaded Hand (read as ``hand.spec``)."""
+    if isinstance(spec, HandSpec):
+        return spec
+    inner = getattr(spec, "spec", None)
+    if isinstance(inner, HandSpec):
+        return inner
+    raise TypeError(f"expected a HandSpec (or a Hand, for its spec), got {type(spec).__name__}")
+
+
+def _digit_to_dict(d: DigitSpec) -> dict[str, Any]:
+    entry: dict[str, Any] = {}
+    if d.joints:
+        entry["joints"] = list(d.joints)
+    if d.tip_offset is not None:
+        parent, xyz = d.tip_offset
+        entry["tip"] = {"parent": parent, "xyz": [round(float(v), 9) for v in xyz], "name": d.tip}
+    elif d.tip is not None:
+        entry["tip"] = d.tip
+    if d.distal is not None:
+        entry["distal"] = d.distal
+    if d.points:
+        entry["points"] = list(d.points)
+    if d.ranges:
+        order = [j for j in d.joints if j in d.ranges] + [j for j in d.ranges if j not in d.joints]
+        entry["ranges"] = {j: [float(d.ranges[j][0]), float(d.ranges[j][1])] for j in order}
+    return entry
+
+
+def spec_to_dict(spec: HandSpec) -> dict:
+    """The plain data of a spec file for ``spec`` (what ``write_spec`` writes).
+
+    Given the resolved spec of a loaded hand (``hand.spec``), reading the data back and loading
+    the same model with it gives the same hand. For compatibility a Hand is accepted too and
+    its ``spec`` is written.
+    """
+    spec = _as_spec(spec)
+    out: dict[str, Any] = {}
+    if spec.name:
+        out["name"] = spec.name
+    if spec.root:
         out["root"] = spec.root
-    out["hand_length"] = round(float(hand.hand_length), 6)
-    out["hand_frame"] = {"rotation": [[round(float(v), 9) for v in row] for row in rot],
-                         "origin": [round(float(v), 9) for v in hand.world_from_hand[:3, 3]]}
-    out["digits"] = digits
-    if spec is not None and spec.couplings:
-        out["couplings"] = {j: {"follows": f, "multiplier": m, "offset": o}
+    if spec.hand_length is not None:
+        out["hand_length"] = round(float(spec.hand_length), 9)
+    if spec.hand_frame is not None:
+        out["hand_frame"] = spec.hand_frame
+    elif spec.hand_rotation is not None or spec.hand_origin is not None:
+        frame: dict[str, Any] = {}
+        if spec.hand_rotation is not None:
+            frame["rotation"] = [[round(float(v), 9) for v in row] for row in spec.hand_rotation]
+        if spec.hand_origin is not None:
+            frame["origin"] = [round(float(v), 9) for v in spec.hand_origin]
+        out["hand_frame"] = frame
+    if spec.digits_given:
+        out["digits"] = {name: _digit_to_dict(d) for name, d in spec.digits.items()}
+    if spec.ranges:
+        out["ranges"] = {j: [float(lo), float(hi)] for j, (lo, hi) in spec.ranges.items()}
+    if spec.couplings:
+        out["couplings"] = {j: {"follows": f, "multiplier": float(m), "offset": float(o)}
                             for j, (f, m, o) in spec.couplings.items()}
     return out
 
 
-def write_spec(hand: Hand, path: str | os.PathLike) -> None:
-    """Write the spec of a loaded hand (detected or given) as YAML, a starting point to edit."""
+def write_spec(spec: HandSpec, path: str | os.PathLike) -> None:
+    """Write a spec (a loaded hand's ``hand.spec``: detected or given) as YAML, a starting point
+    to edit. A Hand is accepted too and its ``spec`` is written.
+
+    Raises
+    ------
+    SpecError
+        The file cannot be written.
+    """
     header = ("# handpinch hand spec (docs/hand-spec.md). hand_frame.rotation columns are\n"
               "# x_o (palm side), y_o (toward the thumb), z_o (along the fingers) in the model frame.\n")
-    text = yaml.safe_dump(spec_to_dict(hand), sort_keys=False, default_flow_style=None)
+    text = yaml.safe_dump(spec_to_dict(spec), sort_keys=False, default_flow_style=None)
     try:
         Path(path).write_text(header + text, encoding="utf-8")
     except OSError as exc:
