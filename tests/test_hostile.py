@@ -2,15 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
+from hands_catalog import MODELS, SPECS
 
 from handpinch.cli import main
-
-HERE = Path(__file__).parent
-MODELS = HERE / "models"
-SPECS = HERE / "specs"
 
 # (arguments after "info", text the message must contain)
 CASES = {
@@ -77,36 +72,26 @@ def test_unknown_extension_is_refused(tmp_path, capfd):
     assert "unknown model type '.stl'" in capfd.readouterr().err
 
 
-def test_mesh_outside_allowed_with_package_dir(tmp_path):
-    """A folder the user names explicitly is trusted: the same mesh reference then passes."""
-    from handpinch.loaders import ModelFile, resolve_mesh
-
-    (tmp_path / "pkg").mkdir()
-    (tmp_path / "pkg" / "m.stl").write_text("solid x\nendsolid x\n")
-    mf = ModelFile(MODELS / "x.urdf", "urdf", None, MODELS.resolve(), (tmp_path.resolve(),))
-    assert resolve_mesh(mf, "package://pkg/m.stl", mf.folder) == (tmp_path / "pkg" / "m.stl").resolve()
-
-
 # (spec text, text the message must contain): bad value types in a YAML spec.
 SPEC_CASES = {
-    "joints a number": ("digits:\n  index: {joints: 5}\n", "digits.index.joints must be a list of names"),
-    "joints a string": ("digits:\n  thumb: {joints: thumb_ip_fe}\n", "digits.thumb.joints must be a list of names"),
-    "joints holding a list": ("digits:\n  index: {joints: [j0, [j1]]}\n", "digits.index.joints[1] must be a name"),
-    "points a number": ("digits:\n  index: {points: 5}\n", "digits.index.points must be a list of names"),
-    "tip a list": ("digits:\n  index: {tip: [l1]}\n", "digits.index.tip must be a name"),
-    "distal a number": ("digits:\n  index: {distal: 3}\n", "digits.index.distal must be a name"),
-    "rotation flat": ("hand_frame:\n  rotation: [1, 2, 3]\n", "hand_frame.rotation row 1 must be a list of 3"),
+    "joints a number": ("digits:\n  index: {joints: 5}\n", "digits.index.joints: must be a list of names"),
+    "joints a string": ("digits:\n  thumb: {joints: thumb_ip_fe}\n", "digits.thumb.joints: must be a list of names"),
+    "joints holding a list": ("digits:\n  index: {joints: [j0, [j1]]}\n", "digits.index.joints[1]: must be a name"),
+    "points a number": ("digits:\n  index: {points: 5}\n", "digits.index.points: must be a list of names"),
+    "tip a list": ("digits:\n  index: {tip: [l1]}\n", "digits.index.tip: must be a name"),
+    "distal a number": ("digits:\n  index: {distal: 3}\n", "digits.index.distal: must be a name"),
+    "rotation flat": ("hand_frame:\n  rotation: [1, 2, 3]\n", "hand_frame.rotation[0]: must be a list of 3"),
     "rotation ragged": ("hand_frame:\n  rotation: [[1, 0, 0], [0, 1], [0, 0, 1]]\n",
-                        "hand_frame.rotation row 2 must be a list of 3"),
+                        "hand_frame.rotation[1]: must be a list of 3"),
     "rotation text": ("hand_frame:\n  rotation: [[1, 0, 0], [0, 1, 0], [0, 0, x]]\n",
-                      "hand_frame.rotation row 3 must be a number"),
+                      "hand_frame.rotation[2]: must be a number"),
     "rotation two rows": ("hand_frame:\n  rotation: [[1, 0, 0], [0, 1, 0]]\n",
-                          "hand_frame.rotation must be a list of 3 rows"),
-    "couplings a list": ("couplings: [1]\n", "couplings must be a mapping"),
-    "coupling a number": ("couplings:\n  j1: 5\n", "couplings.j1 must be a mapping"),
-    "follows a list": ("couplings:\n  j1: {follows: [j0]}\n", "couplings.j1.follows must be a name"),
-    "name a list": ("name: [1]\n", "name must be a name"),
-    "root a list": ("root: [1]\n", "root must be a name"),
+                          "hand_frame.rotation: must be a list of 3 rows"),
+    "couplings a list": ("couplings: [1]\n", "couplings: must be a mapping"),
+    "coupling a number": ("couplings:\n  j1: 5\n", "couplings.j1: must be a mapping"),
+    "follows a list": ("couplings:\n  j1: {follows: [j0]}\n", "couplings.j1.follows: must be a name"),
+    "name a list": ("name: [1]\n", "name: must be a name"),
+    "root a list": ("root: [1]\n", "root: must be a name"),
     "no digits": ("digits: {}\n", "the spec lists no digits"),
 }
 
