@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from handpinch.cli import main
-from handpinch.errors import HandpinchError, NotFoundError
+from handpinch.errors import NotFoundError, OptionError
 from handpinch.grid import JointGrid, samples_for_range, samples_for_step
 from handpinch.load import load_hand
 from handpinch.paper import CASES
@@ -31,8 +31,8 @@ def _expected(case: str, digit: str, res: str) -> int:
 
 @pytest.mark.parametrize("res", list(PAPER_COUNTS))
 @pytest.mark.parametrize("case", list(CASES))
-def test_paper_counts_from_joint_grids(case: str, res: str) -> None:
-    hand = load_hand(case)
+def test_paper_counts_from_joint_grids(case: str, res: str, paper_hands) -> None:
+    hand = paper_hands[case]
     assert list(hand.digits) == ["thumb", "index", "middle", "ring", "little"]
     for digit, d in hand.digits.items():
         assert JointGrid.for_digit(d, res).size == _expected(case, digit, res), digit
@@ -75,10 +75,12 @@ def test_samples_for_other_ranges() -> None:
 
 
 def test_samples_for_range_rejects_bad_input() -> None:
-    with pytest.raises(HandpinchError, match="inverted"):
+    with pytest.raises(OptionError, match="inverted") as info:
         samples_for_range(1.0, 0.0, "res1")
-    with pytest.raises(NotFoundError, match="res4.*res1, res2, res3"):
+    assert info.value.option == "range"
+    with pytest.raises(NotFoundError, match="res4.*res1, res2, res3") as unknown:
         samples_for_range(0.0, 1.0, "res4")
+    assert (unknown.value.kind, unknown.value.name) == ("resolution", "res4")
 
 
 def test_samples_for_step() -> None:
@@ -88,13 +90,14 @@ def test_samples_for_step() -> None:
     assert samples_for_step(0.0, 5 * DEG, 10.0) == 2  # a step wider than the range
     assert samples_for_step(0.2, 0.2, 1.0) == 1
     for bad in (0.0, -1.0, float("nan")):
-        with pytest.raises(HandpinchError, match="positive"):
+        with pytest.raises(OptionError, match="positive") as info:
             samples_for_step(0.0, 1.0, bad)
+        assert info.value.option == "step_deg"
 
 
 @pytest.mark.parametrize("step", [0.7, 3.0, 7.5, 45.0])
-def test_step_grids_never_exceed_the_step(step: float) -> None:
-    d = load_hand("case4").digit("thumb")
+def test_step_grids_never_exceed_the_step(step: float, case4) -> None:
+    d = case4.digit("thumb")
     grid = JointGrid.for_digit(d, step_deg=step)
     for v, lo, hi in zip(grid.values, d.lower, d.upper, strict=True):
         assert v[0] == lo and v[-1] == hi  # endpoints included
@@ -111,25 +114,29 @@ def test_from_ranges_overrides_and_validation() -> None:
     )
     assert grid.shape == (round(math.degrees(1.0) / 10), 3)
     np.testing.assert_array_equal(grid.values[1], [-1.0, 0.0, 1.0])
-    with pytest.raises(HandpinchError, match="'b'.*>= 1"):
+    with pytest.raises(OptionError, match="'b'.*>= 1") as info:
         JointGrid.from_ranges(("a", "b"), np.zeros(2), np.ones(2), samples={"b": 0})
-    with pytest.raises(ValueError, match="2 joints but 1"):
+    assert info.value.option == "samples"
+    with pytest.raises(ValueError, match="2 joints but 1") as mismatch:  # an OptionError is a ValueError
         JointGrid(("a", "b"), (np.zeros(3),))
-    with pytest.raises(HandpinchError, match="'a'"):
+    assert isinstance(mismatch.value, OptionError) and mismatch.value.option == "values"
+    with pytest.raises(OptionError, match="'a'") as info:
         JointGrid(("a",), (np.array([0.0, np.nan]),))
+    assert info.value.option == "values"
 
 
-def test_for_digit_range_override() -> None:
-    d = load_hand("case1").digit("index")
+def test_for_digit_range_override(case1) -> None:
+    d = case1.digit("index")
     grid = JointGrid.for_digit(d, "res1", ranges={"index_mcp_fe": (-math.pi / 2, 0.0)})
     assert grid.shape == (6, 9, 9)
     assert grid.values[1][-1] == 0.0
-    with pytest.raises(NotFoundError, match="no joint 'thumb_ip_fe'"):
+    with pytest.raises(NotFoundError, match="no joint 'thumb_ip_fe'") as info:
         JointGrid.for_digit(d, "res1", ranges={"thumb_ip_fe": (0.0, 1.0)})
+    assert (info.value.kind, info.value.name, info.value.valid) == ("joint", "thumb_ip_fe", sorted(d.joints))
 
 
-def test_angles_and_index_round_trip() -> None:
-    d = load_hand("case4").digit("thumb")
+def test_angles_and_index_round_trip(case4) -> None:
+    d = case4.digit("thumb")
     grid = JointGrid.for_digit(d, "res3")
     rng = np.random.default_rng(0)
     flat = rng.integers(0, grid.size, 5000)
@@ -153,8 +160,8 @@ def test_angles_and_index_round_trip() -> None:
         grid.angles(np.array([0, -1]))
 
 
-def test_describe() -> None:
-    d = load_hand("case2").digit("thumb")
+def test_describe(paper_hands) -> None:
+    d = paper_hands["case2"].digit("thumb")
     described = JointGrid.for_digit(d, "res1").describe()
     assert [j["joint"] for j in described] == list(d.joints)
     assert [j["samples"] for j in described] == [9, 9, 6, 9, 9]
@@ -178,9 +185,6 @@ PRISMATIC_HAND = """<robot name="slider">
 
 
 def test_prismatic_joints_are_sized_like_a_quarter_turn(tmp_path, capsys):
-    from handpinch.cli import main
-    from handpinch.load import load_hand
-
     path = tmp_path / "slider.urdf"
     path.write_text(PRISMATIC_HAND)
     hand = load_hand(path)

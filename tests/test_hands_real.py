@@ -6,8 +6,6 @@ tests skip); the Allegro URDF from the ``example-robot-data`` wheel always runs.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -15,54 +13,12 @@ import pytest
 from handpinch.cli import main
 from handpinch.kinematics import configuration, sample_digit
 from handpinch.load import load_hand
-
-REPO = Path(__file__).resolve().parents[1]
-HANDS = REPO.parent / "shared" / "hands"
-SPECS = Path(__file__).parent / "specs"
-
-
-def _erd_allegro() -> tuple[Path, Path] | None:
-    """The Allegro URDF shipped in the example-robot-data wheel (data under cmeel.prefix)."""
-    import sysconfig
-
-    rel = "cmeel.prefix/share/example-robot-data/robots/allegro_hand_description/urdf/allegro_right_hand.urdf"
-    for key in ("purelib", "platlib"):
-        urdf = Path(sysconfig.get_paths()[key]) / rel
-        if urdf.is_file():
-            return urdf, urdf.parents[4]
-    return None
-
-
-# name -> (model path under HANDS, spec or None, {digit: first independent joint})
-SHARED = {
-    "shadow": ("shadow_hand_dexurdf/shadow_hand_right.urdf", None,
-               {"thumb": "THJ5", "index": "FFJ4", "middle": "MFJ4", "ring": "RFJ4", "little": "LFJ5"}),
-    "inspire": ("inspire_hand_dexurdf/inspire_hand_right.urdf", None,
-                {"thumb": "thumb_proximal_yaw_joint", "index": "index_proximal_joint",
-                 "middle": "middle_proximal_joint", "ring": "ring_proximal_joint",
-                 "little": "pinky_proximal_joint"}),
-    "leap": ("leap_hand_dexurdf/leap_hand_right.urdf", None,
-             {"thumb": "12", "index": "1", "middle": "5", "ring": "9"}),
-    "ability_urdf": ("ability_hand_psyonic/URDF/ability_hand_right_large.urdf", None,
-                     {"thumb": "thumb_q1", "index": "index_q1", "middle": "middle_q1",
-                      "ring": "ring_q1", "little": "pinky_q1"}),
-    "ability_mjcf": ("ability_hand_psyonic/mjcf/scene.xml", None,
-                     {"thumb": "thumb_cmc", "index": "index_mcp", "middle": "middle_mcp",
-                      "ring": "ring_mcp", "little": "pinky_mcp"}),
-    "allegro_mjcf": ("allegro_hand_menagerie/right_hand.xml", None,
-                     {"thumb": "thj0", "index": "ffj0", "middle": "mfj0", "ring": "rfj0"}),
-    "aero_mjcf": ("aero_hand_open_menagerie/right_hand.xml", None,
-                  {"thumb": "right_thumb_cmc_abd", "index": "right_index_mcp_flex",
-                   "middle": "right_middle_mcp_flex", "ring": "right_ring_mcp_flex",
-                   "little": "right_pinky_mcp_flex"}),
-}
-
-needs_shared = pytest.mark.skipif(not HANDS.is_dir(), reason="../shared/hands is absent")
+from hands_catalog import HANDS, SHARED, SPECS, erd_allegro, needs_shared, shared
 
 
 def _load(name: str):
     rel, spec, _ = SHARED[name]
-    path = HANDS / rel
+    path = shared(rel)
     return load_hand(path, spec=spec, package_dirs=(str(path.parent), str(HANDS / rel.split("/")[0])))
 
 
@@ -116,7 +72,7 @@ def test_cli_info(name, capsys):
 
 
 def test_example_robot_data_allegro():
-    found = _erd_allegro()
+    found = erd_allegro()
     if found is None:
         pytest.skip("example-robot-data is not installed")
     urdf, share = found
@@ -201,7 +157,7 @@ def test_cli_evaluate_every_pinch(name, capsys):
 
 
 def test_cli_evaluate_example_robot_data_allegro(capsys):
-    found = _erd_allegro()
+    found = erd_allegro()
     if found is None:
         pytest.skip("example-robot-data is not installed")
     urdf, share = found

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from hands_catalog import MODELS, SPECS
 
 from handpinch.cli import main
+from hands_catalog import MODELS, SPECS
 
 # (arguments after "info", text the message must contain)
 CASES = {

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import importlib.metadata
 import io
 import pickle
 import time
 import zlib
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -15,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from handpinch.errors import MemoryBudgetError, ModelError
+from handpinch.errors import FrameNotFound, MemoryBudgetError, ModelError, OptionError
 from handpinch.grid import JointGrid
 from handpinch.hand import Hand
 from handpinch.kinematics import (
@@ -27,14 +25,14 @@ from handpinch.kinematics import (
     iter_blocks,
     sample_digit,
 )
-from handpinch.load import build_hand, load_hand
+from handpinch.load import build_hand
 from handpinch.paper import CASES
 from handpinch.spec import DigitSpec, HandSpec
+from hands_catalog import erd_allegro, shared
 
 TOL = 1e-12
 N_RANDOM = 1000
-SHARED_HANDS = Path(__file__).resolve().parents[2] / "shared" / "hands"
-INSPIRE = SHARED_HANDS / "inspire_hand_dexurdf" / "inspire_hand_right.urdf"
+INSPIRE = "inspire_hand_dexurdf/inspire_hand_right.urdf"
 
 
 def _pinocchio(
@@ -73,9 +71,9 @@ def _check_random_points(
         assert err <= TOL, f"{hand.name} {digit} frame {f}: max error {err:.3e}"
 
 
-@pytest.fixture(scope="module", params=list(CASES))
-def case_hand(request) -> Hand:
-    return load_hand(request.param)
+@pytest.fixture(params=list(CASES))
+def case_hand(request, paper_hands) -> Hand:
+    return paper_hands[request.param]
 
 
 @pytest.mark.parametrize("digit", ["thumb", "index", "middle", "ring", "little"])
@@ -89,9 +87,8 @@ def test_paper_cases_match_pinocchio(case_hand: Hand, digit: str) -> None:
 
 
 def _inspire() -> Hand:
-    if not SHARED_HANDS.is_dir():
-        pytest.skip(f"{SHARED_HANDS} is absent")
-    model = pin.buildModelFromUrdf(str(INSPIRE), mimic=True)
+    path = shared(INSPIRE)
+    model = pin.buildModelFromUrdf(str(path), mimic=True)
     names = {
         "thumb": "thumb",
         "index": "index",
@@ -107,22 +104,13 @@ def _inspire() -> Hand:
             else (f"{prefix}_proximal_joint",)
         )
         digits[digit] = DigitSpec(name=digit, joints=joints, tip=f"{prefix}_tip")
-    return build_hand(model, HandSpec(digits=digits, name="inspire_right"), source=INSPIRE)
-
-
-def _allegro_urdf() -> Path:
-    dist = importlib.metadata.distribution("example-robot-data")
-    found = [
-        f
-        for f in dist.files or ()
-        if str(f).endswith("allegro_hand_description/urdf/allegro_right_hand.urdf")
-    ]
-    assert found, "example-robot-data ships no allegro_right_hand.urdf"
-    return Path(dist.locate_file(found[0]))
+    return build_hand(model, HandSpec(digits=digits, name="inspire_right"), source=path)
 
 
 def _allegro() -> Hand:
-    path = _allegro_urdf()
+    found = erd_allegro()
+    assert found is not None, "example-robot-data ships no allegro_right_hand.urdf"
+    path = found[0]
     model = pin.buildModelFromUrdf(str(path), mimic=True)
     first = {"index": 0, "middle": 4, "ring": 8, "thumb": 12}
     digits = {
@@ -175,8 +163,8 @@ def test_frame_positions_equal_grid_positions(case_hand: Hand) -> None:
 
 
 @pytest.mark.parametrize("block_bytes", [1, 24 * 7, 5000, 10**6, 10**8])
-def test_iter_blocks_equal_sample_digit(block_bytes: int) -> None:
-    hand = load_hand("case4")
+def test_iter_blocks_equal_sample_digit(block_bytes: int, case4: Hand) -> None:
+    hand = case4
     # Uneven, non-paper sample counts (thumb 384,160, index 126,711 configurations), so that
     # units do not divide the axes evenly and there are several of them.
     for digit, step in (("thumb", 7.0), ("index", 5.0)):
@@ -197,8 +185,8 @@ def test_iter_blocks_equal_sample_digit(block_bytes: int) -> None:
         assert stops[-1] == grid.size
 
 
-def test_positions_do_not_depend_on_the_other_frames_asked_for() -> None:
-    hand = load_hand("case3")
+def test_positions_do_not_depend_on_the_other_frames_asked_for(paper_hands) -> None:
+    hand = paper_hands["case3"]
     d = hand.digit("index")
     grid = JointGrid.for_digit(d, "res2")
     every = sample_digit(hand, d, grid)
@@ -220,8 +208,8 @@ def test_one_long_axis_through_a_mimic_joint() -> None:
         np.testing.assert_allclose(samples.positions[f][idx], expected[f], rtol=0, atol=TOL)
 
 
-def test_digit_samples_accessors() -> None:
-    hand = load_hand("case1")
+def test_digit_samples_accessors(case1: Hand) -> None:
+    hand = case1
     d = hand.digit("index")
     s = sample_digit(hand, "index")
     assert isinstance(s, DigitSamples)
@@ -233,10 +221,24 @@ def test_digit_samples_accessors() -> None:
     np.testing.assert_array_equal(points[:, -1], s.tip)
 
 
-def test_frame_off_the_chain_is_refused() -> None:
-    hand = load_hand("case1")
-    with pytest.raises(ModelError, match="thumb_tip.*not on the digit's chain"):
+def test_frame_off_the_chain_is_refused(case1: Hand) -> None:
+    hand = case1
+    with pytest.raises(ModelError, match="thumb_tip.*not on the digit's chain") as info:
         sample_digit(hand, "index", frames=["thumb_tip"])
+    assert info.value.path == "case1" and info.value.joint == "thumb_ip_fe"
+    with pytest.raises(FrameNotFound, match="no frame 'index_nail'") as missing:
+        sample_digit(hand, "index", frames=["index_nail"])
+    assert missing.value.name == "index_nail" and "index_tip" in missing.value.valid
+
+
+def test_bad_angles_and_memory_limit_are_option_errors(case1: Hand, monkeypatch: pytest.MonkeyPatch) -> None:
+    with pytest.raises(OptionError, match=r"digit index has 3 joints, got angles of shape \(2, 2\)") as info:
+        frame_positions(case1, "index", np.zeros((2, 2)))
+    assert info.value.option == "angles"
+    monkeypatch.setenv("HANDPINCH_MEMORY_LIMIT", "lots")
+    with pytest.raises(OptionError, match="expected a number of bytes, got 'lots'") as env:
+        sample_digit(case1, "index")
+    assert env.value.option == "HANDPINCH_MEMORY_LIMIT"
 
 
 def test_check_memory_says_how_much_and_what_to_do() -> None:
@@ -249,8 +251,8 @@ def test_check_memory_says_how_much_and_what_to_do() -> None:
     check_memory(1000, "fits", limit=1000)  # at the limit is fine
 
 
-def test_request_over_budget_fails_before_allocating() -> None:
-    hand = load_hand("case4")
+def test_request_over_budget_fails_before_allocating(case4: Hand) -> None:
+    hand = case4
     d = hand.digit("thumb")
     grid = JointGrid.for_digit(d, step_deg=0.01)  # about 1e21 configurations
     assert estimate_bytes(grid, 2) > 10**20
@@ -262,8 +264,8 @@ def test_request_over_budget_fails_before_allocating() -> None:
     assert time.perf_counter() - t0 < 1.0
 
 
-def test_memory_limit_from_environment(monkeypatch: pytest.MonkeyPatch) -> None:
-    hand = load_hand("case1")
+def test_memory_limit_from_environment(monkeypatch: pytest.MonkeyPatch, case1: Hand) -> None:
+    hand = case1
     monkeypatch.setenv("HANDPINCH_MEMORY_LIMIT", "1e3")
     with pytest.raises(MemoryBudgetError):
         sample_digit(hand, "index")
@@ -286,8 +288,8 @@ def test_large_outputs_are_ordinary_arrays() -> None:
     assert pickle.loads(pickle.dumps(a[-2:])).sum() == 9.0
 
 
-def test_no_frames_gives_no_positions() -> None:
-    hand = load_hand("case1")
+def test_no_frames_gives_no_positions(case1: Hand) -> None:
+    hand = case1
     assert sample_digit(hand, "index", frames=[]).positions == {}
     assert [
         b
@@ -298,14 +300,11 @@ def test_no_frames_gives_no_positions() -> None:
     assert frame_positions(hand, "index", np.zeros((4, 3)), frames=[]) == {}
 
 
-_HANDS = {case: load_hand(case) for case in ("case2", "case3")}
-
-
 @settings(max_examples=40, deadline=None)
 @given(data=st.data())
-def test_property_random_small_grids_match_pinocchio(data) -> None:
+def test_property_random_small_grids_match_pinocchio(data, paper_hands) -> None:
     """Any small grid (random sub-ranges, 1-4 samples per joint): every configuration, every frame."""
-    hand = _HANDS[data.draw(st.sampled_from(sorted(_HANDS)))]
+    hand = paper_hands[data.draw(st.sampled_from(["case2", "case3"]))]
     digit = hand.digit(data.draw(st.sampled_from(list(hand.digits))))
     values = []
     for lo, hi in zip(digit.lower, digit.upper, strict=True):

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from hands_catalog import MODELS, SPECS
 
 from handpinch.errors import FrameNotFound, ModelError, NotFoundError, SpecError
 from handpinch.kinematics import sample_digit
 from handpinch.load import build_hand, load_hand
 from handpinch.spec import DigitSpec, HandSpec
+from hands_catalog import MODELS, SPECS
 
 MINI = MODELS / "mini_hand.urdf"
 

@@ -7,13 +7,13 @@ import ast
 import numpy as np
 import pytest
 import yaml
-from hands_catalog import MODELS
 
 from handpinch.cli import main
 from handpinch.errors import SpecError
 from handpinch.kinematics import sample_digit
 from handpinch.load import load_hand
 from handpinch.spec import HandSpec, read_spec, spec_from_dict, spec_to_dict, write_spec
+from hands_catalog import MODELS
 
 MINI = MODELS / "mini_hand.urdf"
 

@@ -1,4 +1,7 @@
-"""The generated URDFs are the paper's hands: in sync with xacro/, and equal to its DH tables."""
+"""The generated URDFs are the paper's hands: in sync with xacro/, and equal to its DH tables.
+
+The URDF files are read by Pinocchio once per session (the ``paper_hands`` fixture).
+"""
 
 from __future__ import annotations
 
@@ -118,10 +121,6 @@ def _random_angles(case: str, rng: np.random.Generator, n: int) -> dict[str, np.
     return angles
 
 
-def _model(case: str) -> pin.Model:
-    return pin.buildModelFromUrdf(str(case_urdf(case)))
-
-
 def _q(model: pin.Model, angles: dict[str, np.ndarray], n: int) -> np.ndarray:
     q = np.zeros(model.nq)
     for joint, values in angles.items():
@@ -135,8 +134,8 @@ def test_committed_urdf_is_regenerated_byte_for_byte(case: str) -> None:
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_joint_ranges_are_the_papers(case: str) -> None:
-    model = _model(case)
+def test_joint_ranges_are_the_papers(case: str, paper_hands) -> None:
+    model = paper_hands[case].model  # the committed URDF as Pinocchio reads it
     expected = {}
     for _, rows in _digit_rows(case).values():
         expected.update({t[0]: t[1] for _, _, t, _ in rows if isinstance(t, tuple)})
@@ -149,8 +148,8 @@ def test_joint_ranges_are_the_papers(case: str) -> None:
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_pinocchio_placements_equal_the_dh_tables(case: str) -> None:
-    model = _model(case)
+def test_pinocchio_placements_equal_the_dh_tables(case: str, paper_hands) -> None:
+    model = paper_hands[case].model  # the committed URDF as Pinocchio reads it
     data = model.createData()
     angles = _random_angles(case, np.random.default_rng(int(case[-1])), N_RANDOM)
     digits = _digit_rows(case)
@@ -172,8 +171,8 @@ def test_pinocchio_placements_equal_the_dh_tables(case: str) -> None:
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_zero_posture_and_flexion_direction(case: str) -> None:
-    model = _model(case)
+def test_zero_posture_and_flexion_direction(case: str, paper_hands) -> None:
+    model = paper_hands[case].model  # the committed URDF as Pinocchio reads it
     data = model.createData()
     pin.framesForwardKinematics(model, data, np.zeros(model.nq))
     for k, f in enumerate(FINGERS):

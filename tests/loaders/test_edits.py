@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from hands_catalog import MODELS
 
 from handpinch.errors import ModelError, NotFoundError, SpecError
 from handpinch.loaders import apply_couplings, lock_outside
+from hands_catalog import MODELS
 
 MINI = MODELS / "mini_hand.urdf"
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from hands_catalog import MODELS
 
 from handpinch.errors import ModelError
 from handpinch.loaders import build_model, open_model
 from handpinch.loaders.geometry import distal_points, mjcf_body_points
+from hands_catalog import MODELS
 
 
 def test_urdf_box_corners_in_the_joint_frame():

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import pytest
-from hands_catalog import MODELS
 
 from handpinch.errors import ModelError
 from handpinch.loaders import ModelFile, open_model, resolve_mesh
+from hands_catalog import MODELS
 
 
 def test_mesh_outside_allowed_with_package_dir(tmp_path):

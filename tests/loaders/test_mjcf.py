@@ -6,11 +6,11 @@ import warnings
 
 import mujoco
 import pytest
-from hands_catalog import MODELS
 
 from handpinch.errors import ModelError
 from handpinch.loaders import build_model, open_model
 from handpinch.loaders.mjcf import MAX_INCLUDE_DEPTH
+from hands_catalog import MODELS
 
 HAND = """<mujoco model="m">
   {include}

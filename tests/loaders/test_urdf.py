@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pinocchio as pin
 import pytest
-from hands_catalog import MODELS
 
 from handpinch.errors import ModelError
 from handpinch.loaders import build_model, open_model
+from hands_catalog import MODELS
 
 ROBOT = """<robot name="r">
   <link name="base"/><link name="l1"/>

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import pytest
-from hands_catalog import MODELS
 
 from handpinch.errors import ModelError
 from handpinch.loaders import xmlsafe
 from handpinch.loaders.xmlsafe import check_range, number, numbers, parse_xml_text, read_xml
+from hands_catalog import MODELS
 
 
 @pytest.mark.parametrize(("name", "match"), [

@@ -100,7 +100,7 @@ def mesh_vertices(mf: ModelFile, filename: str) -> np.ndarray | None:
         import trimesh
 
         mesh = trimesh.load(str(path), force="mesh", process=False)
-        vertices = np.asarray(getattr(mesh, "vertices"), dtype=np.float64)
+        vertices = np.asarray(mesh.vertices, dtype=np.float64)
     except Exception as exc:  # trimesh raises many kinds for unreadable meshes
         warnings.warn(f"{mf.path}: mesh '{filename}' unreadable ({exc}); ignored", stacklevel=3)
         return None
