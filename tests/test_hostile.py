@@ -30,6 +30,9 @@ CASES = {
     "spec with an unknown key": (["mini_hand.urdf", "--spec", "unknown_key.yaml"], "unknown key 'tipp'"),
     "missing spec file": (["mini_hand.urdf", "--spec", "nope.yaml"], "no such hand spec file"),
     "unknown root link": (["mini_hand.urdf", "--root", "wrist"], "no link 'wrist'"),
+    "limit not a number": (["bad_number.urdf"], "joint 'j0' lower limit: 'zero' is not a number"),
+    "spec names a missing frame": (["mini_hand.urdf", "--spec", "missing_frame.yaml"],
+                                   "no frame 'fingernail'"),
 }
 
 

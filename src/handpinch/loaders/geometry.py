@@ -100,6 +100,8 @@ def mesh_vertices(mf: ModelFile, filename: str) -> np.ndarray | None:
         import trimesh
 
         mesh = trimesh.load(str(path), force="mesh", process=False)
+        if not isinstance(mesh, trimesh.Trimesh):  # force="mesh" gives one unless unreadable
+            raise ValueError("not a triangle mesh")
         vertices = np.asarray(mesh.vertices, dtype=np.float64)
     except Exception as exc:  # trimesh raises many kinds for unreadable meshes
         warnings.warn(f"{mf.path}: mesh '{filename}' unreadable ({exc}); ignored", stacklevel=3)
