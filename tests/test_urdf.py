@@ -12,7 +12,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from handpinch.build import case_urdf_text, render_xacro
+from handpinch.build import build_cases, case_urdf_text, render_xacro
+from handpinch.errors import ModelError, OptionError
 from handpinch.paper import CASES, case_urdf, data_dir
 
 PI = math.pi
@@ -219,3 +220,22 @@ def test_hand_length_scales_every_position(case: str) -> None:
         for f1, f2 in zip(d1.oMf, d2.oMf, strict=True):
             np.testing.assert_allclose(f2.translation, 0.19 * f1.translation, atol=TOL)
             np.testing.assert_allclose(f2.rotation, f1.rotation, atol=TOL)
+
+
+def test_build_refuses_an_output_that_is_a_file(tmp_path) -> None:
+    target = tmp_path / "urdf"
+    target.write_text("not a folder")
+    with pytest.raises(OptionError, match="exists and is not a folder") as info:
+        build_cases(target)
+    assert info.value.option == "--out" and str(target) in str(info.value)
+
+
+def test_render_xacro_names_the_file(tmp_path) -> None:
+    with pytest.raises(ModelError, match="no such xacro file") as info:
+        render_xacro(tmp_path / "none.xacro")
+    assert info.value.path == str(tmp_path / "none.xacro")
+    bad = tmp_path / "bad.xacro"
+    bad.write_text('<robot xmlns:xacro="http://www.ros.org/wiki/xacro"><xacro:call macro="none"/></robot>')
+    with pytest.raises(ModelError, match="xacro failed") as info:
+        render_xacro(bad)
+    assert info.value.path == str(bad)
