@@ -42,8 +42,6 @@ def frame_id(model: pin.Model, name: str, where: str = "") -> int:
     for kind in FRAME_PRECEDENCE:
         if model.existFrame(name, kind):
             return int(model.getFrameId(name, kind))
-    if model.existFrame(name):  # a kind not listed above
-        return int(model.getFrameId(name))
     raise FrameNotFound(name, [f.name for f in model.frames], where=where)
 
 
