@@ -19,10 +19,6 @@ from handpinch.errors import HandpinchError
 
 PACKAGE = Path(handpinch.__file__).resolve().parent
 
-#: Import edges known to close a cycle, to be removed (then this set is emptied, not extended).
-#: hand.py <-> spec.py: ``Hand`` carries a ``HandSpec`` and the spec reads a loaded ``Hand``.
-KNOWN_CYCLE_EDGES: set[tuple[str, str]] = {("handpinch.spec", "handpinch.hand")}
-
 
 def _module_name(path: Path) -> str:
     rel = path.relative_to(PACKAGE.parent).with_suffix("")
@@ -116,10 +112,7 @@ def test_nothing_outside_the_command_line_imports_it():
 
 
 def test_the_import_graph_has_no_cycle():
-    graph = _graph()
-    for source, target in KNOWN_CYCLE_EDGES:
-        graph.get(source, set()).discard(target)
-    cycle = _find_cycle(graph)
+    cycle = _find_cycle(_graph())
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
 
 

@@ -1,4 +1,7 @@
-"""The generated URDFs are the paper's hands: in sync with xacro/, and equal to its DH tables."""
+"""The generated URDFs are the paper's hands: in sync with xacro/, and equal to its DH tables.
+
+The URDF files are read by Pinocchio once per session (the ``paper_hands`` fixture).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +12,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from handpinch.build import case_urdf_text, render_xacro
+from handpinch.build import build_cases, case_urdf_text, render_xacro
+from handpinch.errors import ModelError, OptionError
 from handpinch.paper import CASES, case_urdf, data_dir
 
 PI = math.pi
@@ -118,10 +122,6 @@ def _random_angles(case: str, rng: np.random.Generator, n: int) -> dict[str, np.
     return angles
 
 
-def _model(case: str) -> pin.Model:
-    return pin.buildModelFromUrdf(str(case_urdf(case)))
-
-
 def _q(model: pin.Model, angles: dict[str, np.ndarray], n: int) -> np.ndarray:
     q = np.zeros(model.nq)
     for joint, values in angles.items():
@@ -135,8 +135,8 @@ def test_committed_urdf_is_regenerated_byte_for_byte(case: str) -> None:
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_joint_ranges_are_the_papers(case: str) -> None:
-    model = _model(case)
+def test_joint_ranges_are_the_papers(case: str, paper_hands) -> None:
+    model = paper_hands[case].model  # the committed URDF as Pinocchio reads it
     expected = {}
     for _, rows in _digit_rows(case).values():
         expected.update({t[0]: t[1] for _, _, t, _ in rows if isinstance(t, tuple)})
@@ -149,8 +149,8 @@ def test_joint_ranges_are_the_papers(case: str) -> None:
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_pinocchio_placements_equal_the_dh_tables(case: str) -> None:
-    model = _model(case)
+def test_pinocchio_placements_equal_the_dh_tables(case: str, paper_hands) -> None:
+    model = paper_hands[case].model  # the committed URDF as Pinocchio reads it
     data = model.createData()
     angles = _random_angles(case, np.random.default_rng(int(case[-1])), N_RANDOM)
     digits = _digit_rows(case)
@@ -172,8 +172,8 @@ def test_pinocchio_placements_equal_the_dh_tables(case: str) -> None:
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_zero_posture_and_flexion_direction(case: str) -> None:
-    model = _model(case)
+def test_zero_posture_and_flexion_direction(case: str, paper_hands) -> None:
+    model = paper_hands[case].model  # the committed URDF as Pinocchio reads it
     data = model.createData()
     pin.framesForwardKinematics(model, data, np.zeros(model.nq))
     for k, f in enumerate(FINGERS):
@@ -220,3 +220,22 @@ def test_hand_length_scales_every_position(case: str) -> None:
         for f1, f2 in zip(d1.oMf, d2.oMf, strict=True):
             np.testing.assert_allclose(f2.translation, 0.19 * f1.translation, atol=TOL)
             np.testing.assert_allclose(f2.rotation, f1.rotation, atol=TOL)
+
+
+def test_build_refuses_an_output_that_is_a_file(tmp_path) -> None:
+    target = tmp_path / "urdf"
+    target.write_text("not a folder")
+    with pytest.raises(OptionError, match="exists and is not a folder") as info:
+        build_cases(target)
+    assert info.value.option == "--out" and str(target) in str(info.value)
+
+
+def test_render_xacro_names_the_file(tmp_path) -> None:
+    with pytest.raises(ModelError, match="no such xacro file") as info:
+        render_xacro(tmp_path / "none.xacro")
+    assert info.value.path == str(tmp_path / "none.xacro")
+    bad = tmp_path / "bad.xacro"
+    bad.write_text('<robot xmlns:xacro="http://www.ros.org/wiki/xacro"><xacro:call macro="none"/></robot>')
+    with pytest.raises(ModelError, match="xacro failed") as info:
+        render_xacro(bad)
+    assert info.value.path == str(bad)

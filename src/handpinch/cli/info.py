@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     if spec_out is not None:
         from ..spec import write_spec
 
-        write_spec(hand, spec_out)
+        write_spec(hand.spec, spec_out)
         print(f"wrote {spec_out}", file=sys.stderr)
     info = info_dict(hand, grids, args.res, args.step)
     if args.json:
