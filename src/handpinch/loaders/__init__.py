@@ -109,6 +109,12 @@ def open_model(path: Path, package_dirs: tuple[str, ...] = (), xacro_args=None) 
 
 def build_model(mf: ModelFile) -> pin.Model:
     """The Pinocchio model of a validated ModelFile (mimic joints on for URDF)."""
+    if mf.kind == "mjcf":  # MuJoCo's compiler is the authority on MJCF (docs/architecture.md)
+        from . import mujoco as compiled
+
+        if compiled.available():
+            return compiled.build_model(mf)
+        compiled.check_pinocchio_reads(mf)
     text = ET.tostring(mf.root, encoding="unicode")
     try:
         if mf.kind == "urdf":

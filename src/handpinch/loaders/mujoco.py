@@ -1,0 +1,316 @@
+"""MJCF read as MuJoCo reads it: MuJoCo's own compiler, then a Pinocchio model of the result.
+
+MJCF leaves much to its compiler: orientations in five forms (``quat``, ``euler`` in any of 24
+``eulerseq`` orders, ``axisangle``, ``xyaxes``, ``zaxis``), degrees or radians, ``<default>``
+classes, ``<frame>`` elements, joint ``ref``. Pinocchio's MJCF reader re-implements part of this
+and silently gets some of it wrong (an ``eulerseq="XYZ"`` hand comes out with links centimetres
+away from where MuJoCo puts them). Here MuJoCo compiles the file and the Pinocchio model is built
+from the compiled arrays, where every body placement is a plain position and unit quaternion.
+
+Meshes. Kinematics needs no mesh, so the copy given to MuJoCo reads no file at all: each
+``<mesh file=...>`` becomes a small inline tetrahedron of the same name, textures and height
+fields lose their files, skins are removed, and any other element that would read a file is
+refused. Replacing a mesh rather than deleting the geoms that use it keeps every reference
+valid whatever default class gave a geom its mesh, so no default resolution is repeated here.
+Handing MuJoCo the real mesh bytes was the other choice; it was rejected because it would make
+kinematics fail on a missing or corrupt mesh, feed untrusted binary files to a C parser, and
+spend seconds on convex hulls nobody uses. The price: compiled positions and sizes of mesh
+geoms are those of the stand-in, so :func:`compiled_geometry` leaves mesh geoms out.
+
+Joint values. MuJoCo places bodies at the reference configuration ``qpos0`` (the joints'
+``ref``) and moves a joint by ``qpos - qpos0``. The Pinocchio model built here takes MuJoCo's
+``qpos`` itself: each joint placement carries the rotation (or shift) by ``-ref``, so joint
+values, ranges and the file's ``polycoef`` mean what they mean in MuJoCo, and
+``model.referenceConfigurations["qpos0"]`` is MuJoCo's ``qpos0``. Equality couplings
+``y - y0 = a0 + a1 (x - x0)`` become ``y = a1 x + (a0 + y0 - a1 x0)``.
+"""
+
+from __future__ import annotations
+
+import copy
+import warnings
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ModelError
+
+try:  # MuJoCo is optional: without it the Pinocchio reader is used where it is known to be right
+    import mujoco
+except ImportError:  # pragma: no cover - exercised by monkeypatching in the tests
+    mujoco = None
+
+_INSTALL = "needs MuJoCo to be read right: pip install handpinch[mjcf]"
+# A regular tetrahedron of 1 cm: positive volume and inertia, so mass checks pass as before.
+_STAND_IN = "0 0 0  0.01 0 0  0 0.01 0  0 0 0.01"
+_HINGE, _SLIDE, _BALL, _FREE = 3, 2, 1, 0
+_EQ_JOINT = 2
+
+
+def available() -> bool:
+    """Whether MuJoCo can be imported (``pip install handpinch[mjcf]``)."""
+    return mujoco is not None
+
+
+# --------------------------------------------------------------------------- compiling
+
+
+def fileless_copy(mf) -> ET.Element:
+    """A copy of the model's (expanded, checked) tree that makes MuJoCo read no file."""
+    root = copy.deepcopy(mf.root)
+    compiler = root.find("compiler")
+    if compiler is None:
+        compiler = ET.Element("compiler")
+        root.insert(0, compiler)
+    # Fusing static bodies would remove the bodies whose names the hand frames carry.
+    compiler.set("fusestatic", "false")
+    for parent in list(root.iter()):
+        for child in list(parent):
+            if "file" not in child.attrib:
+                continue
+            if child.tag == "mesh":
+                name = child.get("name") or child.get("file").replace("\\", "/").rsplit("/", 1)[-1].rsplit(".", 1)[0]
+                keep = {k: v for k, v in child.attrib.items() if k in ("class",)}
+                child.attrib.clear()
+                child.attrib.update({**keep, "name": name, "vertex": _STAND_IN})
+            elif child.tag == "texture":
+                del child.attrib["file"]
+                for key in ("gridsize", "gridlayout", "content_type"):
+                    child.attrib.pop(key, None)
+                child.attrib.update({"builtin": "flat", "width": "2", "height": "2"})
+            elif child.tag == "hfield":
+                del child.attrib["file"]
+                child.attrib.pop("content_type", None)
+                child.attrib.update({"nrow": "2", "ncol": "2"})
+            elif child.tag == "skin":
+                parent.remove(child)
+            else:
+                raise ModelError(mf.path, f"<{child.tag} file='{child.get('file')}'> is not supported "
+                                 "(only meshes, textures, height fields and skins may name files)")
+    return root
+
+
+def compile_model(mf):
+    """MuJoCo's compiled model of a checked MJCF ``ModelFile``; ModelError on any compile error."""
+    if mujoco is None:
+        raise ModelError(mf.path, _INSTALL)
+    text = ET.tostring(fileless_copy(mf), encoding="unicode")
+    try:
+        return mujoco.MjModel.from_xml_string(text, {})
+    except Exception as exc:  # MuJoCo raises ValueError with its compiler's message
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+        raise ModelError(mf.path, f"MuJoCo cannot compile it: {lines[0] if lines else type(exc).__name__}") from None
+
+
+def _name(m, kind, index: int) -> str:
+    return mujoco.mj_id2name(m, kind, index) or ""
+
+
+# --------------------------------------------------------------------------- Pinocchio model
+
+
+def _se3(pos, quat_wxyz) -> pin.SE3:
+    w, x, y, z = (float(v) for v in quat_wxyz)
+    return pin.SE3(pin.Quaternion(w, x, y, z).normalized().matrix(), np.asarray(pos, dtype=float).copy())
+
+
+def _joint_model(kind: int, axis: np.ndarray):
+    """A Pinocchio 1-DoF joint about (hinge) or along (slide) a unit axis."""
+    for k, unit in enumerate(np.eye(3)):
+        if np.array_equal(axis, unit):
+            if kind == _HINGE:
+                return (pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ)[k]()
+            return (pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ)[k]()
+    if kind == _HINGE:
+        return pin.JointModelRevoluteUnaligned(axis)
+    return pin.JointModelPrismaticUnaligned(axis)
+
+
+def _reference_motion(kind: int, axis: np.ndarray, ref: float) -> pin.SE3:
+    """The joint motion by ``-ref``: joint placement x this = placement at MuJoCo's qpos = 0."""
+    if kind == _HINGE:
+        return pin.SE3(pin.AngleAxis(-ref, axis).matrix(), np.zeros(3))
+    return pin.SE3(np.eye(3), -ref * axis)
+
+
+def _inertia(m, b: int) -> pin.Inertia:
+    rot = pin.Quaternion(*(float(v) for v in m.body_iquat[b])).normalized().matrix()
+    return pin.Inertia(float(m.body_mass[b]), m.body_ipos[b].copy(), rot @ np.diag(m.body_inertia[b]) @ rot.T)
+
+
+def model_from_compiled(m, where: str) -> pin.Model:
+    """The Pinocchio model of a compiled ``mujoco.MjModel`` (hinge and slide joints; ball
+    joints as spherical joints, which the loader holds at their reference orientation).
+
+    Joint and frame names follow Pinocchio's MJCF reader: a JOINT frame per joint, a BODY
+    frame per body (a ``<body>_fixed`` FIXED_JOINT frame before it when the body has no joint
+    below the world), an OP_FRAME per named site.
+    """
+    model = pin.Model()
+    model.name = _name(m, mujoco.mjtObj.mjOBJ_BODY, 0) or "model"
+    joint_of = {0: 0}  # body -> Pinocchio joint it moves with
+    frame_of = {0: 0}  # body -> its BODY frame (the universe for the world)
+    rest = {0: pin.SE3.Identity()}  # body -> placement of the body frame in its joint's frame
+    qpos0 = []
+    sites: dict[int, list[int]] = {}
+    for s in range(m.nsite):
+        if _name(m, mujoco.mjtObj.mjOBJ_SITE, s):
+            sites.setdefault(int(m.site_bodyid[s]), []).append(s)
+    for b in range(1, m.nbody):
+        parent = int(m.body_parentid[b])
+        name = _name(m, mujoco.mjtObj.mjOBJ_BODY, b)
+        parent_joint, previous = joint_of[parent], frame_of[parent]
+        placement = rest[parent] * _se3(m.body_pos[b], m.body_quat[b])
+        anchor_before = np.zeros(3)
+        jid = parent_joint
+        for j in range(int(m.body_jntadr[b]), int(m.body_jntadr[b]) + int(m.body_jntnum[b])):
+            kind = int(m.jnt_type[j])
+            jname = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+            if kind == _FREE:
+                continue  # a floating hand is a fixed hand for kinematics: placed at qpos0
+            anchor = m.jnt_pos[j].astype(float)
+            shift = pin.SE3(np.eye(3), anchor - anchor_before)
+            if kind == _BALL:
+                warnings.warn(f"{where}: ball joint '{jname}' is held at its reference orientation "
+                              "(handpinch samples hinge and slide joints)", stacklevel=3)
+                jid = model.addJoint(jid, pin.JointModelSpherical(), placement * shift, jname)
+                qpos0.extend([0.0, 0.0, 0.0, 1.0])
+            else:
+                axis = m.jnt_axis[j].astype(float)
+                axis = axis / np.linalg.norm(axis)
+                adr = int(m.jnt_qposadr[j])
+                ref = float(m.qpos0[adr])
+                lo, hi = (m.jnt_range[j] if m.jnt_limited[j] else (-np.inf, np.inf))
+                big = np.array([np.inf])
+                jid = model.addJoint(jid, _joint_model(kind, axis),
+                                     placement * shift * _reference_motion(kind, axis, ref), jname,
+                                     big, big, np.array([float(lo)]), np.array([float(hi)]))
+                qpos0.append(ref)
+            previous = model.addJointFrame(jid, previous)
+            placement, anchor_before = pin.SE3.Identity(), anchor
+        body_placement = placement * pin.SE3(np.eye(3), -anchor_before)
+        if jid == parent_joint and parent != 0:
+            previous = model.addFrame(pin.Frame(f"{name}_fixed", jid, previous, body_placement, pin.FIXED_JOINT))
+        model.appendBodyToJoint(jid, _inertia(m, b), body_placement)
+        frame_of[b] = model.addBodyFrame(name, jid, body_placement, previous)
+        joint_of[b], rest[b] = jid, body_placement
+        for s in sites.get(b, ()):
+            placement = body_placement * _se3(m.site_pos[s], m.site_quat[s])
+            model.addFrame(pin.Frame(_name(m, mujoco.mjtObj.mjOBJ_SITE, s), jid, frame_of[b], placement,
+                                     pin.OP_FRAME))
+    model.referenceConfigurations["qpos0"] = np.array(qpos0, dtype=float)
+    return model
+
+
+def couplings_from_compiled(m, where: str) -> dict[str, tuple[str, float, float]]:
+    """Active joint equalities as ``joint1 -> (joint2, multiplier, offset)`` in qpos values.
+
+    MuJoCo's ``y - y0 = a0 + a1 (x - x0) + a2 (x - x0)^2 + ...`` (``y0``, ``x0`` from qpos0) is
+    kept to its linear part, with a warning when higher terms are not zero. An equality without
+    ``joint2`` fixes ``joint1`` and couples nothing.
+    """
+    out = {}
+    for e in range(m.neq):
+        if int(m.eq_type[e]) != _EQ_JOINT or not m.eq_active0[e]:
+            continue
+        j1, j2 = int(m.eq_obj1id[e]), int(m.eq_obj2id[e])
+        if j2 < 0:
+            continue
+        coef = m.eq_data[e][:5].astype(float)
+        n1, n2 = (_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in (j1, j2))
+        if np.any(np.abs(coef[2:5]) > 1e-12):
+            warnings.warn(f"{where}: equality {n1}~{n2} is nonlinear; using its linear part", stacklevel=3)
+        y0, x0 = float(m.qpos0[m.jnt_qposadr[j1]]), float(m.qpos0[m.jnt_qposadr[j2]])
+        out[n1] = (n2, float(coef[1]), float(coef[0] + y0 - coef[1] * x0))
+    return out
+
+
+def build_model(mf) -> pin.Model:
+    """The Pinocchio model of a checked MJCF ``ModelFile``, as MuJoCo compiles it.
+
+    ``mf.couplings`` is replaced by the compiled joint equalities (reference positions applied).
+    Raises ModelError when MuJoCo is not installed or cannot compile the file.
+    """
+    m = compile_model(mf)
+    model = model_from_compiled(m, str(mf.path))
+    mf.couplings.clear()
+    mf.couplings.update(couplings_from_compiled(m, str(mf.path)))
+    return model
+
+
+# --------------------------------------------------------------------------- without MuJoCo
+
+
+def pinocchio_misreads(root: ET.Element) -> str | None:
+    """The first construct of an MJCF tree that Pinocchio's reader is known to get wrong."""
+    compiler = root.find("compiler")
+    seq = compiler.get("eulerseq", "xyz") if compiler is not None else "xyz"
+    if seq != "xyz":
+        return f'<compiler eulerseq="{seq}">'
+    for el in root.iter():
+        if el.tag == "frame":
+            return "<frame>"
+        if el.tag == "joint" and el.get("ref") not in (None, "0", "0.0"):
+            return f"joint '{el.get('name', '?')}' ref"
+        if el.tag in ("body", "site") and ("zaxis" in el.attrib or "xyaxes" in el.attrib):
+            return f"<{el.tag} {'zaxis' if 'zaxis' in el.attrib else 'xyaxes'}=...>"
+    return None
+
+
+def check_pinocchio_reads(mf) -> None:
+    """Raise ModelError when the file needs MuJoCo: it uses a construct Pinocchio misreads."""
+    found = pinocchio_misreads(mf.root)
+    if found is not None:
+        raise ModelError(mf.path, f"{found} {_INSTALL}")
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Compiled primitive geoms (mesh geoms left out), per geom, in their body's frame.
+
+    Attributes
+    ----------
+    body : body name per geom; kind : MuJoCo geom type name (``box``, ``capsule``, ...).
+    pos : (n, 3) positions; quat : (n, 4) orientations (w, x, y, z); size : (n, 3) MuJoCo sizes.
+    """
+
+    body: tuple[str, ...]
+    kind: tuple[str, ...]
+    pos: np.ndarray
+    quat: np.ndarray
+    size: np.ndarray
+
+
+def compiled_geometry(m) -> Geometry:
+    """The primitive geoms of a compiled model: defaults, frames, fromto and orientations
+    resolved by MuJoCo, which reading the XML cannot match."""
+    keep = [g for g in range(m.ngeom) if int(m.geom_type[g]) != int(mujoco.mjtGeom.mjGEOM_MESH)
+            and int(m.geom_bodyid[g]) > 0]
+    names = {int(t): t.name[len("mjGEOM_"):].lower() for t in mujoco.mjtGeom}
+    return Geometry(
+        tuple(_name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) for g in keep),
+        tuple(names.get(int(m.geom_type[g]), "?") for g in keep),
+        m.geom_pos[keep].copy(), m.geom_quat[keep].copy(), m.geom_size[keep].copy(),
+    )
+
+
+def body_points(geometry: Geometry, body: str) -> np.ndarray | None:
+    """Corners of the bounding boxes of a body's primitive geoms, in the body frame."""
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    pts = []
+    for k, name in enumerate(geometry.body):
+        if name != body:
+            continue
+        r, s = geometry.size[k][0], geometry.size[k]
+        half = {"box": s, "ellipsoid": s, "sphere": np.full(3, r),
+                "capsule": np.array([r, r, s[1] + r]), "cylinder": np.array([r, r, s[1]])}.get(geometry.kind[k])
+        if half is None:
+            continue
+        rot = pin.Quaternion(*(float(v) for v in geometry.quat[k])).normalized().matrix()
+        pts.append((signs * half) @ rot.T + geometry.pos[k])
+    return np.concatenate(pts) if pts else None
