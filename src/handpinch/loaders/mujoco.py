@@ -244,18 +244,38 @@ def build_model(mf) -> pin.Model:
 
 
 def pinocchio_misreads(root: ET.Element) -> str | None:
-    """The first construct of an MJCF tree that Pinocchio's reader is known to get wrong."""
+    """The first construct of an MJCF tree that Pinocchio's reader is known to get wrong.
+
+    Measured against MuJoCo on ``tests/models/mjcf``: euler angles in any order but ``xyz``
+    (upper-case, intrinsic orders come out wrong), ``axisangle`` in degrees, ``<frame>``, joint
+    ``ref``, and sites on a jointless body below another body. Quaternions, ``xyaxes``,
+    ``zaxis``, degrees elsewhere, defaults and includes read right. Pinocchio also drops the
+    placement of the bodies directly in ``<worldbody>``: a rigid motion of the whole hand, which
+    nothing handpinch computes in the hand frame depends on, so it is not refused.
+    """
     compiler = root.find("compiler")
     seq = compiler.get("eulerseq", "xyz") if compiler is not None else "xyz"
-    if seq != "xyz":
-        return f'<compiler eulerseq="{seq}">'
+    angle = compiler.get("angle", "degree") if compiler is not None else "degree"
+    parents = {child: parent for parent in root.iter() for child in parent}
     for el in root.iter():
+        if "euler" in el.attrib and seq != "xyz":
+            return f'euler angles with <compiler eulerseq="{seq}">'
+        if "axisangle" in el.attrib and angle != "radian":
+            return "axisangle in degrees"
         if el.tag == "frame":
             return "<frame>"
-        if el.tag == "joint" and el.get("ref") not in (None, "0", "0.0"):
-            return f"joint '{el.get('name', '?')}' ref"
-        if el.tag in ("body", "site") and ("zaxis" in el.attrib or "xyaxes" in el.attrib):
-            return f"<{el.tag} {'zaxis' if 'zaxis' in el.attrib else 'xyaxes'}=...>"
+        if el.tag == "joint" and parents.get(el) is not None and parents[el].tag == "body":
+            try:
+                ref = float(el.get("ref", "0"))
+            except ValueError:
+                ref = 1.0
+            if ref != 0.0:
+                return f"joint '{el.get('name', '?')}' with a ref"
+        body = parents.get(el)
+        if (el.tag == "site" and body is not None and body.tag == "body" and body.find("joint") is None
+                and body.find("freejoint") is None and parents.get(body) is not None
+                and parents[body].tag == "body"):
+            return f"site '{el.get('name', '?')}' on the jointless body '{body.get('name', '?')}'"
     return None
 
 
@@ -291,7 +311,7 @@ def compiled_geometry(m) -> Geometry:
     resolved by MuJoCo, which reading the XML cannot match."""
     keep = [g for g in range(m.ngeom) if int(m.geom_type[g]) != int(mujoco.mjtGeom.mjGEOM_MESH)
             and int(m.geom_bodyid[g]) > 0]
-    names = {int(t): t.name[len("mjGEOM_"):].lower() for t in mujoco.mjtGeom}
+    names = {int(t): key[len("mjGEOM_"):].lower() for key, t in mujoco.mjtGeom.__members__.items()}
     return Geometry(
         tuple(_name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) for g in keep),
         tuple(names.get(int(m.geom_type[g]), "?") for g in keep),
