@@ -142,7 +142,7 @@ def test_shared_hand_keeps_the_names_pinocchio_gave(name):
     assert {(f.name, f.type) for f in theirs.frames} <= {(f.name, f.type) for f in ours.frames}
 
 
-@pytest.mark.parametrize("name", ["ref_range.xml", "defaults_frame.xml", "quat.xml", "equality.xml"])
+@pytest.mark.parametrize("name", ["ref_range.xml", "defaults.xml", "quat.xml", "equality.xml"])
 def test_ranges_are_mujoco_ranges_in_qpos_units(name):
     path = FIXTURES / name
     model, m = build_model(open_model(path)), mujoco.MjModel.from_xml_path(str(path))
@@ -187,9 +187,9 @@ def test_pinocchio_reader_misplaces_eulerseq_XYZ_and_the_test_sees_it():
         assert (error > 1e-3) if bad else (error < TOL), (path.name, error)
 
 
-@pytest.mark.parametrize("name", FIXTURE_FILES)
+@pytest.mark.parametrize("name", [*FIXTURE_FILES, *SHARED_MJCF])
 def test_without_mujoco_only_what_pinocchio_reads_right_is_accepted(name, monkeypatch):
-    path = FIXTURES / name
+    path = FIXTURES / name if name.endswith(".xml") else shared(SHARED[name][0])
     monkeypatch.setattr(compiled, "mujoco", None)
     mf = open_model(path)
     try:
@@ -199,7 +199,9 @@ def test_without_mujoco_only_what_pinocchio_reads_right_is_accepted(name, monkey
         assert str(path) in str(exc) and "\n" not in str(exc)
         return
     monkeypatch.undo()
+    model = apply_couplings(model, mf.couplings, name)
     m = mujoco.MjModel.from_xml_path(str(path))
+    # In the root body's frame: Pinocchio's reader drops the root's pose (a rigid motion).
     assert _max_error(lock_outside(model, None, name), m, n=20, relative=True) < TOL
 
 
@@ -270,3 +272,15 @@ def test_compiled_geometry_resolves_euler_geoms_the_xml_reading_skips():
     assert geometry.kind[k] == "capsule"
     np.testing.assert_allclose(geometry.quat[k], m.geom_quat[geom], atol=0)
     assert abs(geometry.quat[k][0]) < 0.99  # the euler angles were applied
+
+
+def test_unnamed_elements_get_the_names_pinocchio_gives_them(tmp_path):
+    path = tmp_path / "unnamed.xml"
+    path.write_text('<mujoco><compiler angle="radian"/><worldbody><body name="a"><geom size="0.01"/>'
+                    '<body pos="0 0 0.1"><joint axis="1 0 0"/><geom size="0.01"/><site pos="0 0 0.01"/>'
+                    '<body pos="0 0 0.1"><joint axis="0 1 0"/><geom size="0.01"/></body></body></body>'
+                    '</worldbody></mujoco>')
+    mf = open_model(path)
+    ours, theirs = build_model(mf), _pinocchio_reader(mf)
+    assert list(ours.names) == list(theirs.names)
+    assert [(f.name, f.type) for f in ours.frames] == [(f.name, f.type) for f in theirs.frames]

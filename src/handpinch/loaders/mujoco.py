@@ -140,55 +140,60 @@ def _inertia(m, b: int) -> pin.Inertia:
     return pin.Inertia(float(m.body_mass[b]), m.body_ipos[b].copy(), rot @ np.diag(m.body_inertia[b]) @ rot.T)
 
 
+def _add_joint(model: pin.Model, m, j: int, parent: int, placement: pin.SE3, name: str, where: str) -> int:
+    """Add MuJoCo joint ``j`` at ``placement`` (its anchor, in the parent joint's frame)."""
+    kind = int(m.jnt_type[j])
+    if kind == _BALL:
+        warnings.warn(f"{where}: ball joint '{name}' is held at its reference orientation "
+                      "(handpinch samples hinge and slide joints)", stacklevel=4)
+        return model.addJoint(parent, pin.JointModelSpherical(), placement, name)
+    axis = m.jnt_axis[j].astype(float)
+    axis = axis / np.linalg.norm(axis)
+    ref = float(m.qpos0[m.jnt_qposadr[j]])
+    lo, hi = m.jnt_range[j] if m.jnt_limited[j] else (-np.inf, np.inf)
+    free = np.array([np.inf])  # no effort or velocity bounds: kinematics only
+    return model.addJoint(parent, _joint_model(kind, axis), placement * _reference_motion(kind, axis, ref),
+                          name, free, free, np.array([float(lo)]), np.array([float(hi)]))
+
+
 def model_from_compiled(m, where: str) -> pin.Model:
     """The Pinocchio model of a compiled ``mujoco.MjModel`` (hinge and slide joints; ball
     joints as spherical joints, which the loader holds at their reference orientation).
 
     Joint and frame names follow Pinocchio's MJCF reader: a JOINT frame per joint, a BODY
     frame per body (a ``<body>_fixed`` FIXED_JOINT frame before it when the body has no joint
-    below the world), an OP_FRAME per named site.
+    below the world), an OP_FRAME per site.
     """
     model = pin.Model()
     model.name = _name(m, mujoco.mjtObj.mjOBJ_BODY, 0) or "model"
     joint_of = {0: 0}  # body -> Pinocchio joint it moves with
     frame_of = {0: 0}  # body -> its BODY frame (the universe for the world)
     rest = {0: pin.SE3.Identity()}  # body -> placement of the body frame in its joint's frame
-    qpos0 = []
+    refs = []  # (Pinocchio joint, MuJoCo qpos0) of each hinge and slide
     sites: dict[int, list[int]] = {}
     for s in range(m.nsite):
-        if _name(m, mujoco.mjtObj.mjOBJ_SITE, s):
-            sites.setdefault(int(m.site_bodyid[s]), []).append(s)
+        sites.setdefault(int(m.site_bodyid[s]), []).append(s)
+    names = {0: _name(m, mujoco.mjtObj.mjOBJ_BODY, 0) or "world"}
     for b in range(1, m.nbody):
         parent = int(m.body_parentid[b])
-        name = _name(m, mujoco.mjtObj.mjOBJ_BODY, b)
+        # Unnamed elements get the names Pinocchio's reader gives them.
+        name = _name(m, mujoco.mjtObj.mjOBJ_BODY, b) or f"{names[parent]}Bis"
+        names[b] = name
         parent_joint, previous = joint_of[parent], frame_of[parent]
         placement = rest[parent] * _se3(m.body_pos[b], m.body_quat[b])
         anchor_before = np.zeros(3)
         jid = parent_joint
-        for j in range(int(m.body_jntadr[b]), int(m.body_jntadr[b]) + int(m.body_jntnum[b])):
-            kind = int(m.jnt_type[j])
-            jname = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
-            if kind == _FREE:
+        for k in range(int(m.body_jntnum[b])):
+            j = int(m.body_jntadr[b]) + k
+            if int(m.jnt_type[j]) == _FREE:
                 continue  # a floating hand is a fixed hand for kinematics: placed at qpos0
             anchor = m.jnt_pos[j].astype(float)
-            shift = pin.SE3(np.eye(3), anchor - anchor_before)
-            if kind == _BALL:
-                warnings.warn(f"{where}: ball joint '{jname}' is held at its reference orientation "
-                              "(handpinch samples hinge and slide joints)", stacklevel=3)
-                jid = model.addJoint(jid, pin.JointModelSpherical(), placement * shift, jname)
-                qpos0.extend([0.0, 0.0, 0.0, 1.0])
-            else:
-                axis = m.jnt_axis[j].astype(float)
-                axis = axis / np.linalg.norm(axis)
-                adr = int(m.jnt_qposadr[j])
-                ref = float(m.qpos0[adr])
-                lo, hi = (m.jnt_range[j] if m.jnt_limited[j] else (-np.inf, np.inf))
-                big = np.array([np.inf])
-                jid = model.addJoint(jid, _joint_model(kind, axis),
-                                     placement * shift * _reference_motion(kind, axis, ref), jname,
-                                     big, big, np.array([float(lo)]), np.array([float(hi)]))
-                qpos0.append(ref)
+            jname = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"{name}Joint_{k}"
+            jid = _add_joint(model, m, j, jid, placement * pin.SE3(np.eye(3), anchor - anchor_before),
+                             jname, where)
             previous = model.addJointFrame(jid, previous)
+            if int(m.jnt_type[j]) != _BALL:
+                refs.append((jid, float(m.qpos0[m.jnt_qposadr[j]])))
             placement, anchor_before = pin.SE3.Identity(), anchor
         body_placement = placement * pin.SE3(np.eye(3), -anchor_before)
         if jid == parent_joint and parent != 0:
@@ -196,11 +201,14 @@ def model_from_compiled(m, where: str) -> pin.Model:
         model.appendBodyToJoint(jid, _inertia(m, b), body_placement)
         frame_of[b] = model.addBodyFrame(name, jid, body_placement, previous)
         joint_of[b], rest[b] = jid, body_placement
-        for s in sites.get(b, ()):
+        for k, s in enumerate(sites.get(b, ())):
             placement = body_placement * _se3(m.site_pos[s], m.site_quat[s])
-            model.addFrame(pin.Frame(_name(m, mujoco.mjtObj.mjOBJ_SITE, s), jid, frame_of[b], placement,
-                                     pin.OP_FRAME))
-    model.referenceConfigurations["qpos0"] = np.array(qpos0, dtype=float)
+            sname = _name(m, mujoco.mjtObj.mjOBJ_SITE, s) or f"{name}Site_{k}"
+            model.addFrame(pin.Frame(sname, jid, frame_of[b], placement, pin.OP_FRAME))
+    reference = pin.neutral(model)
+    for jid, value in refs:
+        reference[model.joints[jid].idx_q] = value
+    model.referenceConfigurations["qpos0"] = reference
     return model
 
 
@@ -246,17 +254,27 @@ def build_model(mf) -> pin.Model:
 def pinocchio_misreads(root: ET.Element) -> str | None:
     """The first construct of an MJCF tree that Pinocchio's reader is known to get wrong.
 
-    Measured against MuJoCo on ``tests/models/mjcf``: euler angles in any order but ``xyz``
-    (upper-case, intrinsic orders come out wrong), ``axisangle`` in degrees, ``<frame>``, joint
-    ``ref``, and sites on a jointless body below another body. Quaternions, ``xyaxes``,
-    ``zaxis``, degrees elsewhere, defaults and includes read right. Pinocchio also drops the
-    placement of the bodies directly in ``<worldbody>``: a rigid motion of the whole hand, which
-    nothing handpinch computes in the hand frame depends on, so it is not refused.
+    Measured against MuJoCo on ``tests/models/mjcf`` and the shared hands: euler angles in an
+    upper-case (intrinsic) ``eulerseq`` (other orders than ``xyz`` are refused too, since not
+    all 24 were measured), ``axisangle`` in degrees, ``<frame>``, joint ``ref``, joint ``pos``
+    and site placements from ``<default>`` classes, sites on a jointless body below another
+    body. Quaternions, ``xyaxes``, ``zaxis``, joint axes and ranges from classes and includes
+    read right. Pinocchio also drops the placement of the bodies directly in ``<worldbody>``:
+    a rigid motion of the whole hand, on which nothing handpinch computes in the hand frame
+    depends, so it is not refused.
     """
     compiler = root.find("compiler")
     seq = compiler.get("eulerseq", "xyz") if compiler is not None else "xyz"
     angle = compiler.get("angle", "degree") if compiler is not None else "degree"
     parents = {child: parent for parent in root.iter() for child in parent}
+    placing = {"pos", "quat", "euler", "axisangle", "xyaxes", "zaxis"}
+    for default in root.iter("default"):
+        site = default.find("site")
+        if site is not None and placing & set(site.attrib):
+            return "site placement from a <default> class"
+        joint = default.find("joint")
+        if joint is not None and not _zeros(joint.get("pos", "0")):
+            return "joint pos from a <default> class"
     for el in root.iter():
         if "euler" in el.attrib and seq != "xyz":
             return f'euler angles with <compiler eulerseq="{seq}">'
@@ -264,19 +282,21 @@ def pinocchio_misreads(root: ET.Element) -> str | None:
             return "axisangle in degrees"
         if el.tag == "frame":
             return "<frame>"
-        if el.tag == "joint" and parents.get(el) is not None and parents[el].tag == "body":
-            try:
-                ref = float(el.get("ref", "0"))
-            except ValueError:
-                ref = 1.0
-            if ref != 0.0:
-                return f"joint '{el.get('name', '?')}' with a ref"
         body = parents.get(el)
+        if el.tag == "joint" and not _zeros(el.get("ref", "0")):
+            return f"joint '{el.get('name', '?')}' with a ref"
         if (el.tag == "site" and body is not None and body.tag == "body" and body.find("joint") is None
                 and body.find("freejoint") is None and parents.get(body) is not None
                 and parents[body].tag == "body"):
             return f"site '{el.get('name', '?')}' on the jointless body '{body.get('name', '?')}'"
     return None
+
+
+def _zeros(text: str) -> bool:
+    try:
+        return all(float(v) == 0.0 for v in text.split())
+    except ValueError:
+        return False
 
 
 def check_pinocchio_reads(mf) -> None:

@@ -1,6 +1,6 @@
-<mujoco model="defaults_frame">
-  <!-- <default> classes (childclass, nested classes, joint axis/range/pos from a class) and
-       <frame> elements with their own orientation, around bodies and sites -->
+<mujoco model="frame">
+  <!-- <frame> elements with their own orientation, around bodies and sites, with <default>
+       classes (childclass, nested classes) and euler angles in the zxy order -->
   <compiler angle="degree" eulerseq="zxy"/>
   <default>
     <joint axis="0 1 0" range="-10 60"/>
