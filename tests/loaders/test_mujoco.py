@@ -284,3 +284,26 @@ def test_unnamed_elements_get_the_names_pinocchio_gives_them(tmp_path):
     ours, theirs = build_model(mf), _pinocchio_reader(mf)
     assert list(ours.names) == list(theirs.names)
     assert [(f.name, f.type) for f in ours.frames] == [(f.name, f.type) for f in theirs.frames]
+
+
+def test_a_massless_skeleton_compiles(tmp_path):
+    """Kinematics needs no mass: a file of bare joints loads although MuJoCo would refuse to
+    simulate it."""
+    path = tmp_path / "skeleton.xml"
+    path.write_text('<mujoco><worldbody><body name="a"><joint name="j" axis="1 0 0" range="0 1"/>'
+                    '<body name="b" pos="0 0 0.1"><joint name="k" range="0 1"/></body></body>'
+                    '</worldbody></mujoco>')
+    model = build_model(open_model(path))
+    assert [model.names[j] for j in range(1, model.njoints)] == ["j", "k"]
+
+
+def test_without_mujoco_inactive_equalities_couple_nothing(tmp_path, monkeypatch):
+    text = (FIXTURES / "equality.xml").read_text()
+    for ref in ('ref="0.2"', 'ref="0.1"', 'ref="-0.15"', 'ref="0.3"'):
+        text = text.replace(ref, "")
+    path = tmp_path / "equality.xml"
+    path.write_text(text)
+    monkeypatch.setattr(compiled, "mujoco", None)
+    mf = open_model(path)
+    build_model(mf)
+    assert set(mf.couplings) == {"dip", "th_rot"}

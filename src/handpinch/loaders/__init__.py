@@ -114,7 +114,7 @@ def build_model(mf: ModelFile) -> pin.Model:
 
         if compiled.available():
             return compiled.build_model(mf)
-        compiled.check_pinocchio_reads(mf)
+        compiled.prepare_for_pinocchio(mf)
     text = ET.tostring(mf.root, encoding="unicode")
     try:
         if mf.kind == "urdf":

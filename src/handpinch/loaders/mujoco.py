@@ -66,6 +66,10 @@ def fileless_copy(mf) -> ET.Element:
         root.insert(0, compiler)
     # Fusing static bodies would remove the bodies whose names the hand frames carry.
     compiler.set("fusestatic", "false")
+    # A kinematic skeleton without geoms has no mass, which MuJoCo refuses for moving bodies;
+    # kinematics does not depend on mass, so a floor is set where the file sets none.
+    compiler.attrib.setdefault("boundmass", "1e-6")
+    compiler.attrib.setdefault("boundinertia", "1e-12")
     for parent in list(root.iter()):
         for child in list(parent):
             if "file" not in child.attrib:
@@ -212,12 +216,12 @@ def model_from_compiled(m, where: str) -> pin.Model:
     return model
 
 
-def couplings_from_compiled(m, where: str) -> dict[str, tuple[str, float, float]]:
+def couplings_from_compiled(m) -> dict[str, tuple[str, float, float]]:
     """Active joint equalities as ``joint1 -> (joint2, multiplier, offset)`` in qpos values.
 
     MuJoCo's ``y - y0 = a0 + a1 (x - x0) + a2 (x - x0)^2 + ...`` (``y0``, ``x0`` from qpos0) is
-    kept to its linear part, with a warning when higher terms are not zero. An equality without
-    ``joint2`` fixes ``joint1`` and couples nothing.
+    kept to its linear part (reading the file already warns when higher terms are not zero).
+    An equality without ``joint2`` fixes ``joint1`` and couples nothing.
     """
     out = {}
     for e in range(m.neq):
@@ -228,8 +232,6 @@ def couplings_from_compiled(m, where: str) -> dict[str, tuple[str, float, float]
             continue
         coef = m.eq_data[e][:5].astype(float)
         n1, n2 = (_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in (j1, j2))
-        if np.any(np.abs(coef[2:5]) > 1e-12):
-            warnings.warn(f"{where}: equality {n1}~{n2} is nonlinear; using its linear part", stacklevel=3)
         y0, x0 = float(m.qpos0[m.jnt_qposadr[j1]]), float(m.qpos0[m.jnt_qposadr[j2]])
         out[n1] = (n2, float(coef[1]), float(coef[0] + y0 - coef[1] * x0))
     return out
@@ -244,7 +246,7 @@ def build_model(mf) -> pin.Model:
     m = compile_model(mf)
     model = model_from_compiled(m, str(mf.path))
     mf.couplings.clear()
-    mf.couplings.update(couplings_from_compiled(m, str(mf.path)))
+    mf.couplings.update(couplings_from_compiled(m))
     return model
 
 
@@ -299,11 +301,19 @@ def _zeros(text: str) -> bool:
         return False
 
 
-def check_pinocchio_reads(mf) -> None:
-    """Raise ModelError when the file needs MuJoCo: it uses a construct Pinocchio misreads."""
+def prepare_for_pinocchio(mf) -> None:
+    """Ready a file for Pinocchio's reader when MuJoCo is absent, or refuse it.
+
+    Raises ModelError when the file uses a construct Pinocchio misreads; otherwise drops the
+    couplings of equalities marked ``active="false"``, which MuJoCo does not enforce.
+    """
     found = pinocchio_misreads(mf.root)
     if found is not None:
         raise ModelError(mf.path, f"{found} {_INSTALL}")
+    for equality in mf.root.iter("equality"):
+        for c in equality.findall("joint"):
+            if c.get("active", "true").strip().lower() == "false":
+                mf.couplings.pop(c.get("joint1"), None)
 
 
 # --------------------------------------------------------------------------- geometry
