@@ -88,6 +88,12 @@ def build_model(mf: ModelFile) -> pin.Model:
     ModelError
         Pinocchio cannot read the (already validated) file; its last line of text is kept.
     """
+    if mf.kind == "mjcf":  # MuJoCo's compiler is the authority on MJCF (docs/architecture.md)
+        from . import mujoco as compiled
+
+        if compiled.available():
+            return compiled.build_model(mf)
+        compiled.prepare_for_pinocchio(mf)
     text = ET.tostring(mf.root, encoding="unicode")
     try:
         if mf.kind == "urdf":
