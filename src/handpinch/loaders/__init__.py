@@ -37,6 +37,7 @@ class ModelFile:
     ----------
     path : the file; kind : ``urdf`` or ``mjcf``; root : its XML tree (includes expanded).
     folder : the model folder meshes must stay in; package_dirs : extra allowed folders.
+    packages : the ROS package index ``$(find)`` and ``package://`` resolve through.
     couplings : ``joint -> (follows, multiplier, offset)`` the file expresses outside Pinocchio
         (MJCF joint equality constraints).
     """
@@ -47,6 +48,7 @@ class ModelFile:
     folder: Path
     package_dirs: tuple[Path, ...] = ()
     couplings: dict[str, tuple[str, float, float]] = field(default_factory=dict)
+    packages: object = None
 
 
 def parse_xml_text(data: bytes, where: str) -> ET.Element:
@@ -84,21 +86,24 @@ def open_model(path: Path, package_dirs: tuple[str, ...] = (), xacro_args=None) 
         raise ModelError(path, "is a folder, not a model file")
     dirs = tuple(Path(d).resolve() for d in package_dirs)
     folder = path.resolve().parent
+    from .packages import PackageIndex
+
+    packages = PackageIndex(package_dirs, model=path)
     if path.suffix == ".xacro":
         from ..build import render_xacro
 
         read_xml(path)  # refuse entity tricks before xacro's own parser sees the file
-        text = render_xacro(path, xacro_args)
+        text = render_xacro(path, xacro_args, packages=packages)
         root = parse_xml_text(text.encode("utf-8"), f"{path} (expanded)")
     elif path.suffix in MODEL_SUFFIXES:
         root = read_xml(path)
     else:
         raise ModelError(path, f"unknown model type '{path.suffix}'; use {', '.join(MODEL_SUFFIXES)}")
     if root.tag == "robot":
-        model = ModelFile(path, "urdf", root, folder, dirs)
+        model = ModelFile(path, "urdf", root, folder, dirs, packages=packages)
         _check_urdf(model)
     elif root.tag == "mujoco":
-        model = ModelFile(path, "mjcf", root, folder, dirs)
+        model = ModelFile(path, "mjcf", root, folder, dirs, packages=packages)
         _expand_includes(model, root, folder, depth=0)
         _check_mjcf(model)
         _drop_free_joints(root)
@@ -169,7 +174,7 @@ def _check_range(where: str, joint: str, lo: float, hi: float) -> None:
 def resolve_mesh(mf: ModelFile, filename: str, base: Path) -> Path | None:
     """The file a mesh reference names, refused if it leaves the allowed folders.
 
-    ``package://PKG/x`` resolves in the package folders given by the user, then in the model
+    ``package://PKG/x`` resolves in package PKG (``loaders.packages``), then in the model
     folder; relative paths resolve against ``base``. Returns None when the file does not exist
     (meshes only refine tip estimates, so a missing one is not fatal).
     """
@@ -178,9 +183,9 @@ def resolve_mesh(mf: ModelFile, filename: str, base: Path) -> Path | None:
         raise ModelError(where, "a <mesh> has no file name")
     allowed = (mf.folder, *mf.package_dirs)
     if filename.startswith("package://"):
-        rest = filename[len("package://") :]
-        pkg_rest = rest.split("/", 1)[1] if "/" in rest else rest
-        candidates = [d / rest for d in mf.package_dirs] + [mf.folder / rest, mf.folder / pkg_rest]
+        from .packages import package_candidates
+
+        candidates, allowed = package_candidates(mf, filename)
     elif filename.startswith("file://"):
         candidates = [Path(filename[len("file://") :])]
     else:
