@@ -189,7 +189,7 @@ def test_package_xml_name_wins_over_folder_name(tmp_path):
     assert index.lookup("real_name") == renamed
     assert index.lookup("something_else") == other
     assert index.lookup("plain_folder") == plain
-    assert index.lookup("checkout") is None
+    assert index.lookup("checkout") == renamed  # no manifest says so: the folder name decides
 
 
 def test_depth_is_bounded(tmp_path):
@@ -238,10 +238,14 @@ def test_unsafe_package_xml_does_not_name_a_package(tmp_path):
     assert index.lookup("pkg_folder") == folder  # still found by its folder name
 
 
-def test_enclosing_package_needs_a_matching_package_xml(tmp_path):
-    model = tmp_path / "home" / "user" / "hand" / "hand.urdf"
+def test_enclosing_package_needs_a_package_xml(tmp_path):
+    model = tmp_path / "home" / "user" / "pkg" / "urdf" / "hand.urdf"
     model.parent.mkdir(parents=True)
     assert PackageIndex(model=model).lookup("home") is None  # a folder name above is not enough
+    assert PackageIndex(model=model).lookup("pkg") is None
+    (model.parents[1] / "package.xml").write_text("<package><name>other_name</name></package>")
+    assert PackageIndex(model=model).lookup("pkg") == model.parents[1]
+    assert PackageIndex(model=model).lookup("other_name") == model.parents[1]
 
 
 # --------------------------------------------------------------------------- includes

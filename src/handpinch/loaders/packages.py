@@ -14,7 +14,8 @@ itself, in this order (the first folder that has it wins):
 4. ``AMENT_PREFIX_PATH``: ``PREFIX/share/PKG`` for each prefix.
 
 A package is a folder whose ``package.xml`` has ``<name>PKG</name>``, or, failing that, a
-folder named PKG (the layout Pinocchio's ``package_dirs`` expect). A package that is found
+folder named PKG (the layout Pinocchio's ``package_dirs`` expect; above the model file only
+a folder holding a package.xml counts). A package that is found
 becomes an allowed folder: includes and meshes may be read from it, and from nothing outside
 the model folder and the given folders.
 """
@@ -96,14 +97,14 @@ def _scan(root: Path, max_depth: int, max_entries: int) -> _Scan:
         names = {e.name for e in entries}
         if names & _IGNORE_MARKERS:
             continue
+        # Installed trees do not always agree with package.xml (example-robot-data's share
+        # folder holds "example_robot_descriptions"), so the folder name is a fallback.
+        scan.by_folder.setdefault(folder.name, folder)
         if "package.xml" in names:
             name = _manifest_name(folder / "package.xml")
             if name:
                 scan.by_manifest.setdefault(name, folder)
-            else:  # a package of unreadable name still answers to its folder name
-                scan.by_folder.setdefault(folder.name, folder)
             continue  # packages do not nest
-        scan.by_folder.setdefault(folder.name, folder)
         if depth < max_depth:
             for entry in sorted(entries, key=lambda e: e.name):
                 if not entry.name.startswith(".") and _is_dir(entry):
@@ -158,17 +159,18 @@ class PackageIndex:
         return self._scans[root]
 
     def _enclosing(self, name: str) -> Path | None:
-        """The model's own package: its folder or one above whose package.xml is ``name``.
+        """The model's own package: its folder or one above, holding a package.xml, that is
+        package ``name`` (by the manifest's name or the folder's).
 
-        Only a package.xml counts here (not a folder name), so a model cannot reach an
-        arbitrary folder above it by naming it.
+        Only a folder with a package.xml counts here, so a model cannot reach an arbitrary
+        folder above it (``/home``) by naming it.
         """
         if self.model_folder is None:
             return None
         folder = Path(os.path.abspath(self.model_folder))
         for candidate in [folder, *folder.parents][: self.max_depth + 1]:
             manifest = candidate / "package.xml"
-            if manifest.is_file() and _manifest_name(manifest) == name:
+            if manifest.is_file() and name in (candidate.name, _manifest_name(manifest)):
                 return candidate
         return None
 
@@ -268,14 +270,15 @@ def _inside(path: str | os.PathLike, allowed: Sequence[Path]) -> bool:
 def package_candidates(mf, filename: str) -> tuple[list[Path], tuple[Path, ...]]:
     """Files a ``package://PKG/rest`` mesh may be, and the folders it may be read from.
 
-    The package found by the model's index comes first; the model folder (``rest`` with and
-    without the package name) is the fallback for models that ship meshes beside the file.
+    The package found by the model's index comes first; then ``DIR/PKG/rest`` for each given
+    folder and the model folder (``rest`` with and without the package name), for models that
+    ship meshes beside the file.
     """
     index = getattr(mf, "packages", None) or PackageIndex(mf.package_dirs, model=mf.path)
     rest = filename[len("package://") :]
     name, _, inner = rest.partition("/")
     folder = index.lookup(name)
-    candidates = [mf.folder / rest, mf.folder / inner]
+    candidates = [*(d / rest for d in mf.package_dirs), mf.folder / rest, mf.folder / inner]
     allowed = (mf.folder, *mf.package_dirs)
     if folder is not None:
         candidates.insert(0, folder / inner)
