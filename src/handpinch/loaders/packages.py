@@ -9,7 +9,7 @@ itself, in this order (the first folder that has it wins):
    and a few levels further down (``MAX_DEPTH``), skipping hidden folders and folders marked
    ``COLCON_IGNORE`` / ``CATKIN_IGNORE`` / ``AMENT_IGNORE``, never descending into a package,
    and visiting at most ``MAX_ENTRIES`` directory entries so a huge folder cannot stall it;
-2. the package holding the model file (its folder or one above with a matching package.xml);
+2. the package holding the model file (its folder or one above that holds a package.xml);
 3. ``ROS_PACKAGE_PATH`` (``os.pathsep``-separated folders, searched like 1);
 4. ``AMENT_PREFIX_PATH``: ``PREFIX/share/PKG`` for each prefix.
 
@@ -185,20 +185,19 @@ class PackageIndex:
             hit = self.found[name] = Path(os.path.abspath(hit))
         return hit
 
-    def _search(self, name: str) -> Path | None:
-        for root in self.package_dirs:
+    def _walked(self, roots: tuple[Path, ...], name: str) -> Path | None:
+        for root in roots:
             scan = self._scanned(root)
             hit = scan.by_manifest.get(name) or scan.by_folder.get(name)
             if hit is not None:
                 return hit
-        hit = self._enclosing(name)
+        return None
+
+    def _search(self, name: str) -> Path | None:
+        hit = self._walked(self.package_dirs, name) or self._enclosing(name)
+        hit = hit or self._walked(self.ros_package_path, name)
         if hit is not None:
             return hit
-        for root in self.ros_package_path:
-            scan = self._scanned(root)
-            hit = scan.by_manifest.get(name) or scan.by_folder.get(name)
-            if hit is not None:
-                return hit
         for prefix in self.ament_prefixes:
             if (prefix / "share" / name).is_dir():
                 return prefix / "share" / name
