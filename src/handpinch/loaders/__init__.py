@@ -22,6 +22,7 @@ from .geometry import distal_points
 from .meshes import resolve_mesh
 from .mjcf import check_mjcf, drop_free_joints, expand_includes
 from .modelfile import MODEL_SUFFIXES, ModelFile
+from .packages import PackageIndex
 from .urdf import check_urdf
 from .xmlsafe import parse_xml_text, read_xml
 
@@ -52,8 +53,10 @@ def open_model(path: Path, package_dirs: tuple[str, ...] = (), xacro_args=None) 
         raise ModelError(path, f"no such file (expected one of {', '.join(MODEL_SUFFIXES)})")
     if path.is_dir():
         raise ModelError(path, "is a folder, not a model file")
-    root = _read_root(path, xacro_args)
-    mf = ModelFile(path, "", root, path.resolve().parent, tuple(Path(d).resolve() for d in package_dirs))
+    packages = PackageIndex(package_dirs, model=path)
+    root = _read_root(path, xacro_args, packages)
+    mf = ModelFile(path, "", root, path.resolve().parent, tuple(Path(d).resolve() for d in package_dirs),
+                   packages=packages)
     if root.tag == "robot":
         mf.kind = "urdf"
         check_urdf(mf)
@@ -67,13 +70,13 @@ def open_model(path: Path, package_dirs: tuple[str, ...] = (), xacro_args=None) 
     return mf
 
 
-def _read_root(path: Path, xacro_args) -> ET.Element:
-    """The XML tree of a model file, xacro expanded."""
+def _read_root(path: Path, xacro_args, packages: PackageIndex) -> ET.Element:
+    """The XML tree of a model file, xacro expanded (``$(find PKG)`` through ``packages``)."""
     if path.suffix == ".xacro":
         from ..build import render_xacro
 
         read_xml(path)  # refuse entity tricks before xacro's own parser sees the file
-        text = render_xacro(path, xacro_args)
+        text = render_xacro(path, xacro_args, packages=packages)
         return parse_xml_text(text.encode("utf-8"), f"{path} (expanded)")
     if path.suffix in MODEL_SUFFIXES:
         return read_xml(path)

@@ -7,21 +7,23 @@ from pathlib import Path
 
 from ..errors import ModelError
 from .modelfile import ModelFile
+from .packages import package_candidates
 
 
-def mesh_candidates(mf: ModelFile, filename: str, base: Path) -> list[Path]:
-    """Files a mesh reference may name, in the order they are tried.
+def mesh_candidates(mf: ModelFile, filename: str, base: Path) -> tuple[list[Path], tuple[Path, ...]]:
+    """Files a mesh reference may name, in the order they are tried, and the folders it may
+    be read from.
 
-    ``package://PKG/x`` is looked up in the package folders given by the user, then in the
-    model folder; ``file://`` is an absolute path; anything else is relative to ``base``.
+    ``package://PKG/x`` is looked up in package PKG (``loaders.packages``: the package folders
+    given by the user, ``ROS_PACKAGE_PATH``, ``AMENT_PREFIX_PATH``), then in the model folder;
+    ``file://`` is an absolute path; anything else is relative to ``base``.
     """
+    allowed = (mf.folder, *mf.package_dirs)
     if filename.startswith("package://"):
-        rest = filename[len("package://") :]
-        pkg_rest = rest.split("/", 1)[1] if "/" in rest else rest
-        return [d / rest for d in mf.package_dirs] + [mf.folder / rest, mf.folder / pkg_rest]
+        return package_candidates(mf, filename)
     if filename.startswith("file://"):
-        return [Path(filename[len("file://") :])]
-    return [base / filename]
+        return [Path(filename[len("file://") :])], allowed
+    return [base / filename], allowed
 
 
 def resolve_mesh(mf: ModelFile, filename: str, base: Path) -> Path | None:
@@ -38,8 +40,8 @@ def resolve_mesh(mf: ModelFile, filename: str, base: Path) -> Path | None:
     where = str(mf.path)
     if not filename:
         raise ModelError(where, "a <mesh> has no file name")
-    allowed = (mf.folder, *mf.package_dirs)
-    for candidate in mesh_candidates(mf, filename, base):
+    candidates, allowed = mesh_candidates(mf, filename, base)
+    for candidate in candidates:
         real = Path(os.path.realpath(candidate))
         if not any(real == a or a in real.parents for a in allowed):
             raise ModelError(where, f"mesh '{filename}' resolves outside the model folder {mf.folder}; "

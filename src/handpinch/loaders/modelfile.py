@@ -5,6 +5,10 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .packages import PackageIndex
 
 #: File endings load_hand understands.
 MODEL_SUFFIXES = (".urdf", ".xacro", ".xml", ".mjcf")
@@ -18,6 +22,7 @@ class ModelFile:
     ----------
     path : the file; kind : ``urdf`` or ``mjcf``; root : its XML tree (includes expanded).
     folder : the model folder meshes must stay in; package_dirs : extra allowed folders.
+    packages : the ROS package index ``$(find PKG)`` and ``package://PKG`` resolve through.
     couplings : ``joint -> (follows, multiplier, offset)`` the file expresses outside Pinocchio
         (MJCF joint equality constraints).
     """
@@ -28,3 +33,4 @@ class ModelFile:
     folder: Path
     package_dirs: tuple[Path, ...] = ()
     couplings: dict[str, tuple[str, float, float]] = field(default_factory=dict)
+    packages: PackageIndex | None = None
