@@ -9,7 +9,8 @@ already laid out in the grid's C order. A frame position is the same product wit
 matrix of the frame's point, written straight into the output; axes a frame does not depend on
 are columns of that matrix (a small repeat) or a broadcast copy (a large one). Rotations of a
 joint are computed once per sample, not per block. Pinocchio's model is the source of truth for
-every joint placement, axis, mimic relation and frame placement.
+every joint placement, axis, mimic relation and frame placement; cross-branch couplings, which
+Pinocchio cannot express, come from ``hand.couplings`` (``handpinch.couplings``).
 """
 
 from __future__ import annotations
@@ -75,6 +76,10 @@ def chain(hand: Hand, d: Digit, grid_joints: Sequence[str]) -> tuple[np.ndarray,
         axis, prismatic = motion
         if ref != jid and scaling != 0.0:  # a mimic's motion subspace is scaling * axis
             axis = axis / scaling
+        # A cross-branch follower (or a mimic of one) moves with its driver's grid axis.
+        driver = hand.couplings.get(model.names[ref])
+        if driver is not None:
+            ref, scaling, offset = model.getJointId(driver[0]), scaling * driver[1], scaling * driver[2] + offset
         grid_axis = axis_of.get(ref)
         if grid_axis is None:  # not driven by the grid: frozen at its q0 value
             offset = scaling * _joint_value(model, hand.q0, ref) + offset

@@ -108,6 +108,9 @@ def _grids(hand, args) -> dict[str, JointGrid]:
 
 def info_dict(hand, grids: dict[str, JointGrid], resolution: str, step: float | None) -> dict:
     """What ``handpinch info --json`` prints."""
+    from .couplings import sharing
+
+    shared = sharing({name: d.joints for name, d in hand.digits.items()})
     return {
         "hand": {
             "name": hand.name,
@@ -119,8 +122,10 @@ def info_dict(hand, grids: dict[str, JointGrid], resolution: str, step: float | 
         "grid": {"resolution": None if step else resolution, "step_deg": step},
         "digits": {
             name: {
-                "joints": [{**j, "unit": u} for j, u in
-                           zip(grids[name].describe(), d.units or ("rad",) * d.dof, strict=True)],
+                "joints": [{**j, "unit": u, "shared_with": list(shared[name].get(j["joint"], ()))}
+                           for j, u in zip(grids[name].describe(), d.units or ("rad",) * d.dof, strict=True)],
+                "driven": [{"joint": f, "driver": dr, "multiplier": m, "offset": o}
+                           for f, (dr, m, o) in d.driven.items()],
                 "distal": d.distal,
                 "tip": d.tip,
                 "points": list(d.points),
@@ -166,7 +171,10 @@ def _cmd_info(args) -> int:
     for name, digit in info["digits"].items():
         print(f"  {name:<7} {digit['samples']:>12,} configurations   tip {digit['tip']}, distal {digit['distal']}")
         for j in digit["joints"]:
-            print(f"          {j['joint']:<28} [{j['lower']:+.4f}, {j['upper']:+.4f}] {j['unit']:<3}  {j['samples']:>3} samples")
+            shared = f"  shared with {', '.join(j['shared_with'])}" if j["shared_with"] else ""
+            print(f"          {j['joint']:<28} [{j['lower']:+.4f}, {j['upper']:+.4f}] {j['unit']:<3}  {j['samples']:>3} samples{shared}")
+        for c in digit["driven"]:
+            print(f"          {c['joint']:<28} driven by {c['driver']} (x {float(c['multiplier'])} + {float(c['offset'])})")
     return 0
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from . import paper
+from .couplings import paired
 from .detect.geometry import spans as span_values
 from .errors import HandpinchError, NotFoundError
 from .grid import JointGrid
@@ -169,8 +170,10 @@ def _alignment(hand, samples, settings, progress) -> PinchResult:
     ref = samples["thumb"]
     advance, close = _bar(progress, f"{hand.name} alignment", ref.size)
     try:
-        res = detect_alignment(ref.distal, ref.tip, {f: (samples[f].distal, samples[f].tip) for f in fingers},
-                               eps=settings.eps, overlap=settings.overlap, reference="thumb", progress=advance)
+        res = paired(lambda r, p: detect_alignment(
+            ref.distal[r], ref.tip[r], {f: (samples[f].distal[p[f]], samples[f].tip[p[f]]) for f in p},
+            eps=settings.eps, overlap=settings.overlap, reference="thumb", progress=advance),
+            ref.grid, {f: samples[f].grid for f in fingers})
     finally:
         close()
     digits = {"thumb": DigitResult("thumb", ref.grid, res.reference_mask, ref.size, dict(res.reference_masks))}
@@ -190,8 +193,10 @@ def _no_thumb(hand, samples, settings, progress) -> PinchResult:
     ref = samples[reference]
     advance, close = _bar(progress, f"{hand.name} no-thumb", ref.size)
     try:
-        res = detect_alignment(ref.distal, ref.tip, {f: (samples[f].distal, samples[f].tip) for f in partners},
-                               eps=settings.eps, overlap=settings.overlap, reference=reference, progress=advance)
+        res = paired(lambda r, p: detect_alignment(
+            ref.distal[r], ref.tip[r], {f: (samples[f].distal[p[f]], samples[f].tip[p[f]]) for f in p},
+            eps=settings.eps, overlap=settings.overlap, reference=reference, progress=advance),
+            ref.grid, {f: samples[f].grid for f in partners})
     finally:
         close()
     digits = {reference: DigitResult(reference, ref.grid, res.reference_mask, ref.size, dict(res.reference_masks))}
@@ -214,8 +219,10 @@ def _lateral(hand, samples, settings, progress) -> PinchResult:
         return _na("lateral", f"{index} has fewer than two phalanx points", opts)
     advance, close = _bar(progress, f"{hand.name} lateral", thumb.size)
     try:
-        res = detect_lateral(thumb.distal, thumb.tip, points, spans=hand.span_m(spans), eps=hand.span_m(settings.lateral_eps),
-                             samples=settings.lateral_samples, progress=advance)
+        res = paired(lambda r, p: detect_lateral(
+            thumb.distal[r], thumb.tip[r], points[p[index]], spans=hand.span_m(spans),
+            eps=hand.span_m(settings.lateral_eps), samples=settings.lateral_samples, progress=advance),
+            thumb.grid, {index: idx.grid})
     finally:
         close()
     digits = {
@@ -250,8 +257,10 @@ def _tip(hand, samples, settings, progress) -> PinchResult:
         denominators[f] = samples[f].size if settings.tip_full_denominator else partner_samples[f].size
     advance, close = _bar(progress, f"{hand.name} tip", thumb.size)
     try:
-        res = detect_tip(thumb.distal, thumb.tip, {f: (s.distal, s.tip) for f, s in partner_samples.items()},
-                         spans=hand.span_m(spans), eps=hand.span_m(settings.tip_eps), progress=advance)
+        res = paired(lambda r, p: detect_tip(
+            thumb.distal[r], thumb.tip[r], {f: (partner_samples[f].distal[p[f]], partner_samples[f].tip[p[f]]) for f in p},
+            spans=hand.span_m(spans), eps=hand.span_m(settings.tip_eps), progress=advance),
+            thumb.grid, {f: s.grid for f, s in partner_samples.items()})
     finally:
         close()
     thumb_by_span = np.zeros((spans.size, thumb.size), dtype=bool)

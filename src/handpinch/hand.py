@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from . import couplings as coupling
 from . import paper
 from .autodetect import detect
 from .errors import ModelError, NotFoundError, SpecError
@@ -26,12 +27,15 @@ class Digit:
     Attributes
     ----------
     name : digit name.
-    joints : independent joints the grid spans, root to tip.
+    joints : independent joints the grid spans, root to tip; the driver of a cross-branch
+        coupling on the chain is one of them, placed where its first follower is.
     lower, upper : their ranges in radians (or metres for prismatic joints), shape (k,).
     chain : Pinocchio joint ids from the digit's root to its distal joint (mimic joints included).
     distal : frame of the distal joint; tip : frame of the fingertip.
     points : frames of the phalanx points root to tip (the last is the tip).
     units : per joint, ``rad`` (revolute) or ``m`` (prismatic).
+    driven : ``follower -> (driver, multiplier, offset)`` for the cross-branch followers on the
+        chain (``q_follower = multiplier * q_driver + offset``).
     """
 
     name: str
@@ -43,6 +47,7 @@ class Digit:
     tip: str
     points: tuple[str, ...]
     units: tuple[str, ...] = ()
+    driven: dict[str, tuple[str, float, float]] = field(default_factory=dict)
 
     @property
     def dof(self) -> int:
@@ -66,6 +71,8 @@ class Hand:
     spec : the complete spec the hand was built from (detected items filled in).
     handedness : ``right`` (thumb on +y_o) or ``left`` (thumb on -y_o; the frame stays
         right-handed, so a left hand is not mirrored).
+    couplings : the cross-branch couplings ``follower -> (driver, multiplier, offset)``, which
+        the model leaves free and handpinch applies (``handpinch.couplings``).
     """
 
     name: str
@@ -78,6 +85,7 @@ class Hand:
     package_dirs: tuple[str, ...] = field(default_factory=tuple)
     spec: HandSpec | None = None
     handedness: str = "right"
+    couplings: dict[str, tuple[str, float, float]] = field(default_factory=dict)
 
     def span_m(self, span, unit: str = "hl"):
         """Lengths in model units (metres) from hand lengths (``unit="hl"``) or metres.
@@ -276,13 +284,14 @@ def build_hand(
     """Resolve a HandSpec against a Pinocchio model into a Hand."""
     name = spec.name or model.name or "hand"
     where = str(source) if source else name
-    q0 = pin.neutral(model)
+    cross = coupling.cross_table(model, spec.couplings, where)
+    q0 = coupling.set_followers(model, cross, pin.neutral(model))
     data = model.createData()
     pin.framesForwardKinematics(model, data, q0)
     world_from_hand = _hand_placement(model, data, spec, where)
     digits = {}
     for digit_name, digit_spec in spec.digits.items():
-        digits[digit_name] = _resolve_digit(model, data, digit_spec, where)
+        digits[digit_name] = _resolve_digit(model, data, digit_spec, where, cross, spec.ranges)
     hand_length = spec.hand_length
     if hand_length is None:
         hand_length = _estimate_hand_length(model, data, digits, world_from_hand)
@@ -299,6 +308,7 @@ def build_hand(
         package_dirs=package_dirs,
         spec=spec,
         handedness=spec.handedness or "right",
+        couplings=cross,
     )
 
 
@@ -318,7 +328,9 @@ def _hand_placement(model: pin.Model, data: pin.Data, spec: HandSpec, where: str
     return placement
 
 
-def _resolve_digit(model: pin.Model, data: pin.Data, spec: DigitSpec, where: str) -> Digit:
+def _resolve_digit(
+    model: pin.Model, data: pin.Data, spec: DigitSpec, where: str, cross=None, ranges=None
+) -> Digit:
     joint_names = [model.names[j] for j in range(1, model.njoints)]
     ids = []
     for joint in spec.joints:
@@ -336,15 +348,18 @@ def _resolve_digit(model: pin.Model, data: pin.Data, spec: DigitSpec, where: str
         raise NotFoundError("frame", spec.tip, frame_names, where=f"{where} (tip of {spec.name})")
     tip_joint = model.frames[_point_frame(model, spec.tip)].parentJoint
     supports = list(model.supports[tip_joint])
+    cross = cross or {}
     for joint, jid in zip(spec.joints, ids, strict=True):
-        if jid not in supports:
+        off_chain_driver = any(d == joint and model.getJointId(f) in supports for f, (d, _, _) in cross.items())
+        if jid not in supports and not off_chain_driver:
             raise SpecError(where, None, f"joint '{joint}' is not on the chain from the root to '{spec.tip}'"
             )
-    # The grid's axes run root to tip whatever order the spec lists the joints in.
-    order = sorted(range(len(ids)), key=lambda k: supports.index(ids[k]))
-    ids = [ids[k] for k in order]
-    spec = DigitSpec(**{**spec.__dict__, "joints": tuple(spec.joints[k] for k in order)})
-    start = supports.index(ids[0])
+    # The grid's axes run root to tip whatever order the spec lists the joints in; a
+    # cross-branch follower's axis is its driver's.
+    joints, positions, driven = coupling.digit_axes(model, spec.joints, supports, cross, where, spec.name)
+    ids = [model.getJointId(j) for j in joints]
+    spec = DigitSpec(**{**spec.__dict__, "joints": joints})
+    start = positions[0]
     chain = tuple(supports[start:])
     distal = spec.distal or model.names[tip_joint]
     if not model.existFrame(distal):
@@ -354,8 +369,12 @@ def _resolve_digit(model: pin.Model, data: pin.Data, spec: DigitSpec, where: str
         if not model.existFrame(frame):
             raise NotFoundError("frame", frame, frame_names, where=f"{where} (points of {spec.name})")
     lower, upper = [], []
+    drivers = {d for d, _, _ in driven.values()}
     for joint, jid in zip(spec.joints, ids, strict=True):
-        lo, hi = spec.ranges.get(joint, _model_range(model, jid))
+        # A driver off the chain takes the hand-wide range its own digit gets, so that paired
+        # digits sample it alike.
+        shared = (ranges or {}).get(joint) if joint in drivers else None
+        lo, hi = spec.ranges.get(joint) or shared or _model_range(model, jid)
         if not (np.isfinite(lo) and np.isfinite(hi)):
             raise SpecError(where, None, f"joint '{joint}' has no finite range (continuous?); give one in the spec"
             )
@@ -373,6 +392,7 @@ def _resolve_digit(model: pin.Model, data: pin.Data, spec: DigitSpec, where: str
         tip=spec.tip,
         points=tuple(points),
         units=tuple("m" if _is_prismatic(model.joints[jid]) else "rad" for jid in ids),
+        driven=driven,
     )
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._composition import Plan, attach, chain, placements
+from .couplings import set_followers
 from .errors import HandpinchError, MemoryBudgetError
 from .grid import JointGrid
 from .hand import Digit, Hand
@@ -236,7 +237,8 @@ def configuration(
     """A full Pinocchio configuration with the digit's joints set to ``angles`` (shape (k,)).
 
     Other joints keep their value in ``q`` (default ``hand.q0``); mimic joints follow in
-    Pinocchio itself. Continuous joints (nq = 2) are set as (cos, sin).
+    Pinocchio itself, cross-branch followers (``hand.couplings``) are set from their drivers
+    here, on every digit. Continuous joints (nq = 2) are set as (cos, sin).
     """
     d = hand.digit(digit) if isinstance(digit, str) else digit
     q = (hand.q0 if q is None else q).copy()
@@ -246,7 +248,7 @@ def configuration(
             q[joint.idx_q : joint.idx_q + 2] = (np.cos(value), np.sin(value))
         else:
             q[joint.idx_q] = value
-    return q
+    return set_followers(hand.model, hand.couplings, q)
 
 
 def _empty_points(n: int) -> np.ndarray:

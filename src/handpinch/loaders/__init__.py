@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..couplings import same_branch, take_cross_branch_mimics
 from ..errors import ModelError, NotFoundError, SpecError
 
 #: File endings load_hand understands.
@@ -155,6 +156,8 @@ def _check_urdf(mf: ModelFile) -> None:
         if mimic is not None and mimic.get("joint") not in joints:
             raise ModelError(where, f"mimic joint '{name}' follows a missing joint '{mimic.get('joint')}'"
             )
+    # Pinocchio refuses a mimic of a joint on another branch: handpinch applies those itself.
+    mf.couplings.update(take_cross_branch_mimics(mf.root))
     for mesh in mf.root.iter("mesh"):
         resolve_mesh(mf, mesh.get("filename", ""), mf.folder)
 
@@ -286,8 +289,9 @@ def _drop_free_joints(root: ET.Element) -> None:
 def apply_couplings(
     model: pin.Model, couplings: dict[str, tuple[str, float, float]], where: str
 ) -> pin.Model:
-    """Turn ``joint follows other`` relations into Pinocchio mimic joints.
+    """Turn ``joint follows other`` relations on one branch into Pinocchio mimic joints.
 
+    Relations across branches are left out of the model (``handpinch.couplings``).
     Pinocchio needs the followed joint to come first in the model; a relation written the
     other way round (MJCF ``joint1`` proximal to ``joint2``) is inverted, which describes the
     same motions with the distal joint following.
@@ -302,6 +306,8 @@ def apply_couplings(
             if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
                 raise SpecError(where, None, f"coupling '{joint}' follows '{follows}': "
                                 f"'{model.names[jid]}' is not an independent 1-DoF joint")
+        if not same_branch(model, dep, ind):
+            continue  # cross-branch: applied by the grid composition (handpinch.couplings)
         if ind > dep:
             if abs(multiplier) < 1e-12:
                 raise SpecError(where, None, f"coupling of '{joint}' has multiplier 0 and cannot be "
