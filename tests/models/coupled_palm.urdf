@@ -1,16 +1,14 @@
 <?xml version="1.0"?>
 <robot name="coupled_palm">
+  <!-- A palm joint on a branch of its own (palm_fold) spreads the little finger (this <mimic>) and
+       turns the thumb (tests/specs/coupled_palm.yaml): two couplings across branches. -->
   <link name="base"><collision><origin xyz="0 0 0.04"/><geometry><box size="0.02 0.08 0.08"/></geometry></collision></link>
-  <link name="palm_flap"><collision><origin xyz="0 0 0.01"/><geometry><box size="0.01 0.02 0.02"/></geometry></collision></link>
-  <joint name="palm_fold" type="revolute"><parent link="base"/><child link="palm_flap"/>
-    <origin xyz="0.012 0 0.03" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="0.0" upper="0.6" effort="1" velocity="1"/></joint>
   <link name="thumb_l0"/>
   <link name="thumb_l1"/>
   <link name="thumb_l2"><collision><origin xyz="0 0.012 0"/><geometry><box size="0.01 0.025 0.01"/></geometry></collision></link>
   <link name="thumb_tip"/>
   <joint name="thumb_cmc" type="revolute"><parent link="base"/><child link="thumb_l0"/>
-    <origin xyz="0.01 0.03 0.02" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-0.5" upper="1.0" effort="1" velocity="1"/>
-    <mimic joint="palm_fold" multiplier="1.0" offset="0.1"/></joint>
+    <origin xyz="0.01 0.03 0.02" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-0.5" upper="1.0" effort="1" velocity="1"/></joint>
   <joint name="thumb_mcp" type="revolute"><parent link="thumb_l0"/><child link="thumb_l1"/>
     <origin xyz="0 0.035 0" rpy="0 0 0"/><axis xyz="1 0 0"/><limit lower="-0.2" upper="1.0" effort="1" velocity="1"/></joint>
   <joint name="thumb_ip" type="revolute"><parent link="thumb_l1"/><child link="thumb_l2"/>
@@ -54,10 +52,14 @@
   <link name="little_l2"><collision><origin xyz="0 0 0.012"/><geometry><box size="0.01 0.01 0.025"/></geometry></collision></link>
   <link name="little_tip"/>
   <joint name="little_spread" type="revolute"><parent link="base"/><child link="little_l0"/>
-    <origin xyz="0 -0.044 0.08" rpy="0 0 0"/><axis xyz="1 0 0"/><limit lower="-0.3" upper="0.3" effort="1" velocity="1"/></joint>
+    <origin xyz="0 -0.044 0.08" rpy="0 0 0"/><axis xyz="1 0 0"/><limit lower="-0.3" upper="0.3" effort="1" velocity="1"/>
+    <mimic joint="palm_fold" multiplier="-0.5" offset="0.0"/></joint>
   <joint name="little_mcp" type="revolute"><parent link="little_l0"/><child link="little_l1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="0.0" upper="1.5" effort="1" velocity="1"/></joint>
   <joint name="little_pip" type="revolute"><parent link="little_l1"/><child link="little_l2"/>
     <origin xyz="0 0 0.045" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="0.0" upper="1.5" effort="1" velocity="1"/></joint>
   <joint name="little_tip_joint" type="fixed"><parent link="little_l2"/><child link="little_tip"/><origin xyz="0 0 0.025"/></joint>
+  <link name="palm_flap"><collision><origin xyz="0 0 0.01"/><geometry><box size="0.01 0.02 0.02"/></geometry></collision></link>
+  <joint name="palm_fold" type="revolute"><parent link="base"/><child link="palm_flap"/>
+    <origin xyz="0.012 0 0.03" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="0.0" upper="0.6" effort="1" velocity="1"/></joint>
 </robot>

@@ -1,9 +1,9 @@
-# The little finger's spread follows the palm joint that also turns the thumb (in the URDF, by
-# a <mimic>); the palm joint is on a branch of its own, so both are cross-branch couplings.
+# The thumb's rotation follows the palm joint that also spreads the little finger (in the URDF,
+# by a <mimic>); the palm joint is on a branch of its own, so both are cross-branch couplings.
 name: coupled_palm
 hand_frame: base
 couplings:
-  little_spread: {follows: palm_fold, multiplier: -0.5, offset: 0.0}
+  thumb_cmc: {follows: palm_fold, multiplier: 1.0, offset: 0.1}
 digits:
   thumb: {joints: [thumb_cmc, thumb_mcp, thumb_ip], tip: thumb_tip}
   index: {joints: [index_spread, index_mcp, index_pip], tip: index_tip}
