@@ -328,3 +328,32 @@ def test_inspire_mimics_stay_as_pinocchio_reads_them():
             fid = direct.getFrameId(hand.model.frames[hand.frame_id(d.tip)].name)
             want = hand_from_world[:3, :3] @ data.oMf[fid].translation + hand_from_world[:3, 3]
             np.testing.assert_allclose(got.tip[i], want, rtol=0, atol=1e-12)
+
+
+def test_written_spec_loads_the_same_coupled_hand(hands, tmp_path):
+    from handpinch.spec import write_spec
+
+    hand = hands["palm"]
+    path = tmp_path / "palm.yaml"
+    write_spec(hand, path)
+    again = load_hand(PALM, path)  # the spec now lists the drivers in the digits' joints
+    assert again.couplings == hand.couplings
+    for name, d in hand.digits.items():
+        assert again.digit(name).joints == d.joints
+        grid = JointGrid.for_digit(d, step_deg=STEP)
+        np.testing.assert_array_equal(sample_digit(again, name, grid).tip, sample_digit(hand, name, grid).tip)
+
+
+def test_a_range_given_to_one_side_of_a_shared_driver_is_refused(tmp_path):
+    spec = tmp_path / "one_side.yaml"
+    spec.write_text(PALM_SPEC.read_text().replace(
+        "  thumb: {joints: [thumb_cmc, thumb_mcp, thumb_ip], tip: thumb_tip}",
+        "  thumb: {joints: [thumb_cmc, thumb_mcp, thumb_ip], tip: thumb_tip, ranges: {palm_fold: [0.0, 0.3]}}"))
+    hand = load_hand(PALM, spec)
+    with pytest.raises(HandpinchError, match="palm_fold"):
+        evaluate(hand, Settings(step_deg=STEP), pinches=["alignment"])
+    # A hand-wide range reaches both digits, which then pair as usual.
+    spec.write_text(PALM_SPEC.read_text() + "ranges:\n  palm_fold: [0.0, 0.3]\n")
+    hand = load_hand(PALM, spec)
+    assert hand.digit("thumb").upper[0] == hand.digit("little").upper[0] == 0.3
+    evaluate(hand, Settings(step_deg=STEP), pinches=["alignment"])
