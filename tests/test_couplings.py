@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 from handpinch import couplings
 from handpinch.cli import main
 from handpinch.detect.geometry import dot3, norm3, unit_directions
+from handpinch.detect.lateral import LateralResult
 from handpinch.detect.tip import TipResult
 from handpinch.errors import HandpinchError
 from handpinch.evaluate import Settings, evaluate
@@ -281,15 +282,19 @@ def _case(draw):
 
 
 @settings(max_examples=60, deadline=None)
-@given(_case())
-def test_paired_matches_the_pairs_with_equal_shared_values(case):
+@given(_case(), st.booleans())
+def test_paired_matches_the_pairs_with_equal_shared_values(case, lateral):
     ref, part, hits = case
 
     def call(r, p):
         h = hits[r][:, p["f"]]
+        if lateral:  # one partner, masks as arrays (S, K, N)
+            return LateralResult(np.zeros(1), h.any(axis=1)[None, None], h.any(axis=0)[None, None])
         return TipResult(np.zeros(1), {"f": h.any(axis=1)[None]}, {"f": h.any(axis=0)[None]})
 
     res = couplings.paired(call, ref, {"f": part})
+    if lateral:
+        res = TipResult(res.spans, {"f": res.thumb[0]}, {"f": res.index[0]})
     allowed = np.ones_like(hits)
     for j in couplings.shared_joints(ref, part):
         a = ref.angles(np.arange(ref.size))[:, ref.joints.index(j)]
@@ -357,3 +362,51 @@ def test_a_range_given_to_one_side_of_a_shared_driver_is_refused(tmp_path):
     hand = load_hand(PALM, spec)
     assert hand.digit("thumb").upper[0] == hand.digit("little").upper[0] == 0.3
     evaluate(hand, Settings(step_deg=STEP), pinches=["alignment"])
+
+
+_MJCF = """<mujoco model="coupled_mjcf">
+  <compiler boundmass="0.001" boundinertia="1e-7"/>
+  <worldbody>
+    <body name="palm">
+      {digits}
+    </body>
+  </worldbody>
+  <equality><joint joint1="middle_spread" joint2="index_spread" polycoef="0.05 -1 0 0 0"/></equality>
+</mujoco>
+"""
+_DIGIT = """<body name="{n}_base" pos="{pos}"><joint name="{n}_spread" axis="1 0 0" range="-0.3 0.3"/>
+        <body name="{n}_prox"><joint name="{n}_mcp" axis="0 1 0" range="0 1.5"/>
+          <body name="{n}_dist" pos="0 0 0.045"><joint name="{n}_pip" axis="0 1 0" range="0 1.5"/>
+            <geom type="box" size="0.005 0.005 0.012" pos="0 0 0.012"/><site name="{n}_tip" pos="0 0 0.025"/>
+          </body></body></body>"""
+
+
+def test_mjcf_equality_across_branches_matches_mujoco(tmp_path):
+    mujoco = pytest.importorskip("mujoco")
+    digits = "".join(_DIGIT.format(n=n, pos=p) for n, p in
+                     (("thumb", "0.01 0.04 0.02"), ("index", "0 0.022 0.08"), ("middle", "0 0 0.08")))
+    model_path = tmp_path / "coupled.xml"
+    model_path.write_text(_MJCF.format(digits=digits))
+    lines = ["hand_frame: palm", "digits:"]
+    for n in ("thumb", "index", "middle"):
+        lines.append(f"  {n}: {{joints: [{n}_spread, {n}_mcp, {n}_pip], "
+                     f"tip: {{parent: {n}_dist, xyz: [0, 0, 0.025], name: {n}_tip_point}}}}")
+    spec_path = tmp_path / "coupled.yaml"
+    spec_path.write_text("\n".join(lines) + "\n")
+    hand = load_hand(model_path, spec_path)
+    assert hand.couplings == {"middle_spread": ("index_spread", -1.0, 0.05)}
+    assert hand.digit("middle").joints[0] == "index_spread"
+    mj = mujoco.MjModel.from_xml_path(str(model_path))
+    data = mujoco.MjData(mj)
+    grid = JointGrid.for_digit(hand.digit("middle"), step_deg=STEP)
+    got = sample_digit(hand, "middle", grid, frames=["middle_tip_point"]).positions["middle_tip_point"]
+    hand_from_world = np.linalg.inv(hand.world_from_hand)
+    for i in range(grid.size):
+        spread, mcp, pip = grid.angles(i)
+        data.qpos[:] = 0.0
+        for name, v in (("index_spread", spread), ("middle_spread", -spread + 0.05),
+                        ("middle_mcp", mcp), ("middle_pip", pip)):
+            data.qpos[mj.jnt_qposadr[mj.joint(name).id]] = v
+        mujoco.mj_kinematics(mj, data)
+        want = hand_from_world[:3, :3] @ data.site("middle_tip").xpos + hand_from_world[:3, 3]
+        np.testing.assert_allclose(got[i], want, rtol=0, atol=1e-9)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -45,25 +46,27 @@ def take_cross_branch_mimics(root: ET.Element) -> dict[str, tuple[str, float, fl
     Ancestry is read from the URDF's parent/child links, before Pinocchio sees the file (it
     refuses such mimics). Returns the removed ones as couplings; same-branch mimics stay.
     """
-    joints = {j.get("name"): j for j in root.iter("joint")}
-    by_child = {}
-    for j in joints.values():
+    joints = {str(j.get("name")): j for j in root.iter("joint")}
+    by_child: dict[str, str] = {}
+    for name, j in joints.items():
         child = j.find("child")
         if child is not None:
-            by_child[child.get("link")] = j.get("name")
+            by_child[str(child.get("link"))] = name
 
-    def ancestors(name: str) -> set[str]:
+    def ancestors(name: str | None) -> set[str]:
         seen: set[str] = set()
         while name is not None and name not in seen:
             seen.add(name)
             parent = joints[name].find("parent")
-            name = by_child.get(parent.get("link")) if parent is not None else None
+            name = by_child.get(str(parent.get("link"))) if parent is not None else None
         return seen
 
     out = {}
     for name, j in joints.items():
         mimic = j.find("mimic")
-        driver = mimic.get("joint") if mimic is not None else None
+        if mimic is None:
+            continue
+        driver = str(mimic.get("joint"))
         if driver not in joints or driver in ancestors(name) or name in ancestors(driver):
             continue
         out[name] = (driver, float(mimic.get("multiplier", 1.0)), float(mimic.get("offset", 0.0)))
@@ -138,7 +141,7 @@ def digit_axes(
     """
     chain = list(supports)
     driven = {model.names[j]: table[model.names[j]] for j in chain if model.names[j] in table}
-    first = {}
+    first: dict[str, int] = {}
     for follower, (driver, _, _) in driven.items():
         first.setdefault(driver, chain.index(model.getJointId(follower)))
     names = [table[j][0] if j in table else j for j in joints] + list(first)
@@ -188,11 +191,7 @@ _FIELDS = {"AlignmentResult": ("reference_masks", "partner_masks"), "TipResult":
            "LateralResult": ("thumb", "index")}
 
 
-def paired(
-    call: Callable[[object, dict[str, object]], object],
-    ref: JointGrid,
-    partners: Mapping[str, JointGrid],
-):
+def paired(call: Callable[[Any, dict[str, Any]], Any], ref: JointGrid, partners: Mapping[str, JointGrid]) -> Any:
     """Run a pair detector so that digits sharing a joint pair only at equal values of it.
 
     Parameters
@@ -213,7 +212,9 @@ def paired(
     free = groups.pop((), [])
     if not groups:
         return call(ALL, dict.fromkeys(free, ALL))
-    found, ref_out, part_out = None, {}, {}
+    found: Any = None
+    ref_out: dict[str, np.ndarray] = {}
+    part_out: dict[str, np.ndarray] = {}
     if free:
         found = call(ALL, dict.fromkeys(free, ALL))
         fr, fp = _FIELDS[type(found).__name__]
