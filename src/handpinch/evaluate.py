@@ -19,6 +19,7 @@ from functools import partial
 import numpy as np
 
 from . import paper
+from .couplings import paired
 from .errors import NotFoundError, OptionError
 from .grid import JointGrid
 from .hand import Hand
@@ -164,8 +165,11 @@ def _alignment(pinch: str, hand: Hand, samples: dict[str, DigitSamples], setting
     opts = settings.alignment
     reference, *partners = samples
     ref = samples[reference]
-    res = detect_alignment(ref.distal, ref.tip, {f: (samples[f].distal, samples[f].tip) for f in partners},
-                           eps=opts.eps, overlap=opts.overlap, reference=reference, progress=advance)
+    # Digits that share a cross-branch driver pair only at equal driver values (``couplings``).
+    res = paired(lambda r, p: detect_alignment(
+        ref.distal[r], ref.tip[r], {f: (samples[f].distal[p[f]], samples[f].tip[p[f]]) for f in p},
+        eps=opts.eps, overlap=opts.overlap, reference=reference, progress=advance),
+        ref.grid, {f: samples[f].grid for f in partners})
     digits = {reference: DigitResult(reference, ref.grid, res.reference_mask, ref.size, dict(res.reference_masks))}
     for f in partners:
         digits[f] = DigitResult(f, samples[f].grid, res.partner_masks[f], samples[f].size,
@@ -183,8 +187,10 @@ def _lateral(hand: Hand, samples: dict[str, DigitSamples], settings: Settings, a
     if points.shape[1] < 2:
         raise _NotApplicable(f"{index} has fewer than two phalanx points")
     spans = np.asarray(opts.spans_hl, dtype=float)
-    res = detect_lateral(thumb.distal, thumb.tip, points, spans=hand.span_m(spans), eps=hand.span_m(opts.eps_hl),
-                         samples=opts.samples, progress=advance)
+    res = paired(lambda r, p: detect_lateral(
+        thumb.distal[r], thumb.tip[r], points[p[index]], spans=hand.span_m(spans),
+        eps=hand.span_m(opts.eps_hl), samples=opts.samples, progress=advance),
+        thumb.grid, {index: idx.grid})
     digits = {
         "thumb": DigitResult("thumb", thumb.grid, res.thumb_detected, thumb.size, {index: res.thumb_detected},
                              by_span=res.thumb.any(axis=1), by_segment=res.thumb.any(axis=0)),
@@ -213,8 +219,10 @@ def _tip(hand: Hand, samples: dict[str, DigitSamples], settings: Settings, advan
         else:
             partner_samples[f] = samples[f]
         denominators[f] = samples[f].size if opts.full_denominator else partner_samples[f].size
-    res = detect_tip(thumb.distal, thumb.tip, {f: (s.distal, s.tip) for f, s in partner_samples.items()},
-                     spans=hand.span_m(spans), eps=hand.span_m(opts.eps_hl), progress=advance)
+    res = paired(lambda r, p: detect_tip(
+        thumb.distal[r], thumb.tip[r], {f: (partner_samples[f].distal[p[f]], partner_samples[f].tip[p[f]]) for f in p},
+        spans=hand.span_m(spans), eps=hand.span_m(opts.eps_hl), progress=advance),
+        thumb.grid, {f: s.grid for f, s in partner_samples.items()})
     thumb_by_span = np.zeros((spans.size, thumb.size), dtype=bool)
     for f in fingers:
         thumb_by_span |= res.thumb[f]

@@ -57,12 +57,15 @@ class Digit:
     Attributes
     ----------
     name : digit name.
-    joints : independent joints the grid spans, root to tip.
+    joints : independent joints the grid spans, root to tip; the driver of a cross-branch
+        coupling on the chain is one of them, placed where its first follower is.
     lower, upper : their ranges in radians (or metres for prismatic joints), shape (k,).
     chain : Pinocchio joint ids from the digit's root to its distal joint (mimic joints included).
     distal : frame of the distal joint; tip : frame of the fingertip.
     points : frames of the phalanx points root to tip (the last is the tip).
     units : per joint, ``rad`` (revolute) or ``m`` (prismatic).
+    driven : ``follower -> (driver, multiplier, offset)`` for the cross-branch followers on the
+        chain (``q_follower = multiplier * q_driver + offset``).
     """
 
     name: str
@@ -74,6 +77,7 @@ class Digit:
     tip: str
     points: tuple[str, ...]
     units: tuple[str, ...] = ()
+    driven: dict[str, tuple[str, float, float]] = field(default_factory=dict)
 
     @property
     def dof(self) -> int:
@@ -99,6 +103,8 @@ class Hand:
         root): writing it out and loading it back gives the same hand.
     handedness : ``right`` (thumb on +y_o) or ``left`` (thumb on -y_o; the frame stays
         right-handed, so a left hand is not mirrored).
+    couplings : the cross-branch couplings ``follower -> (driver, multiplier, offset)``, which
+        the model leaves free and handpinch applies (``handpinch.couplings``).
     """
 
     name: str
@@ -111,6 +117,7 @@ class Hand:
     package_dirs: tuple[str, ...] = field(default_factory=tuple)
     spec: HandSpec | None = None
     handedness: str = "right"
+    couplings: dict[str, tuple[str, float, float]] = field(default_factory=dict)
 
     @property
     def hand_from_world(self) -> np.ndarray:

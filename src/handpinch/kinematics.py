@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._composition import Plan, attach, chain, placements
+from .couplings import set_followers
 from .errors import MemoryBudgetError, OptionError
 from .grid import JointGrid
 from .hand import Digit, Hand
@@ -246,7 +247,7 @@ def configuration(
             q[joint.idx_q : joint.idx_q + 2] = (np.cos(value), np.sin(value))
         else:
             q[joint.idx_q] = value
-    return q
+    return set_followers(hand.model, hand.couplings, q)
 
 
 def _empty_points(n: int) -> np.ndarray:

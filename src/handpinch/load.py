@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from . import couplings as coupling
 from . import paper
 from .autodetect import Detection, detect
 from .errors import ModelError, NotFoundError, SpecError
@@ -188,11 +189,12 @@ def build_hand(
     """
     name = spec.name or model.name or "hand"
     where = str(source) if source else name
-    q0 = pin.neutral(model)
+    cross = coupling.cross_table(model, spec.couplings, where)
+    q0 = coupling.set_followers(model, cross, pin.neutral(model))
     data = model.createData()
     pin.framesForwardKinematics(model, data, q0)
     world_from_hand = _hand_placement(model, data, spec, where)
-    digits = {n: _resolve_digit(model, spec, d, where) for n, d in spec.digits.items()}
+    digits = {n: _resolve_digit(model, spec, d, where, cross) for n, d in spec.digits.items()}
     hand_length = spec.hand_length
     if hand_length is None:
         hand_length = _estimate_hand_length(model, data, digits, world_from_hand)
@@ -211,6 +213,7 @@ def build_hand(
         package_dirs=package_dirs,
         spec=resolved,
         handedness=handedness,
+        couplings=cross,
     )
 
 
@@ -267,7 +270,9 @@ def _digit_joint_ids(model: pin.Model, spec: DigitSpec, where: str) -> list[int]
     return ids
 
 
-def _resolve_digit(model: pin.Model, hand_spec: HandSpec, spec: DigitSpec, where: str) -> Digit:
+def _resolve_digit(
+    model: pin.Model, hand_spec: HandSpec, spec: DigitSpec, where: str, cross: coupling.Couplings
+) -> Digit:
     ids = _digit_joint_ids(model, spec, where)
     key = f"digits.{spec.name}"
     if spec.tip is None:
@@ -275,14 +280,15 @@ def _resolve_digit(model: pin.Model, hand_spec: HandSpec, spec: DigitSpec, where
     tip_joint = model.frames[frame_id(model, spec.tip, where=f"{where} ({key}.tip)")].parentJoint
     supports = list(model.supports[tip_joint])
     for joint, jid in zip(spec.joints, ids, strict=True):
-        if jid not in supports:
+        off_chain_driver = any(d == joint and model.getJointId(f) in supports for f, (d, _, _) in cross.items())
+        if jid not in supports and not off_chain_driver:
             raise SpecError(where, f"{key}.joints", f"joint '{joint}' is not on the chain from the root "
                             f"to '{spec.tip}'")
-    # The grid's axes run root to tip whatever order the spec lists the joints in.
-    order = sorted(range(len(ids)), key=lambda k: supports.index(ids[k]))
-    ids = [ids[k] for k in order]
-    joints = tuple(spec.joints[k] for k in order)
-    chain = tuple(supports[supports.index(ids[0]):])
+    # The grid's axes run root to tip whatever order the spec lists the joints in; a
+    # cross-branch follower's axis is its driver's.
+    joints, positions, driven = coupling.digit_axes(model, spec.joints, supports, cross, where, spec.name)
+    ids = [model.getJointId(j) for j in joints]
+    chain = tuple(supports[positions[0]:])
     distal = spec.distal or model.names[tip_joint]
     frame_id(model, distal, where=f"{where} ({key}.distal)")
     points = spec.points or _default_points(model, chain, spec.tip)
@@ -309,6 +315,7 @@ def _resolve_digit(model: pin.Model, hand_spec: HandSpec, spec: DigitSpec, where
         tip=spec.tip,
         points=tuple(points),
         units=tuple("m" if _is_prismatic(model.joints[jid]) else "rad" for jid in ids),
+        driven=driven,
     )
 
 

@@ -7,13 +7,19 @@ import json
 import sys
 from collections.abc import Iterable
 
+from ..couplings import sharing
 from ..grid import JointGrid
 from ..hand import Hand
 from .common import check_output_file, check_step, grids_from, load_from_args
 
 
 def info_dict(hand: Hand, grids: dict[str, JointGrid], resolution: str, step: float | None) -> dict:
-    """What ``handpinch info --json`` prints."""
+    """What ``handpinch info --json`` prints.
+
+    Each joint lists the other digits whose grid shares it (a cross-branch driver), and each
+    digit the joints on its chain that follow another (``driven``).
+    """
+    shared = sharing({name: d.joints for name, d in hand.digits.items()})
     return {
         "hand": {
             "name": hand.name,
@@ -25,8 +31,10 @@ def info_dict(hand: Hand, grids: dict[str, JointGrid], resolution: str, step: fl
         "grid": {"resolution": None if step else resolution, "step_deg": step},
         "digits": {
             name: {
-                "joints": [{**j, "unit": u} for j, u in
-                           zip(grids[name].describe(), d.units or ("rad",) * d.dof, strict=True)],
+                "joints": [{**j, "unit": u, "shared_with": list(shared[name].get(j["joint"], ()))}
+                           for j, u in zip(grids[name].describe(), d.units or ("rad",) * d.dof, strict=True)],
+                "driven": [{"joint": f, "driver": dr, "multiplier": m, "offset": o}
+                           for f, (dr, m, o) in d.driven.items()],
                 "distal": d.distal,
                 "tip": d.tip,
                 "points": list(d.points),
@@ -51,8 +59,12 @@ def _print_text(hand: Hand, info: dict, grid_name: str) -> None:
     for name, digit in info["digits"].items():
         print(f"  {name:<7} {digit['samples']:>12,} configurations   tip {digit['tip']}, distal {digit['distal']}")
         for j in digit["joints"]:
+            shared = f"  shared with {', '.join(j['shared_with'])}" if j["shared_with"] else ""
             print(f"          {j['joint']:<28} [{j['lower']:+.4f}, {j['upper']:+.4f}] {j['unit']:<3}  "
-                  f"{j['samples']:>3} samples")
+                  f"{j['samples']:>3} samples{shared}")
+        for c in digit["driven"]:
+            print(f"          {c['joint']:<28} driven by {c['driver']} "
+                  f"(x {float(c['multiplier'])} + {float(c['offset'])})")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pinocchio as pin
 
+from ..couplings import same_branch
 from ..errors import ModelError, NotFoundError, SpecError
 
 
@@ -34,6 +35,8 @@ def apply_couplings(
             if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
                 raise SpecError(where, key, f"'{joint}' follows '{follows}', but "
                                 f"'{model.names[jid]}' is not an independent 1-DoF joint")
+        if not same_branch(model, dep, ind):
+            continue  # cross-branch: applied by the grid composition (handpinch.couplings)
         if ind > dep:
             if abs(multiplier) < 1e-12:
                 raise SpecError(where, key, "multiplier 0 cannot be expressed (the joint follows "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..couplings import take_cross_branch_mimics
 from ..errors import ModelError
 from .meshes import resolve_mesh
 from .modelfile import ModelFile
@@ -30,5 +31,7 @@ def check_urdf(mf: ModelFile) -> None:
         if mimic is not None and mimic.get("joint") not in joints:
             raise ModelError(where, f"mimic joint '{name}' follows a missing joint '{mimic.get('joint')}'",
                              joint=name)
+    # Pinocchio refuses a mimic of a joint on another branch: handpinch applies those itself.
+    mf.couplings.update(take_cross_branch_mimics(mf.root))
     for mesh in mf.root.iter("mesh"):
         resolve_mesh(mf, mesh.get("filename", ""), mf.folder)
