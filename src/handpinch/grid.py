@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import HandpinchError, NotFoundError
+from .errors import HandpinchError, MemoryBudgetError, NotFoundError
 
 RESOLUTIONS = ("res1", "res2", "res3")
 
@@ -26,6 +26,16 @@ PAPER_SAMPLES: dict[int, tuple[int, int, int]] = {
 }
 # For any other range: one sample per this many degrees, so 90 deg gives 9 / 18 / 30 as above.
 RESOLUTION_STEP_DEG = {"res1": 10.0, "res2": 5.0, "res3": 3.0}
+# Most samples one joint may get: a range of 1e308 rad or a step of 1e-300 deg must not reach
+# math.floor (OverflowError on infinity) or numpy.linspace (a request for exabytes).
+MAX_JOINT_SAMPLES = 1_000_000
+
+
+def _checked_count(count: float, lower: float, upper: float) -> float:
+    if not count <= MAX_JOINT_SAMPLES:  # also catches NaN
+        raise MemoryBudgetError(f"range [{lower:g}, {upper:g}] would need {count:.3g} samples, more than "
+                                f"{MAX_JOINT_SAMPLES:,}; give a narrower range (hand spec 'ranges') or a coarser step")
+    return count
 
 
 def samples_for_range(lower: float, upper: float, resolution: str) -> int:
@@ -52,7 +62,8 @@ def samples_for_range(lower: float, upper: float, resolution: str) -> int:
         if abs(width_deg - degrees) < 1e-6:
             return counts[level]
     # Half up, not to even: 45 deg at Res 1 gives 5 samples like 55 deg gives 6.
-    return max(2, math.floor(width_deg / RESOLUTION_STEP_DEG[resolution] + 0.5))
+    count = _checked_count(width_deg / RESOLUTION_STEP_DEG[resolution], lower, upper)
+    return max(2, math.floor(count + 0.5))
 
 
 def samples_for_step(lower: float, upper: float, step_deg: float) -> int:
@@ -62,7 +73,7 @@ def samples_for_step(lower: float, upper: float, step_deg: float) -> int:
     width_deg = math.degrees(upper - lower)
     if width_deg < 1e-9:
         return 1
-    return max(2, math.ceil(width_deg / step_deg - 1e-9) + 1)
+    return max(2, math.ceil(_checked_count(width_deg / step_deg, lower, upper) - 1e-9) + 1)
 
 
 @dataclass(frozen=True)
@@ -107,12 +118,15 @@ class JointGrid:
         """
         values = []
         for joint, lo, hi in zip(joints, lower, upper, strict=True):
-            if samples and joint in samples:
-                n = int(samples[joint])
-            elif step_deg is not None:
-                n = samples_for_step(lo, hi, step_deg)
-            else:
-                n = samples_for_range(lo, hi, resolution or "res1")
+            try:
+                if samples and joint in samples:
+                    n = int(_checked_count(samples[joint], lo, hi))
+                elif step_deg is not None:
+                    n = samples_for_step(lo, hi, step_deg)
+                else:
+                    n = samples_for_range(lo, hi, resolution or "res1")
+            except MemoryBudgetError as exc:
+                raise MemoryBudgetError(f"joint '{joint}': {exc}") from None
             if n < 1:
                 raise HandpinchError(f"joint '{joint}': sample count must be >= 1, got {n}")
             values.append(np.linspace(lo, hi, n))

@@ -21,6 +21,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError, NotFoundError, SpecError
+from .capture import capture_stderr, first_message
+from .validate import check_mjcf_names, check_numbers
 
 #: File endings load_hand understands.
 MODEL_SUFFIXES = (".urdf", ".xacro", ".xml", ".mjcf")
@@ -111,17 +113,24 @@ def build_model(mf: ModelFile) -> pin.Model:
     """The Pinocchio model of a validated ModelFile (mimic joints on for URDF)."""
     text = ET.tostring(mf.root, encoding="unicode")
     try:
-        if mf.kind == "urdf":
-            return pin.buildModelFromXML(text, mimic=True)
-        # Pinocchio's MJCF reader wants a file; the expanded tree is written next to nothing
-        # it could read, since meshes are not needed for kinematics.
-        with tempfile.TemporaryDirectory() as tmp:
-            target = Path(tmp) / "model.xml"
-            target.write_text(text, encoding="utf-8")
-            return pin.buildModelFromMJCF(str(target))
+        # urdfdom prints the actual reason on descriptor 2 and raises a generic exception.
+        with capture_stderr() as err:
+            if mf.kind == "urdf":
+                model = pin.buildModelFromXML(text, mimic=True)
+            else:
+                # Pinocchio's MJCF reader wants a file; the expanded tree is written next to
+                # nothing it could read, since meshes are not needed for kinematics.
+                with tempfile.TemporaryDirectory() as tmp:
+                    target = Path(tmp) / "model.xml"
+                    target.write_text(text, encoding="utf-8")
+                    model = pin.buildModelFromMJCF(str(target))
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with parser text
-        reason = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+        reason = first_message(err.text, level="Error:") or first_message(str(exc)) or type(exc).__name__
         raise ModelError(mf.path, f"Pinocchio cannot read this {mf.kind.upper()}: {reason}") from None
+    if first_message(err.text):
+        warnings.warn(f"{mf.path}: the {mf.kind.upper()} parser reported (the model loaded anyway): "
+                      f"{first_message(err.text)}", stacklevel=2)
+    return model
 
 
 # --------------------------------------------------------------------------- URDF checks
@@ -138,12 +147,15 @@ def _number(text: str | None, default: float, what: str) -> float:
 
 def _check_urdf(mf: ModelFile) -> None:
     where = str(mf.path)
+    check_numbers(mf.root, "urdf", where)
     joints = {j.get("name") for j in mf.root.iter("joint")}
     links = {link.get("name") for link in mf.root.iter("link")}
     for j in mf.root.iter("joint"):
         name = j.get("name")
         for tag in ("parent", "child"):
             el = j.find(tag)
+            if el is not None and el.get("link") is None:
+                raise ModelError(where, f"joint '{name}' has a <{tag}> without a link name", joint=name)
             if el is not None and el.get("link") not in links:
                 raise ModelError(where, f"joint '{name}' names a missing {tag} link '{el.get('link')}'")
         limit = j.find("limit")
@@ -208,6 +220,8 @@ def _expand_includes(mf: ModelFile, element: ET.Element, base: Path, depth: int)
             _expand_includes(mf, child, base, depth)
             continue
         name = child.get("file", "")
+        if not name:
+            raise ModelError(mf.path, "an <include> has no file name")
         target = Path(os.path.realpath(mf.folder / name))
         if mf.folder not in target.parents:
             raise ModelError(mf.path, f"include '{name}' is outside the model folder; refused")
@@ -238,6 +252,8 @@ def _merge_sections(root: ET.Element) -> None:
 
 def _check_mjcf(mf: ModelFile) -> None:
     where = str(mf.path)
+    check_numbers(mf.root, "mjcf", where)
+    check_mjcf_names(mf.root, where)
     compiler = mf.root.find("compiler")
     meshdir = ""
     if compiler is not None:

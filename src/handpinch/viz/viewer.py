@@ -30,6 +30,7 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from ..errors import HandpinchError
 from ..hand import Hand
+from ..loaders.capture import capture_stderr, first_message
 from ..results import Evaluation
 from . import layers as L
 from .legend import hex_colour, legend_html
@@ -302,16 +303,17 @@ def _visual_model(hand: Hand, xacro_args: Mapping[str, str]) -> pin.GeometryMode
     src = Path(hand.source)
     dirs = list(hand.package_dirs) or [str(src.parent)]
     try:
-        if src.suffix == ".xacro":
-            from ..build import render_xacro
+        with capture_stderr() as err:  # urdfdom and assimp print their reasons on descriptor 2
+            if src.suffix == ".xacro":
+                from ..build import render_xacro
 
-            return pin.buildGeomFromUrdfString(hand.model, render_xacro(src, xacro_args),
-                                               pin.GeometryType.VISUAL, package_dirs=dirs)
-        if src.suffix in (".xml", ".mjcf"):
-            return pin.buildGeomFromMJCF(hand.model, str(src), pin.GeometryType.VISUAL)
-        return pin.buildGeomFromUrdf(hand.model, str(src), pin.GeometryType.VISUAL, package_dirs=dirs)
+                return pin.buildGeomFromUrdfString(hand.model, render_xacro(src, xacro_args),
+                                                   pin.GeometryType.VISUAL, package_dirs=dirs)
+            if src.suffix in (".xml", ".mjcf"):
+                return pin.buildGeomFromMJCF(hand.model, str(src), pin.GeometryType.VISUAL)
+            return pin.buildGeomFromUrdf(hand.model, str(src), pin.GeometryType.VISUAL, package_dirs=dirs)
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with urdfdom's or assimp's text
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        reason = first_message(err.text, level="Error:") or first_message(str(exc)) or type(exc).__name__
         warnings.warn(f"{src}: visual geometry not shown ({reason}); for package:// meshes pass "
                       "package_dirs (--package-dir) naming the folder that holds the package",
                       stacklevel=3)
