@@ -248,8 +248,12 @@ def _load(path: Path):
 
 
 def _check_cli(argv: list[str], capfd) -> None:
-    code, seconds = _timed(lambda: main(argv))
+    with warnings.catch_warnings(record=True) as caught:  # the CLI prints each as one line
+        warnings.simplefilter("always")
+        code, seconds = _timed(lambda: main(argv))
     out, err = capfd.readouterr()
+    for w in caught:
+        assert "\n" not in str(w.message).strip(), str(w.message)
     assert seconds < LIMIT_S, f"{argv[0]} took {seconds:.1f} s"
     assert code in (0, 2), (code, err)
     lines = err.splitlines()

@@ -113,8 +113,9 @@ def build_model(mf: ModelFile) -> pin.Model:
     """The Pinocchio model of a validated ModelFile (mimic joints on for URDF)."""
     text = ET.tostring(mf.root, encoding="unicode")
     try:
-        # urdfdom prints the actual reason on descriptor 2 and raises a generic exception.
-        with capture_stderr() as err:
+        # urdfdom prints the actual reason on descriptor 2 and raises a generic exception;
+        # Pinocchio's MJCF reader prints warnings on descriptor 1.
+        with capture_stderr(stdout=True) as err:
             if mf.kind == "urdf":
                 model = pin.buildModelFromXML(text, mimic=True)
             else:

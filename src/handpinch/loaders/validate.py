@@ -49,9 +49,9 @@ def _label(element: ET.Element) -> str:
 
 
 def _refuse(where: str, element: ET.Element, message: str,
-            parent: ET.Element | None = None) -> ModelError:
+            owner: ET.Element | None = None) -> ModelError:
     # A URDF <origin> or <axis> has no name: the joint or link holding it is what to look for.
-    owner = parent if element.get("name") is None and parent is not None and parent.get("name") else element
+    owner = owner if element.get("name") is None and owner is not None else element
     label = _label(element) if owner is element else f"{_label(element)} of {_label(owner)}"
     joint = owner.get("name") if owner.tag == "joint" else None
     link = owner.get("name") if owner.tag in ("link", "body") else None
@@ -59,28 +59,30 @@ def _refuse(where: str, element: ET.Element, message: str,
 
 
 def _check_value(where: str, element: ET.Element, attr: str, counts: tuple[int, ...],
-                 parent: ET.Element | None, direction: bool) -> None:
+                 owner: ET.Element | None, direction: bool) -> None:
     text = element.get(attr, "")
     tokens = text.split()
     for token in tokens:
         try:
             value = float(token)
         except ValueError:
-            raise _refuse(where, element, f"{attr}='{text}': '{token}' is not a number", parent) from None
+            raise _refuse(where, element, f"{attr}='{text}': '{token}' is not a number", owner) from None
         if not math.isfinite(value) or abs(value) > LARGEST:
             raise _refuse(where, element, f"{attr}='{text}': {token} is not a finite number up to "
-                          f"{LARGEST:g} in magnitude", parent)
+                          f"{LARGEST:g} in magnitude", owner)
         if value != 0.0:
             direction = False  # one non-zero component: not a zero vector
     if len(tokens) not in counts:
         wanted = " or ".join(str(c) for c in counts)
-        raise _refuse(where, element, f"{attr}='{text}' has {len(tokens)} numbers, expected {wanted}", parent)
+        raise _refuse(where, element, f"{attr}='{text}' has {len(tokens)} numbers, expected {wanted}", owner)
     if direction:
-        raise _refuse(where, element, f"{attr}='{text}' is a zero vector, which gives no direction", parent)
+        raise _refuse(where, element, f"{attr}='{text}' is a zero vector, which gives no direction", owner)
 
 
 def check_numbers(root: ET.Element, kind: str, where: str) -> None:
     """Refuse numbers the parsers would misread or the kinematics cannot use.
+
+    An empty MJCF attribute is removed from ``root`` (MuJoCo reads it as absent).
 
     Parameters
     ----------
@@ -97,12 +99,24 @@ def check_numbers(root: ET.Element, kind: str, where: str) -> None:
     """
     table = _URDF_NUMBERS if kind == "urdf" else _MJCF_NUMBERS
     parents = {child: parent for parent in root.iter() for child in parent}
+
+    def owner(element: ET.Element) -> ET.Element | None:
+        """The nearest ancestor with a name (the link of a collision origin)."""
+        node = parents.get(element)
+        while node is not None and node.get("name") is None:
+            node = parents.get(node)
+        return node
+
     for element in root.iter():
-        for attr in element.attrib:
+        for attr in list(element.attrib):
             counts = table.get((element.tag, attr)) or table.get((None, attr))
-            if counts is not None:
+            if counts is not None and kind == "mjcf" and not element.get(attr, "").strip():
+                # MuJoCo reads an empty attribute as an absent one; Pinocchio would read
+                # whatever is in memory, so it is removed.
+                del element.attrib[attr]
+            elif counts is not None:
                 direction = (element.tag, attr) in _DIRECTIONS or (None, attr) in _DIRECTIONS
-                _check_value(where, element, attr, counts, parents.get(element), direction)
+                _check_value(where, element, attr, counts, owner(element), direction)
 
 
 def check_mjcf_names(root: ET.Element, where: str) -> None:

@@ -303,7 +303,7 @@ def _visual_model(hand: Hand, xacro_args: Mapping[str, str]) -> pin.GeometryMode
     src = Path(hand.source)
     dirs = list(hand.package_dirs) or [str(src.parent)]
     try:
-        with capture_stderr() as err:  # urdfdom and assimp print their reasons on descriptor 2
+        with capture_stderr(stdout=True) as err:  # urdfdom, assimp, Pinocchio print reasons
             if src.suffix == ".xacro":
                 from ..build import render_xacro
 
