@@ -22,6 +22,7 @@ import signal
 import time
 import warnings
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -195,7 +196,7 @@ def _source_path(name: str) -> Path:
 
 
 @pytest.fixture(scope="session")
-def mirrors(tmp_path_factory) -> dict[Path, Path]:
+def mirrors(tmp_path_factory) -> Callable[[Path], Path]:
     """Model folder -> its hard-linked (or copied) mirror under a session temporary folder."""
     made: dict[Path, Path] = {}
     base = tmp_path_factory.mktemp("fuzz_models")
@@ -213,7 +214,7 @@ def mirrors(tmp_path_factory) -> dict[Path, Path]:
             made[folder] = target
         return made[folder]
 
-    return get  # type: ignore[return-value]
+    return get
 
 
 class CaseTimeout(Exception):
@@ -295,6 +296,8 @@ def test_damaged_model(case: Case, mirrors, capfd):
 
 
 def test_cases_cover_every_model_and_mutation():
+    if CASE_COUNT < len(SOURCES) * len(MUTATIONS):
+        pytest.skip("fewer cases asked for than model-mutation pairs")
     pairs = {(c.source, c.mutation) for c in CASES}
     assert len(pairs) == len(SOURCES) * len(MUTATIONS)
 

@@ -39,7 +39,7 @@ def test_capture_reads_what_c_code_writes_to_descriptor_2(capfd):
 def test_capture_of_stdout_includes_c_stdio_output(capfd):
     libc = ctypes.CDLL(None)
     with capture_stderr(stdout=True) as err:
-        libc.printf(b"Warning - buffered by C\n")  # stdout is a file here: fully buffered
+        libc.printf(b"Warning - buffered by C\n")  # C stdio: flushed before the restore
         os.write(2, b"Error: on 2\n")
     assert err.text == "Error: on 2\nWarning - buffered by C\n"
     assert capfd.readouterr() == ("", "")

@@ -110,7 +110,12 @@ def open_model(path: Path, package_dirs: tuple[str, ...] = (), xacro_args=None) 
 
 
 def build_model(mf: ModelFile) -> pin.Model:
-    """The Pinocchio model of a validated ModelFile (mimic joints on for URDF)."""
+    """The Pinocchio model of a validated ModelFile (mimic joints on for URDF).
+
+    Nothing the C++ parsers print reaches the terminal: when the model cannot be built, their
+    first error is the ModelError's reason; when it is built despite complaints (a visual
+    with no shape), the first complaint becomes one warning.
+    """
     text = ET.tostring(mf.root, encoding="unicode")
     try:
         # urdfdom prints the actual reason on descriptor 2 and raises a generic exception;
