@@ -26,10 +26,9 @@ def test_bad_geometry_number_names_the_link(tmp_path):
     text = (MODELS / "mini_hand.urdf").read_text().replace('size="0.01 0.01 0.03"', 'size="0.01 wide 0.03"', 1)
     path = tmp_path / "m.urdf"
     path.write_text(text)
-    mf = open_model(path)
-    model = build_model(mf)
-    with pytest.raises(ModelError, match="link 'l1' <box>: 'wide' is not a number") as info:
-        distal_points(model, mf, model.getJointId("j1"))
+    # Every number of the file is checked when it is opened, before any geometry is read.
+    with pytest.raises(ModelError, match="<box> of <link name='l1'> size='0.01 wide 0.03': 'wide' is not a number") as info:
+        open_model(path)
     assert info.value.path == str(path)
 
 

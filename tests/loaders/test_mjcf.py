@@ -109,5 +109,6 @@ def test_equality_errors_name_the_joint(tmp_path):
         open_model(_write(tmp_path, equality=ghost))
     assert info.value.joint == "ghost"
     bad = '<equality><joint joint1="a1" joint2="a0" polycoef="0 one"/></equality>'
-    with pytest.raises(ModelError, match="polycoef: 'one' is not a number"):
+    with pytest.raises(ModelError, match="<joint joint1='a1' joint2='a0'> polycoef='0 one': 'one' is not a number") as info:
         open_model(_write(tmp_path, equality=bad))
+    assert info.value.joint == "a1"

@@ -227,8 +227,8 @@ def test_ball_joint_is_held_at_its_reference_with_a_warning():
 
 def test_compile_error_is_one_line_naming_the_file(tmp_path):
     path = tmp_path / "bad.xml"
-    path.write_text('<mujoco><worldbody><body name="a"><joint name="j" class="nope"/>'
-                    '<geom size="0.1"/></body></worldbody></mujoco>')
+    path.write_text('<mujoco><worldbody><body name="a"><joint name="j"/>'
+                    '<geom size="0.1" material="nope"/></body></worldbody></mujoco>')
     with pytest.raises(ModelError) as info:
         build_model(open_model(path))
     text = str(info.value)

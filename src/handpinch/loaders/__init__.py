@@ -11,12 +11,14 @@ surfacing as C++ text on stderr. ``edits`` changes the built model (couplings, `
 from __future__ import annotations
 
 import tempfile
+import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pinocchio as pin
 
 from ..errors import ModelError
+from .capture import capture_stderr, first_message
 from .edits import apply_couplings, lock_outside
 from .geometry import distal_points
 from .meshes import resolve_mesh
@@ -86,10 +88,14 @@ def _read_root(path: Path, xacro_args, packages: PackageIndex) -> ET.Element:
 def build_model(mf: ModelFile) -> pin.Model:
     """The Pinocchio model of a validated ModelFile (mimic joints on for URDF).
 
+    Nothing the C++ parsers print reaches the terminal: when the model cannot be built, their
+    first error is the ModelError's reason; when it is built despite complaints (a visual
+    with no shape), the first complaint becomes one warning.
+
     Raises
     ------
     ModelError
-        Pinocchio cannot read the (already validated) file; its last line of text is kept.
+        The (already validated) file cannot be built; the parser's first real message is kept.
     """
     if mf.kind == "mjcf":  # MuJoCo's compiler is the authority on MJCF (docs/architecture.md)
         from . import mujoco as compiled
@@ -99,14 +105,21 @@ def build_model(mf: ModelFile) -> pin.Model:
         compiled.prepare_for_pinocchio(mf)
     text = ET.tostring(mf.root, encoding="unicode")
     try:
-        if mf.kind == "urdf":
-            return pin.buildModelFromXML(text, mimic=True)
-        # Pinocchio's MJCF reader wants a file; the expanded tree is written next to nothing
-        # it could read, since meshes are not needed for kinematics.
-        with tempfile.TemporaryDirectory() as tmp:
-            target = Path(tmp) / "model.xml"
-            target.write_text(text, encoding="utf-8")
-            return pin.buildModelFromMJCF(str(target))
+        # urdfdom prints the actual reason on descriptor 2 and raises a generic exception;
+        # Pinocchio's MJCF reader prints warnings on descriptor 1.
+        with capture_stderr(stdout=True) as err:
+            if mf.kind == "urdf":
+                model = pin.buildModelFromXML(text, mimic=True)
+            else:
+                # Pinocchio's MJCF reader wants a file; meshes are not needed for kinematics.
+                with tempfile.TemporaryDirectory() as tmp:
+                    target = Path(tmp) / "model.xml"
+                    target.write_text(text, encoding="utf-8")
+                    model = pin.buildModelFromMJCF(str(target))
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with parser text
-        reason = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+        reason = first_message(err.text, level="Error:") or first_message(str(exc)) or type(exc).__name__
         raise ModelError(mf.path, f"Pinocchio cannot read this {mf.kind.upper()}: {reason}") from None
+    if first_message(err.text):
+        warnings.warn(f"{mf.path}: the {mf.kind.upper()} parser reported (the model loaded anyway): "
+                      f"{first_message(err.text)}", stacklevel=2)
+    return model

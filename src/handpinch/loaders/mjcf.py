@@ -14,6 +14,7 @@ from pathlib import Path
 from ..errors import ModelError
 from .meshes import resolve_mesh
 from .modelfile import ModelFile
+from .validate import check_mjcf_names, check_numbers
 from .xmlsafe import check_range, number, numbers, read_xml
 
 # Deeper include nesting than this is refused (a file including itself would never end).
@@ -31,6 +32,8 @@ def expand_includes(mf: ModelFile, element: ET.Element, depth: int = 0) -> None:
             expand_includes(mf, child, depth)
             continue
         name = child.get("file", "")
+        if not name:
+            raise ModelError(mf.path, "an <include> has no file name")
         target = Path(os.path.realpath(mf.folder / name))
         if mf.folder not in target.parents:
             raise ModelError(mf.path, f"include '{name}' is outside the model folder; refused")
@@ -61,6 +64,8 @@ def _merge_sections(root: ET.Element) -> None:
 def check_mjcf(mf: ModelFile) -> None:
     """Refuse bad joint ranges and unsafe meshes; record equality couplings in ``mf.couplings``."""
     where = str(mf.path)
+    check_numbers(mf.root, "mjcf", where)
+    check_mjcf_names(mf.root, where)
     compiler = mf.root.find("compiler")
     meshdir = ""
     if compiler is not None:

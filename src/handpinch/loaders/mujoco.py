@@ -70,6 +70,13 @@ def fileless_copy(mf) -> ET.Element:
     # kinematics does not depend on mass, so a floor is set where the file sets none.
     compiler.attrib.setdefault("boundmass", "1e-6")
     compiler.attrib.setdefault("boundinertia", "1e-12")
+    # Kinematics reads no texture: every one becomes a small built-in, whether it names files
+    # (``file``, ``fileright`` ...) or nothing at all (which MuJoCo itself refuses).
+    for texture in root.iter("texture"):
+        for key in [k for k in texture.attrib if k.startswith("file") or k in ("gridsize", "gridlayout", "content_type")]:
+            del texture.attrib[key]
+        if texture.get("builtin", "none") == "none":
+            texture.attrib.update({"builtin": "flat", "width": "2", "height": "2"})
     for parent in list(root.iter()):
         for child in list(parent):
             if "file" not in child.attrib:
@@ -79,11 +86,6 @@ def fileless_copy(mf) -> ET.Element:
                 keep = {k: v for k, v in child.attrib.items() if k in ("class",)}
                 child.attrib.clear()
                 child.attrib.update({**keep, "name": name, "vertex": _STAND_IN})
-            elif child.tag == "texture":
-                del child.attrib["file"]
-                for key in ("gridsize", "gridlayout", "content_type"):
-                    child.attrib.pop(key, None)
-                child.attrib.update({"builtin": "flat", "width": "2", "height": "2"})
             elif child.tag == "hfield":
                 del child.attrib["file"]
                 child.attrib.pop("content_type", None)

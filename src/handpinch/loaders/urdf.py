@@ -6,18 +6,22 @@ from ..couplings import take_cross_branch_mimics
 from ..errors import ModelError
 from .meshes import resolve_mesh
 from .modelfile import ModelFile
+from .validate import check_numbers
 from .xmlsafe import check_range, number
 
 
 def check_urdf(mf: ModelFile) -> None:
     """Refuse missing parent/child links, bad limits, mimics of missing joints, unsafe meshes."""
     where = str(mf.path)
+    check_numbers(mf.root, "urdf", where)
     joints = {j.get("name") for j in mf.root.iter("joint")}
     links = {link.get("name") for link in mf.root.iter("link")}
     for j in mf.root.iter("joint"):
         name = j.get("name") or "?"
         for tag in ("parent", "child"):
             el = j.find(tag)
+            if el is not None and el.get("link") is None:
+                raise ModelError(where, f"joint '{name}' has a <{tag}> without a link name", joint=name)
             if el is not None and el.get("link") not in links:
                 link = el.get("link")
                 raise ModelError(where, f"joint '{name}' names a missing {tag} link '{link}'",
