@@ -15,7 +15,8 @@ The rules (``docs/hand-spec.md`` repeats them for designers):
   signed so that flexing the fingers (each joint toward the larger end of its range) moves the
   tips toward +x_o (the palm side); y_o = z_o x x_o. The origin is the thumb's base joint (the
   paper puts the thumb base at P_o), or the centroid of the finger bases for a hand without
-  thumb. A right hand then has its thumb on +y_o; a left hand on -y_o (``handedness``).
+  thumb. A right hand then has its thumb on +y_o; a left hand on -y_o (``handedness``), and
+  ``handpinch.hand`` reflects a left hand's frame so that it is evaluated as its mirror image.
 - **Finger order**: index..little by name (``index``/``ff``, ``middle``/``mf``, ``ring``/``rf``,
   ``little``/``pinky``/``lf``/``pf``) when every finger has a distinct one, else by position
   across the palm starting next to the thumb.
@@ -172,9 +173,7 @@ def detect(model: pin.Model, mf=None, where: str = "hand") -> Detection:
     y = rotation[:, 1]
     side = 1.0
     if thumb is not None:
-        thumb_mid = 0.5 * (chains[thumb].base + chains[thumb].tip)
-        bases = np.mean([chains[k].base for k in fingers], axis=0)
-        side = 1.0 if (thumb_mid - bases) @ y >= 0 else -1.0
+        side = thumb_side(chains[thumb].base, chains[thumb].tip, [chains[k].base for k in fingers], y)
     # Next to the thumb first: largest coordinate toward the thumb side.
     fingers.sort(key=lambda k: -side * float(chains[k].base @ y))
     names = _finger_names([hints[k] for k in fingers])
@@ -182,6 +181,15 @@ def detect(model: pin.Model, mf=None, where: str = "hand") -> Detection:
     order = {name: chains[k] for name, k in zip(names, fingers, strict=True)}
     digits.update({name: order[name] for name in sorted(order, key=_digit_rank)})
     return Detection(digits, rotation, origin, "right" if side > 0 else "left")
+
+
+def thumb_side(thumb_base: np.ndarray, thumb_tip: np.ndarray, finger_bases, y: np.ndarray) -> float:
+    """+1 when the thumb (the middle of its base and tip) lies on the +y side of the finger
+    bases' centroid, else -1: with x_o toward the palm and z_o along the fingers of a
+    right-handed frame, +1 is a right hand and -1 a left hand."""
+    thumb_mid = 0.5 * (np.asarray(thumb_base, dtype=float) + np.asarray(thumb_tip, dtype=float))
+    bases = np.mean(np.asarray(finger_bases, dtype=float), axis=0)
+    return 1.0 if float((thumb_mid - bases) @ np.asarray(y, dtype=float)) >= 0 else -1.0
 
 
 def _digit_rank(name: str) -> int:

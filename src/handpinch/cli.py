@@ -115,6 +115,7 @@ def info_dict(hand, grids: dict[str, JointGrid], resolution: str, step: float | 
             "hand_length": hand.hand_length,
             "world_from_hand": hand.world_from_hand.tolist(),
             "handedness": hand.handedness,
+            "mirrored": hand.mirrored,
         },
         "grid": {"resolution": None if step else resolution, "step_deg": step},
         "digits": {
@@ -162,7 +163,8 @@ def _cmd_info(args) -> int:
         print(f"  source {hand.source}")
     axes = hand.world_from_hand[:3, :3]
     print(f"  hand frame in the model's world: x_o {_vec(axes[:, 0])}  y_o {_vec(axes[:, 1])}  "
-          f"z_o {_vec(axes[:, 2])}  origin {_vec(hand.world_from_hand[:3, 3])}  ({hand.handedness} hand)")
+          f"z_o {_vec(axes[:, 2])}  origin {_vec(hand.world_from_hand[:3, 3])}")
+    print(f"  handedness: {hand.handedness}{' (evaluated mirrored)' if hand.mirrored else ''}")
     for name, digit in info["digits"].items():
         print(f"  {name:<7} {digit['samples']:>12,} configurations   tip {digit['tip']}, distal {digit['distal']}")
         for j in digit["joints"]:

@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import paper
-from .autodetect import detect
+from .autodetect import detect, thumb_side
 from .errors import ModelError, NotFoundError, SpecError
 from .loaders import apply_couplings, build_model, lock_outside, open_model
 from .spec import DigitSpec, HandSpec, read_spec, spec_from_names, with_name
@@ -59,13 +59,15 @@ class Hand:
     name : hand name.
     model : the Pinocchio model (tip frames that the model lacked are added to it).
     digits : digits in the order thumb, index, middle, ring, little (those present).
-    world_from_hand : 4x4 placement of the hand frame in the model's world frame.
+    world_from_hand : 4x4 placement of the hand frame in the model's world frame. Its y_o
+        points toward the thumb, so a left hand's frame is the mirror image (det -1) of a
+        right-handed one: a left hand is evaluated as its mirror right hand (``mirrored``).
     hand_length : hand length HL in model units (1.0 for the paper's normalised hands).
     q0 : configuration used for every joint outside the digits' grids (neutral by default).
     source : the file the model came from, if any; package_dirs : where meshes are looked up.
     spec : the complete spec the hand was built from (detected items filled in).
-    handedness : ``right`` (thumb on +y_o) or ``left`` (thumb on -y_o; the frame stays
-        right-handed, so a left hand is not mirrored).
+    handedness : ``right`` or ``left``: the side of the hand the thumb is on, whatever frame
+        it is evaluated in (a right hand has its thumb on +y_o of a right-handed frame).
     """
 
     name: str
@@ -78,6 +80,18 @@ class Hand:
     package_dirs: tuple[str, ...] = field(default_factory=tuple)
     spec: HandSpec | None = None
     handedness: str = "right"
+
+    @property
+    def mirrored(self) -> bool:
+        """True when the hand frame is reflected (det -1): the hand is evaluated as its mirror
+        image, so a left hand gives the masks and ratios of the right hand it mirrors."""
+        return bool(np.linalg.det(self.world_from_hand[:3, :3]) < 0)
+
+    @property
+    def upright_from_hand(self) -> np.ndarray:
+        """The right-handed (det +1) placement of the hand frame: ``world_from_hand`` with the
+        reflection undone, for drawing the hand as it is (a reflection would draw its mirror)."""
+        return reflect_y(self.world_from_hand) if self.mirrored else self.world_from_hand
 
     def span_m(self, span, unit: str = "hl"):
         """Lengths in model units (metres) from hand lengths (``unit="hl"``) or metres.
@@ -109,6 +123,26 @@ class Hand:
         if not self.model.existFrame(name):
             raise NotFoundError("frame", name, [f.name for f in self.model.frames], where=self.name)
         return _point_frame(self.model, name)
+
+
+def reflect_y(placement: np.ndarray) -> np.ndarray:
+    """A 4x4 placement with its y axis reversed: the frame mirrored across its x-z plane."""
+    out = np.array(placement, dtype=float)
+    out[:3, 1] = -out[:3, 1]
+    return out
+
+
+def _thumb_side_in(model: pin.Model, data: pin.Data, digits: dict[str, Digit],
+                  world_from_hand: np.ndarray) -> float:
+    """+1 when the thumb lies on +y_o of ``world_from_hand``, -1 on -y_o; +1 without a thumb
+    or a finger (``autodetect.thumb_side`` on the digits' base joints and tips, zero posture)."""
+    thumb = digits.get("thumb")
+    fingers = [d for n, d in digits.items() if n != "thumb"]
+    if thumb is None or not fingers:
+        return 1.0
+    return thumb_side(data.oMi[thumb.chain[0]].translation,
+                      data.oMf[frame_by_name(model, thumb.tip)].translation,
+                      [data.oMi[d.chain[0]].translation for d in fingers], world_from_hand[:3, 1])
 
 
 def _unit(unit: str) -> str:
@@ -215,7 +249,7 @@ def _complete_spec(model: pin.Model, mf, given: HandSpec | None, where: str) -> 
         for n, d in digits.items()
     }
     rotation, origin = given.hand_rotation, given.hand_origin
-    handedness = found.handedness if found is not None else "right"
+    handedness = found.handedness if found is not None else given.handedness
     if given.hand_frame is None and rotation is None and found is not None:
         rotation = tuple(tuple(float(v) for v in row) for row in found.rotation)
         if origin is None:
@@ -283,6 +317,7 @@ def build_hand(
     digits = {}
     for digit_name, digit_spec in spec.digits.items():
         digits[digit_name] = _resolve_digit(model, data, digit_spec, where)
+    world_from_hand, handedness = _mirror_left(model, data, digits, world_from_hand, spec.mirror)
     hand_length = spec.hand_length
     if hand_length is None:
         hand_length = _estimate_hand_length(model, data, digits, world_from_hand)
@@ -298,8 +333,25 @@ def build_hand(
         source=source,
         package_dirs=package_dirs,
         spec=spec,
-        handedness=spec.handedness or "right",
+        handedness=handedness,
     )
+
+
+def _mirror_left(model: pin.Model, data: pin.Data, digits: dict[str, Digit],
+                 world_from_hand: np.ndarray, mirror: bool | None) -> tuple[np.ndarray, str]:
+    """The hand frame to evaluate in, and the handedness.
+
+    The paper's lateral and tip conditions take the thumb on +y_o (a right hand). A frame with
+    the thumb on -y_o is reflected across its x_o-z_o plane (unless ``mirror`` is False), so a
+    left hand is evaluated as the right hand it mirrors. Handedness is a property of the model:
+    the thumb's side times the frame's orientation (det +1 or -1).
+    """
+    side = _thumb_side_in(model, data, digits, world_from_hand)
+    orientation = 1.0 if np.linalg.det(world_from_hand[:3, :3]) > 0 else -1.0
+    handedness = "right" if side * orientation > 0 else "left"
+    if side < 0 and mirror is not False:
+        world_from_hand = reflect_y(world_from_hand)
+    return world_from_hand, handedness
 
 
 def _hand_placement(model: pin.Model, data: pin.Data, spec: HandSpec, where: str) -> np.ndarray:
@@ -311,7 +363,8 @@ def _hand_placement(model: pin.Model, data: pin.Data, spec: HandSpec, where: str
     if spec.hand_rotation is not None:
         rotation = np.asarray(spec.hand_rotation, dtype=float)
         if rotation.shape != (3, 3) or not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6):
-            raise SpecError(where, None, "hand_rotation must be a 3x3 rotation matrix")
+            raise SpecError(where, None, "hand_rotation must be a 3x3 orthonormal matrix "
+                           "(a rotation, or its mirror for a left hand)")
         placement[:3, :3] = rotation
     if spec.hand_origin is not None:
         placement[:3, 3] = np.asarray(spec.hand_origin, dtype=float)

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from .hand import Hand
 
 #: Keys a spec file may have at the top level and per digit.
-TOP_KEYS = ("name", "root", "hand_length", "hand_frame", "digits", "ranges", "couplings")
+TOP_KEYS = ("name", "root", "hand_length", "hand_frame", "digits", "ranges", "couplings", "mirror")
 DIGIT_KEYS = ("joints", "tip", "distal", "points", "ranges")
 
 
@@ -76,7 +76,10 @@ class HandSpec:
     couplings : ``joint -> (follows, multiplier, offset)``: ``q_joint = multiplier * q_follows
         + offset``, for couplings the model does not express (MJCF tendons, linkages).
     digits_given : True when the spec lists digits (detection does not add or drop any).
-    handedness : ``right`` or ``left`` as detected (thumb on +y_o or -y_o); None means right.
+    handedness : ``right`` or ``left`` as detected (thumb on +y_o or -y_o of the detected,
+        right-handed frame); None when detection did not run.
+    mirror : False to evaluate a hand in its frame as given even when the thumb is on -y_o;
+        None or True reflect such a frame so a left hand is evaluated as its mirror right hand.
     """
 
     digits: dict[str, DigitSpec]
@@ -90,6 +93,7 @@ class HandSpec:
     couplings: dict[str, tuple[str, float, float]] = field(default_factory=dict)
     digits_given: bool = True
     handedness: str | None = None
+    mirror: bool | None = None
 
 
 def spec_from_names(model: pin.Model) -> HandSpec | None:
@@ -215,6 +219,7 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
         ranges=_ranges(data.get("ranges"), where, "ranges"),
         couplings=couplings,
         digits_given=raw_digits is not None,
+        mirror=_opt_bool(data.get("mirror"), where, "mirror"),
     )
 
 
@@ -227,6 +232,12 @@ def _known(value: dict, keys: tuple[str, ...], where: str, what: str) -> None:
     unknown = [k for k in value if k not in keys]
     if unknown:
         raise SpecError(where, None, f"unknown key '{unknown[0]}' in {what}; valid: {', '.join(keys)}")
+
+
+def _opt_bool(value: Any, where: str, what: str) -> bool | None:
+    if value is not None and not isinstance(value, bool):
+        raise SpecError(where, what, f"must be true or false, got {value!r}")
+    return value
 
 
 def _str(value: Any, where: str, what: str) -> str:
@@ -305,6 +316,8 @@ def spec_to_dict(hand: Hand) -> dict:
     out["hand_length"] = round(float(hand.hand_length), 6)
     out["hand_frame"] = {"rotation": [[round(float(v), 9) for v in row] for row in rot],
                          "origin": [round(float(v), 9) for v in hand.world_from_hand[:3, 3]]}
+    if spec is not None and spec.mirror is False:
+        out["mirror"] = False  # the frame below is the unreflected one of a left hand
     out["digits"] = digits
     if spec is not None and spec.couplings:
         out["couplings"] = {j: {"follows": f, "multiplier": m, "offset": o}

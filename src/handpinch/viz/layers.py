@@ -5,7 +5,9 @@ each path a checkbox, so the paths are organised as ``/handpinch/<group>/<pinch>
 its points in the model's world frame, its colour and how many points it stood for before
 subsampling. Positions come from :mod:`handpinch.kinematics` in the hand frame and are moved to
 the world frame with ``hand.world_from_hand`` here, because the hand's visual geometry is placed
-in the world frame by Pinocchio.
+in the world frame by Pinocchio. For a left hand that transform is a reflection (the hand is
+evaluated as its mirror right hand), and mapping back through it puts every point on the left
+hand itself.
 """
 
 from __future__ import annotations

@@ -283,8 +283,11 @@ class HandViewer:
         centre, radius = (lo + hi) / 2, max(float(np.linalg.norm(hi - lo)) / 2, 0.3 * self.hand.hand_length)
         shift = np.eye(4)
         shift[:3, 3] = -centre
-        self.vis[L.ROOT].set_transform(shift @ np.linalg.inv(self.hand.world_from_hand))
+        # Drawn in the right-handed frame: a mirrored (left) hand's reflection would draw its mirror.
+        self.vis[L.ROOT].set_transform(shift @ np.linalg.inv(self.hand.upright_from_hand))
         d = _VIEW_DIRECTION / np.linalg.norm(_VIEW_DIRECTION) * 1.45 * radius
+        if self.hand.mirrored:  # a left hand drawn upright has its thumb on -y_o
+            d = d * np.array([1.0, -1.0, 1.0])
         # The camera node is Y-up: world (x, y, z) is (x, z, -y) there.
         self.vis["/Cameras/default/rotated/<object>"].set_property("position", [float(d[0]), float(d[2]), float(-d[1])])
 
@@ -319,7 +322,7 @@ def _visual_model(hand: Hand, xacro_args: Mapping[str, str]) -> pin.GeometryMode
 
 
 def _to_hand(hand: Hand, points_world: np.ndarray) -> np.ndarray:
-    t = np.linalg.inv(hand.world_from_hand)
+    t = np.linalg.inv(hand.upright_from_hand)  # the frame the scene is drawn in (see _frame)
     return points_world @ t[:3, :3].T + t[:3, 3]
 
 
