@@ -148,6 +148,8 @@ def test_mirrored_case4_gives_every_pinch_bit_for_bit(case4_pair):
     er = evaluate(right, step_deg=STEP_DEG, pinches=PINCHES)
     el = evaluate(left, step_deg=STEP_DEG, pinches=PINCHES)
     _assert_same_results(el, er, "case4 mirrored")
+    assert (el.hand_info["handedness"], el.hand_info["mirrored"]) == ("left", True)
+    assert (er.hand_info["handedness"], er.hand_info["mirrored"]) == ("right", False)
     # Something is detected, so the equality is not that of empty masks.
     assert any(r > 0 for p in ("lateral", "tip") for r in _ratios(er)[p].values())
 

@@ -56,6 +56,8 @@ def chain(hand: Hand, d: Digit, grid_joints: Sequence[str]) -> tuple[np.ndarray,
     model = hand.model
     data = model.createData()
     pin.forwardKinematics(model, data, hand.q0)
+    # For a left hand this is a reflection (det -1). Only positions are read from the products,
+    # and a reflection maps them like any affine map; no rotation is re-orthonormalised.
     hand_from_world = np.linalg.inv(hand.world_from_hand)
     base = hand_from_world @ data.oMi[model.parents[d.chain[0]]].homogeneous
     axis_of = {model.getJointId(name): k for k, name in enumerate(grid_joints)}

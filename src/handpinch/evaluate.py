@@ -133,6 +133,8 @@ def evaluate(
     timing["total"] = time.perf_counter() - t0
     hand_info = {
         "hand_length": hand.hand_length,
+        "handedness": hand.handedness,
+        "mirrored": hand.mirrored,  # a left hand's positions are those of its mirror right hand
         "digits": {name: {"joints": list(g.joints), "samples": g.size} for name, g in grids.items()},
     }
     return Evaluation(hand.name, hand_info, settings.to_dict(), results, timing)

@@ -5,7 +5,9 @@ only on the grid axes of the joints up to it: placements are composed level by l
 grid with a few large matrix products written straight into the output (``_composition``), and
 only the requested frames are ever materialised at full grid size. Pinocchio's model is the
 source of truth for every joint placement, axis, mimic relation and frame placement; the tests
-compare against ``pin.framesForwardKinematics`` one configuration at a time.
+compare against ``pin.framesForwardKinematics`` one configuration at a time. For a left hand the
+hand frame is the mirror of a right-handed one (``Hand.mirrored``), so positions are those of
+the right hand it mirrors; ``hand.world_from_hand`` maps them back onto the left model.
 """
 
 from __future__ import annotations
