@@ -28,6 +28,7 @@ from handpinch.kinematics import configuration, frame_positions, sample_digit
 from handpinch.load import build_hand, load_hand
 from handpinch.spec import read_spec, spec_from_dict, write_spec
 from handpinch.viz.layers import to_world
+from handpinch.viz.pairs import pinch_example
 from hands_catalog import HANDS, LEFT_RIGHT, shared
 
 PINCHES = ("alignment", "no_thumb", "lateral", "tip")
@@ -180,6 +181,26 @@ def test_world_points_of_a_mirrored_hand_land_on_the_hand_itself(case4_pair):
                                        atol=1e-12)
 
 
+def test_example_postures_of_a_mirrored_hand_mirror_the_right_ones(case4_pair):
+    """The viewer's example pair on the left hand is the right's pair, posed on the left model:
+    the same joint values, and fingertips at the mirror image (y negated) in the world."""
+    right, left = case4_pair
+    er = evaluate(right, step_deg=STEP_DEG, pinches=("tip",))
+    el = evaluate(left, step_deg=STEP_DEG, pinches=("tip",))
+    ex_r, ex_l = pinch_example(right, er, "tip", "index"), pinch_example(left, el, "tip", "index")
+    assert np.array_equal(ex_l.q, ex_r.q)
+    np.testing.assert_array_equal(ex_l.partner_tip_hand, ex_r.partner_tip_hand)
+    tip_r, tip_l = (_posed_tip(hand, "index", ex.q) for hand, ex in ((right, ex_r), (left, ex_l)))
+    np.testing.assert_allclose(tip_l, np.diag([1.0, -1.0, 1.0]) @ tip_r, atol=1e-12)
+    np.testing.assert_allclose(to_world(left, ex_l.partner_tip_hand[None])[0], tip_l, atol=1e-12)
+
+
+def _posed_tip(hand, digit: str, q: np.ndarray) -> np.ndarray:
+    data = hand.model.createData()
+    pin.framesForwardKinematics(hand.model, data, q)
+    return data.oMf[hand.frame_id(hand.digit(digit).tip)].translation.copy()
+
+
 def test_spec_round_trip_keeps_a_left_hand_mirrored(case4_pair, tmp_path):
     _, left = case4_pair
     path = tmp_path / "left.yaml"
@@ -277,10 +298,10 @@ def test_real_left_hands_are_detected_left_and_mirrored(pairs, name):
 def test_real_left_and_right_give_equal_ratios_where_the_models_mirror(pairs, name):
     """Left and right give the same masks for every pinch whose digits are mirror images.
 
-    Where a joint's axis is reversed in the left model (LEAP thumb joints 12 and 13, LEAP
-    abduction joints 0/4/8), its range is the negated one, so the grids are the same sample set
-    up to the rounding of ``linspace`` (below 1e-15 rad): the sampling difference is nil at
-    this scale, and the tolerance on masks is none. The models are not all exact mirrors:
+    The grids correspond sample for sample: the left ranges equal the right ones, or (LEAP thumb
+    joints 12 and 13) are the negated ones, whose ``linspace`` samples are the right's negated
+    to within 5e-16 rad, so the sampling difference is nil at this scale and masks are compared
+    with no tolerance. The models are not all exact mirrors:
 
     - Shadow: every digit is (frames agree to 1e-16 m), so every pinch is equal, bit for bit.
     - Inspire: the fingers are (3e-6 m, the URDF's printed precision); the thumb is not. Its
@@ -288,10 +309,12 @@ def test_real_left_and_right_give_equal_ratios_where_the_models_mirror(pairs, na
       on the left where the mirror is pi - 2.8587 = 0.2829) and sits 1-2 mm elsewhere, so the
       thumb tip is up to 1.1 cm off. Alignment, lateral and tip pinch read the thumb and differ
       (tip at step 30: right 0.75/0.25/0.75/0.25/0.75, left 0.83/0.50/0.50/0.75/0.75).
-    - LEAP: no digit is. The left palm puts the thumb base 4 cm elsewhere relative to the
-      fingers and staggers the finger bases along z_o the other way (index lowest on the right,
-      highest on the left), so distances between digit points differ by up to 2.7 cm and the
-      hand length is 0.1995 m against 0.2073 m. Every pinch may differ.
+    - LEAP: no digit is. The left model reuses the right's digits unmirrored (rigid copies, see
+      ``test_leap_left_digits_are_copies_not_mirrors``) and its palm puts the thumb base 4 cm
+      elsewhere relative to the fingers, with the finger bases staggered along z_o the other
+      way (index lowest on the right, highest on the left): distances between digit points
+      differ by up to 2.7 cm, and the hand length is 0.1995 m against 0.2073 m. Every pinch may
+      differ.
 
     ``test_the_mirror_of_a_left_model_gives_its_answers`` shows that what remains is the models'
     own: the exact mirror of each left model gives the left model's masks bit for bit.
@@ -315,7 +338,33 @@ def test_real_left_and_right_give_equal_ratios_where_the_models_mirror(pairs, na
             assert np.array_equal(mask.ravel(), dr.mask), f"{name} {pinch} {d}"
             assert dl.ratio == dr.ratio
             compared += 1
-    assert compared >= (len(right.fingers) if name == "inspire" else 0)
+    assert compared > 0 or not mirrored
+
+
+def _signed_volume(hand, name: str, q: np.ndarray) -> np.ndarray:
+    """Signed volume spanned by a digit's first two joints and its tip from its base joint, in
+    the world frame: a mirror image flips its sign, a rigid copy keeps it."""
+    d = hand.digit(name)
+    frames = [hand.model.names[j] for j in d.chain[:3]] + [d.tip]
+    p = frame_positions(hand, d, q, frames)
+    w = [p[f] @ hand.world_from_hand[:3, :3].T for f in frames]
+    return np.einsum("ij,ij->i", np.cross(w[1] - w[0], w[2] - w[0]), w[3] - w[0])
+
+
+def test_leap_left_digits_are_copies_not_mirrors(pairs):
+    """At the same joint values every LEAP left digit has the right one's chirality (a rigid
+    copy of the same part), where a mirror image would have the opposite; the Inspire thumb,
+    by contrast, is mirrored."""
+    for name, digits, sign in (("leap", None, 1.0), ("inspire", ("thumb",), -1.0)):
+        right, left = pairs[name]
+        for d in digits or right.digits:
+            dr = right.digit(d)
+            q = dr.lower + np.random.default_rng(2).random((50, dr.dof)) * (dr.upper - dr.lower)
+            vr, vl = _signed_volume(right, d, q), _signed_volume(left, d, q)
+            assert np.min(np.abs(vr)) > 1e-7, f"{name} {d}: degenerate points"
+            assert np.all(np.sign(vl) == sign * np.sign(vr)), f"{name} {d}"
+            if name == "leap":  # the same part: equal to the URDF's printed precision
+                np.testing.assert_allclose(vl, vr, rtol=1e-3, err_msg=f"{name} {d}")
 
 
 @pytest.mark.parametrize("name", sorted(LEFT_RIGHT))
