@@ -131,7 +131,7 @@ def test_every_missing_frame_goes_through_one_lookup(text, name, key, tmp_path):
 @pytest.mark.parametrize(("text", "key", "match"), [
     ("digits:\n  thumb: {joints: [j6, j7]}\n  index: {joints: [j0, j3], tip: l1}\n",
      "digits.index.joints", "joint 'j3' is not on the chain"),
-    ("hand_frame:\n  rotation: [[1, 0, 0], [0, 2, 0], [0, 0, 1]]\n", "hand_frame.rotation", "rotation matrix"),
+    ("hand_frame:\n  rotation: [[1, 0, 0], [0, 2, 0], [0, 0, 1]]\n", "hand_frame.rotation", "orthonormal matrix"),
     ("hand_frame:\n  rotation: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\n  origin: [0, 0, 1]\n",
      "hand_length", "must be positive"),
 ])

@@ -94,15 +94,17 @@ class Hand:
     name : hand name.
     model : the Pinocchio model (tip frames that the model lacked are added to it).
     digits : digits in the order thumb, index, middle, ring, little (those present).
-    world_from_hand : 4x4 placement of the hand frame in the model's world frame.
+    world_from_hand : 4x4 placement of the hand frame in the model's world frame. Its y_o
+        points toward the thumb, so a left hand's frame is the mirror image (det -1) of a
+        right-handed one: a left hand is evaluated as its mirror right hand (``mirrored``).
     hand_length : hand length HL in model units (1.0 for the paper's normalised hands).
     q0 : configuration used for every joint outside the digits' grids (neutral by default).
     source : the file the model came from, if any; package_dirs : where meshes are looked up.
     spec : the fully resolved spec of this hand (every digit's joints, ranges, tip, distal and
         points; the hand frame as rotation and origin; hand length; handedness; couplings;
         root): writing it out and loading it back gives the same hand.
-    handedness : ``right`` (thumb on +y_o) or ``left`` (thumb on -y_o; the frame stays
-        right-handed, so a left hand is not mirrored).
+    handedness : ``right`` or ``left``: the side of the hand the thumb is on, whatever frame
+        it is evaluated in (a right hand has its thumb on +y_o of a right-handed frame).
     couplings : the cross-branch couplings ``follower -> (driver, multiplier, offset)``, which
         the model leaves free and handpinch applies (``handpinch.couplings``).
     """
@@ -118,6 +120,18 @@ class Hand:
     spec: HandSpec | None = None
     handedness: str = "right"
     couplings: dict[str, tuple[str, float, float]] = field(default_factory=dict)
+
+    @property
+    def mirrored(self) -> bool:
+        """True when the hand frame is reflected (det -1): the hand is evaluated as its mirror
+        image, so a left hand gives the masks and ratios of the right hand it mirrors."""
+        return bool(np.linalg.det(self.world_from_hand[:3, :3]) < 0)
+
+    @property
+    def upright_from_hand(self) -> np.ndarray:
+        """The right-handed (det +1) placement of the hand frame: ``world_from_hand`` with the
+        reflection undone, for drawing the hand as it is (a reflection would draw its mirror)."""
+        return reflect_y(self.world_from_hand) if self.mirrored else self.world_from_hand
 
     @property
     def hand_from_world(self) -> np.ndarray:
@@ -163,3 +177,10 @@ def _unit(unit: str) -> str:
     if unit not in ("hl", "m"):
         raise OptionError("unit", f"must be 'hl' (hand lengths) or 'm' (metres), got {unit!r}")
     return unit
+
+
+def reflect_y(placement: np.ndarray) -> np.ndarray:
+    """A 4x4 placement with its y axis reversed: the frame mirrored across its x-z plane."""
+    out = np.array(placement, dtype=float)
+    out[:3, 1] = -out[:3, 1]
+    return out

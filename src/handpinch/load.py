@@ -17,9 +17,9 @@ import pinocchio as pin
 
 from . import couplings as coupling
 from . import paper
-from .autodetect import Detection, detect
+from .autodetect import Detection, detect, thumb_side
 from .errors import ModelError, NotFoundError, SpecError
-from .hand import Digit, Hand, frame_id, to_frame
+from .hand import Digit, Hand, frame_id, reflect_y, to_frame
 from .loaders import ModelFile, apply_couplings, build_model, lock_outside, open_model
 from .spec import DigitSpec, HandSpec, read_spec, spec_from_names, with_name
 
@@ -113,7 +113,7 @@ def _complete_spec(model: pin.Model, mf: ModelFile, given: HandSpec | None, wher
         if not model.existJointName(joint):
             raise NotFoundError("joint", joint, joint_names, where=f"{where} (ranges)")
     rotation, origin = given.hand_rotation, given.hand_origin
-    handedness = found.handedness if found is not None else "right"
+    handedness = found.handedness if found is not None else given.handedness
     if given.hand_frame is None and rotation is None and found is not None:
         rotation = tuple(tuple(float(v) for v in row) for row in found.rotation)
         if origin is None:
@@ -195,12 +195,12 @@ def build_hand(
     pin.framesForwardKinematics(model, data, q0)
     world_from_hand = _hand_placement(model, data, spec, where)
     digits = {n: _resolve_digit(model, spec, d, where, cross) for n, d in spec.digits.items()}
+    world_from_hand, handedness = _mirror_left(model, data, digits, world_from_hand, spec.mirror)
     hand_length = spec.hand_length
     if hand_length is None:
         hand_length = _estimate_hand_length(model, data, digits, world_from_hand)
     if not np.isfinite(hand_length) or hand_length <= 0:
         raise SpecError(where, "hand_length", f"must be positive, got {hand_length}")
-    handedness = spec.handedness or "right"
     resolved = _resolved_spec(spec, name, digits, world_from_hand, float(hand_length), handedness)
     return Hand(
         name=name,
@@ -239,6 +239,36 @@ def _resolved_spec(
     )
 
 
+def _thumb_side_in(model: pin.Model, data: pin.Data, digits: dict[str, Digit],
+                   world_from_hand: np.ndarray) -> float:
+    """+1 when the thumb lies on +y_o of ``world_from_hand``, -1 on -y_o; +1 without a thumb
+    or a finger (``autodetect.thumb_side`` on the digits' base joints and tips, zero posture)."""
+    thumb = digits.get("thumb")
+    fingers = [d for n, d in digits.items() if n != "thumb"]
+    if thumb is None or not fingers:
+        return 1.0
+    return thumb_side(data.oMi[thumb.chain[0]].translation,
+                      data.oMf[frame_id(model, thumb.tip)].translation,
+                      [data.oMi[d.chain[0]].translation for d in fingers], world_from_hand[:3, 1])
+
+
+def _mirror_left(model: pin.Model, data: pin.Data, digits: dict[str, Digit],
+                 world_from_hand: np.ndarray, mirror: bool | None) -> tuple[np.ndarray, str]:
+    """The hand frame to evaluate in, and the handedness.
+
+    The paper's lateral and tip conditions take the thumb on +y_o (a right hand). A frame with
+    the thumb on -y_o is reflected across its x_o-z_o plane (unless ``mirror`` is False), so a
+    left hand is evaluated as the right hand it mirrors. Handedness is a property of the model:
+    the thumb's side times the frame's orientation (det +1 or -1).
+    """
+    side = _thumb_side_in(model, data, digits, world_from_hand)
+    orientation = 1.0 if np.linalg.det(world_from_hand[:3, :3]) > 0 else -1.0
+    handedness = "right" if side * orientation > 0 else "left"
+    if side < 0 and mirror is not False:
+        world_from_hand = reflect_y(world_from_hand)
+    return world_from_hand, handedness
+
+
 def _hand_placement(model: pin.Model, data: pin.Data, spec: HandSpec, where: str) -> np.ndarray:
     if spec.hand_frame is not None:
         fid = frame_id(model, spec.hand_frame, where=f"{where} (hand_frame)")
@@ -247,7 +277,8 @@ def _hand_placement(model: pin.Model, data: pin.Data, spec: HandSpec, where: str
     if spec.hand_rotation is not None:
         rotation = np.asarray(spec.hand_rotation, dtype=float)
         if rotation.shape != (3, 3) or not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6):
-            raise SpecError(where, "hand_frame.rotation", "must be a 3x3 rotation matrix")
+            raise SpecError(where, "hand_frame.rotation", "must be a 3x3 orthonormal matrix "
+                            "(a rotation, or its mirror for a left hand)")
         placement[:3, :3] = rotation
     if spec.hand_origin is not None:
         placement[:3, 3] = np.asarray(spec.hand_origin, dtype=float)

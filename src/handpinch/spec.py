@@ -19,7 +19,7 @@ from .errors import SpecError
 from .paper import DIGITS
 
 #: Keys a spec file may have at the top level and per digit.
-TOP_KEYS = ("name", "root", "hand_length", "hand_frame", "digits", "ranges", "couplings")
+TOP_KEYS = ("name", "root", "hand_length", "hand_frame", "digits", "ranges", "couplings", "mirror")
 DIGIT_KEYS = ("joints", "tip", "distal", "points", "ranges")
 
 
@@ -73,7 +73,10 @@ class HandSpec:
     couplings : ``joint -> (follows, multiplier, offset)``: ``q_joint = multiplier * q_follows
         + offset``, for couplings the model does not express (MJCF tendons, linkages).
     digits_given : True when the spec lists digits (detection does not add or drop any).
-    handedness : ``right`` or ``left`` as detected (thumb on +y_o or -y_o); None means right.
+    handedness : ``right`` or ``left`` as detected (thumb on +y_o or -y_o of the detected,
+        right-handed frame); None when detection did not run.
+    mirror : False to evaluate a hand in its frame as given even when the thumb is on -y_o;
+        None or True reflect such a frame so a left hand is evaluated as its mirror right hand.
     """
 
     digits: dict[str, DigitSpec]
@@ -87,6 +90,7 @@ class HandSpec:
     couplings: dict[str, tuple[str, float, float]] = field(default_factory=dict)
     digits_given: bool = True
     handedness: str | None = None
+    mirror: bool | None = None
 
 
 def spec_from_names(model: pin.Model) -> HandSpec | None:
@@ -213,6 +217,7 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
         ranges=_ranges(data.get("ranges"), where, "ranges"),
         couplings=couplings,
         digits_given=raw_digits is not None,
+        mirror=_opt_bool(data.get("mirror"), where, "mirror"),
     )
 
 
@@ -229,6 +234,12 @@ def _known(value: dict, keys: tuple[str, ...], where: str, what: str | None) -> 
     if unknown:
         key = f"{what}.{unknown[0]}" if what else str(unknown[0])
         raise SpecError(where, key, f"unknown key '{unknown[0]}'; valid: {', '.join(keys)}")
+
+
+def _opt_bool(value: Any, where: str, what: str) -> bool | None:
+    if value is not None and not isinstance(value, bool):
+        raise SpecError(where, what, f"must be true or false, got {value!r}")
+    return value
 
 
 def _str(value: Any, where: str, what: str) -> str:
@@ -331,6 +342,8 @@ def spec_to_dict(spec: HandSpec) -> dict:
         out["digits"] = {name: _digit_to_dict(d) for name, d in spec.digits.items()}
     if spec.ranges:
         out["ranges"] = {j: [float(lo), float(hi)] for j, (lo, hi) in spec.ranges.items()}
+    if spec.mirror is False:
+        out["mirror"] = False  # the frame above is a left hand's own, thumb on -y_o
     if spec.couplings:
         out["couplings"] = {j: {"follows": f, "multiplier": float(m), "offset": float(o)}
                             for j, (f, m, o) in spec.couplings.items()}
