@@ -132,6 +132,52 @@ _BLOCK = textwrap.dedent("""
 """)
 
 
+#: The layers, bottom to top. A module may import its own layer and the layers below, never one
+#: above: data flows from the model file to the report, and nothing downstream reaches back up.
+#: (``docs/architecture.md`` draws the same table.)
+LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("base", ("handpinch.errors", "handpinch.paper", "handpinch._optional", "handpinch._version",
+              "handpinch.colours", "handpinch.detect.geometry")),
+    ("model", ("handpinch.spec", "handpinch.hand", "handpinch.grid", "handpinch.couplings")),
+    ("detectors", ("handpinch.detect",)),
+    ("loading", ("handpinch.loaders", "handpinch.autodetect", "handpinch.build", "handpinch.load")),
+    ("kinematics", ("handpinch._composition", "handpinch.kinematics")),
+    ("evaluation", ("handpinch.settings", "handpinch.results", "handpinch.results_io",
+                    "handpinch.evaluate")),
+    ("edges", ("handpinch.report", "handpinch.viz")),
+    ("command line", ("handpinch.cli",)),
+    ("package root", ("handpinch",)),
+)
+
+
+def _layer(module: str) -> int:
+    """Index in LAYERS of the longest prefix naming ``module``."""
+    best, length = -1, -1
+    for k, (_, prefixes) in enumerate(LAYERS):
+        for prefix in prefixes:
+            if (module == prefix or module.startswith(prefix + ".")) and len(prefix) > length:
+                best, length = k, len(prefix)
+    return best
+
+
+def test_every_module_has_a_layer():
+    assert [m for m in _graph() if _layer(m) < 0] == []
+
+
+def test_no_module_imports_a_layer_above_its_own():
+    up = [f"{m} ({LAYERS[_layer(m)][0]}) imports {t} ({LAYERS[_layer(t)][0]})"
+          for m, targets in sorted(_graph().items()) for t in sorted(targets) if _layer(t) > _layer(m)]
+    assert up == []
+
+
+def test_the_detectors_work_on_arrays_alone():
+    """detect/ sees no Hand, model, grid or file: it takes and returns numpy arrays."""
+    allowed = {"handpinch.errors", "handpinch.paper"}
+    reach = {t for m, targets in _graph().items() if m.startswith("handpinch.detect") for t in targets
+             if not t.startswith("handpinch.detect")}
+    assert reach <= allowed, reach - allowed
+
+
 def _run_without_optional(code: str, cwd: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(PACKAGE.parent),
                                                                       os.environ.get("PYTHONPATH")]))}

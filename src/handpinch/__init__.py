@@ -30,10 +30,10 @@ from .kinematics import DigitSamples, sample_digit
 from .load import load_hand
 from .results import PINCHES, DigitResult, Evaluation, PinchResult
 from .results_io import load_results, save_results
+from ._version import __version__
 from .settings import Settings
 from .spec import DigitSpec, HandSpec
 
-__version__ = "0.1.0"
 
 __all__ = [
     "PINCHES",

@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from .. import __version__
+from .._version import __version__
 from ..results import _plain
 from .reproduce import Reproduction, summary_lines
 
