@@ -48,9 +48,11 @@ def _rewrite(src, dst, *, meta=None, drop=(), **replace):
     return dst
 
 
-def assert_same(a: Evaluation, b: Evaluation, *, seconds: bool = True) -> None:
-    """Everything an Evaluation holds, compared field by field (arrays exactly)."""
-    assert a.hand == b.hand and a.hand_info == b.hand_info and a.settings == b.settings
+def assert_same(a: Evaluation, b: Evaluation, *, seconds: bool = True, added: tuple[str, ...] = ()) -> None:
+    """Everything an Evaluation holds, compared field by field (arrays exactly); ``added`` names
+    hand_info keys that ``b`` records and ``a``, written by an older version, does not."""
+    assert a.hand == b.hand and a.settings == b.settings
+    assert a.hand_info == {k: v for k, v in b.hand_info.items() if k not in added}
     assert list(a.pinches) == list(b.pinches)
     for name, p in a.pinches.items():
         q = b.pinches[name]
@@ -115,7 +117,9 @@ def test_format1_files_load_and_match_a_fresh_evaluation(paper_hands, stem):
     old = load_results(DATA / f"{stem}.npz")
     assert _meta(DATA / f"{stem}.npz")["format"] == "handpinch-evaluation-1"
     fresh = evaluate(paper_hands[case], pinches=pinches or ("alignment", "no_thumb", "lateral", "tip"), **options)
-    assert_same(old, fresh, seconds=False)
+    # Format-1 files predate the handedness record (every hand was evaluated unmirrored).
+    assert_same(old, fresh, seconds=False, added=("handedness", "mirrored"))
+    assert fresh.hand_info["mirrored"] is False
     # The JSON written alongside, by the same version, gives the same counts and ratios.
     written = json.loads((DATA / f"{stem}.json").read_text())
     now = old.to_dict()
