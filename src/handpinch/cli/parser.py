@@ -14,7 +14,8 @@ def _add_hand_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--spec", metavar="FILE", help="hand spec (YAML) overriding digit detection")
     p.add_argument("--root", metavar="LINK", help="cut the hand out of a larger robot at this link")
     p.add_argument("--package-dir", metavar="DIR", action="append", default=[],
-                   help="folder where package:// mesh paths resolve (repeatable)")
+                   help="folder holding ROS packages, for $(find PKG) and package://PKG/ meshes; searched "
+                        "with its subfolders, before ROS_PACKAGE_PATH and AMENT_PREFIX_PATH (repeatable)")
     p.add_argument("--xacro-arg", metavar="NAME:=VALUE", action="append", default=[],
                    help="argument for a .xacro model (repeatable)")
 
