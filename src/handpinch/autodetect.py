@@ -35,7 +35,7 @@ import pinocchio as pin
 
 from .errors import ModelError
 from .hand import frame_id
-from .loaders.geometry import distal_points
+from .loaders.geometry import LinkGeometry, distal_points, link_geometry
 from .loaders.modelfile import ModelFile
 
 FINGERS = ("index", "middle", "ring", "little")
@@ -118,9 +118,13 @@ def _hint(model: pin.Model, chain: Sequence[int]) -> str | None:
 
 
 def _tip(
-    model: pin.Model, data: pin.Data, mf: ModelFile | None, chain: list[int]
+    model: pin.Model, data: pin.Data, geometry: LinkGeometry | None, chain: list[int]
 ) -> tuple[np.ndarray, str, tuple[float, float, float] | None]:
     """Tip point (world), and the frame it is (offset None), or the parent frame and offset to add.
+
+    Without a tip frame, the tip is the distal geometry's farthest point along the last
+    phalanx (``geometry``: the model file's links, meshes included), else the last joint
+    offset repeated.
 
     Frame names are those that ``frame_id`` resolves to the frame meant, so the tip and the
     offset's parent are found again by name when the spec is written out and read back.
@@ -138,7 +142,7 @@ def _tip(
         best = max(named, key=lambda i: float((data.oMf[i].translation - o_last.translation) @ direction))
         return data.oMf[best].translation.copy(), model.frames[best].name, None
     local_dir = o_last.rotation.T @ direction
-    points = distal_points(model, mf, last)
+    points = distal_points(model, geometry, last)
     reach = length
     if points is not None and len(points):
         reach = float(np.max(points @ local_dir))
@@ -169,8 +173,9 @@ def detect(model: pin.Model, mf: ModelFile | None = None, where: str = "hand") -
     q0 = pin.neutral(model)
     pin.framesForwardKinematics(model, data, q0)
     chains = []
+    geometry = link_geometry(mf)  # each link's geometry read once for all digits
     for ids in find_chains(model, where):
-        tip, frame, offset = _tip(model, data, mf, ids)
+        tip, frame, offset = _tip(model, data, geometry, ids)
         tip_offset = None if offset is None else (frame, offset)
         chains.append(Chain(tuple(ids), tuple(model.names[j] for j in ids if _independent(model, j)),
                             data.oMi[ids[0]].translation.copy(), tip,

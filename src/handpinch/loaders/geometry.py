@@ -1,39 +1,95 @@
 """Link geometry read from the model file: points that bound each link, for tip estimates.
 
-Collision geometry is used when a link has any, else visual geometry. URDF boxes, cylinders,
-spheres and meshes (read with trimesh) count; MJCF primitives count but MJCF meshes do not
-(MuJoCo re-centres them at compile time). Only the extremes matter, so shapes are reduced to
-the corners of their bounding boxes.
+URDF: a link's collision geometry, else its visual geometry, as yourdfpy reads it (boxes,
+cylinders, spheres; meshes with their scale), each element at its origin. Mesh files are read
+with trimesh, only through :func:`resolve_mesh` (the model folder and the package folders).
+
+MJCF: with MuJoCo installed, the compiled model gives primitive geoms with every default class,
+orientation form and ``<frame>`` resolved, and mesh geoms at the placement the file gives them
+(``loaders.mujoco.compiled_mesh_geoms``); the mesh files themselves are read with trimesh and
+the mesh asset's ``scale``, ``refpos`` and ``refquat`` applied as MuJoCo applies them. Without
+MuJoCo, primitives placed by ``pos`` and ``quat`` are read from the XML and meshes are skipped.
+
+Only the extremes matter, so primitives are reduced to the corners of their bounding boxes and
+large meshes to a strided sample of their vertices. A missing or unreadable mesh is skipped
+with a one-line warning: it only refines a tip estimate.
 """
 
 from __future__ import annotations
 
+import io
 import warnings
 import xml.etree.ElementTree as ET
 
 import numpy as np
 import pinocchio as pin
 
+from ..errors import ModelError
 from .meshes import resolve_mesh
 from .modelfile import ModelFile
-from .xmlsafe import number, numbers
+from .xmlsafe import numbers
 
-# Meshes with more vertices are strided down to about this many.
+# Meshes with more vertices are strided down to about this many: the point farthest along a
+# direction moves by much less than a millimetre on a dense fingertip surface.
 _MAX_VERTICES = 20000
+# Mesh files larger than this are not read (hand meshes are a few MB).
+_MAX_MESH_BYTES = 256 * 2**20
+_URDF_SHAPES = ("box", "cylinder", "sphere", "mesh")
 
 
-def distal_points(model: pin.Model, mf: ModelFile | None, joint_id: int) -> np.ndarray | None:
+class LinkGeometry:
+    """Bounding points of each link (URDF) or body (MJCF) of one model file, read once each.
+
+    MJCF files are compiled by MuJoCo once, on the first request.
+    """
+
+    def __init__(self, mf: ModelFile):
+        self.mf = mf
+        self._points: dict[str, np.ndarray | None] = {}
+        self._compiled: tuple | None = None
+
+    def points(self, link: str) -> np.ndarray | None:
+        """Points of a link's geometry in the link frame; None when it has none usable."""
+        if link not in self._points:
+            if self.mf.kind == "urdf":
+                self._points[link] = urdf_link_points(self.mf, link)
+            else:
+                self._points[link] = self._mjcf_points(link)
+        return self._points[link]
+
+    def _mjcf_points(self, body: str) -> np.ndarray | None:
+        from . import mujoco as compiled
+
+        if not compiled.available():
+            return mjcf_body_points(self.mf, body)
+        if self._compiled is None:
+            m = compiled.compile_model(self.mf)
+            self._compiled = (compiled.compiled_geometry(m), compiled.compiled_mesh_geoms(m))
+        geometry, mesh_geoms = self._compiled
+        pts = [p for p in [compiled.body_points(geometry, body)] if p is not None]
+        pts += [p for g in mesh_geoms if g.body == body and (p := _mjcf_mesh_points(self.mf, g)) is not None]
+        return np.concatenate(pts) if pts else None
+
+
+def link_geometry(mf: ModelFile | None) -> LinkGeometry | None:
+    """The link geometry of a model file (None for None)."""
+    return None if mf is None else LinkGeometry(mf)
+
+
+def distal_points(model: pin.Model, source: ModelFile | LinkGeometry | None, joint_id: int) -> np.ndarray | None:
     """Points of the geometry of the links moved by a joint, in that joint's frame.
 
-    None when nothing is known (no model file, or links without usable geometry).
+    ``source`` is the model file, or its :class:`LinkGeometry` to read each link once across
+    calls. None when nothing is known (no model file, or links without usable geometry).
     """
-    if mf is None:
+    geometry = source if isinstance(source, LinkGeometry) or source is None else LinkGeometry(source)
+    if geometry is None:
         return None
     out = []
     for frame in model.frames:
         if frame.parentJoint != joint_id or frame.type != pin.BODY:
             continue
-        local = urdf_link_points(mf, frame.name) if mf.kind == "urdf" else mjcf_body_points(mf, frame.name)
+        local = geometry.points(frame.name)
         if local is not None and len(local):
             out.append(local @ frame.placement.rotation.T + frame.placement.translation)
     return np.concatenate(out) if out else None
@@ -48,59 +104,103 @@ def _vector(mf: ModelFile, text: str | None, n: int, what: str, default: float =
     return np.array(numbers(text, n, str(mf.path), what, default), dtype=float)
 
 
-def _urdf_shape(mf: ModelFile, shape: ET.Element, link: str) -> np.ndarray | None:
-    where, what = str(mf.path), f"link '{link}' <{shape.tag}>"
-    if shape.tag == "box":
-        return _box(_vector(mf, shape.get("size"), 3, what) / 2)
-    if shape.tag == "cylinder":
-        r = number(shape.get("radius"), 0.0, where, what)
-        h = number(shape.get("length"), 0.0, where, what)
-        return _box(np.array([r, r, h / 2]))
-    if shape.tag == "sphere":
-        return _box(np.full(3, number(shape.get("radius"), 0.0, where, what)))
-    if shape.tag == "mesh":
-        local = mesh_vertices(mf, shape.get("filename", ""))
-        if local is not None and shape.get("scale"):
-            local = local * _vector(mf, shape.get("scale"), 3, what, 1.0)
-        return local
-    return None
+# --------------------------------------------------------------------------- URDF
 
 
 def urdf_link_points(mf: ModelFile, link_name: str) -> np.ndarray | None:
-    """Bounding points of a URDF link's collision (else visual) geometry, in the link frame."""
+    """Bounding points of a URDF link's collision (else visual) geometry, in the link frame.
+
+    Raises
+    ------
+    ModelError
+        A geometry or origin number is malformed; the message names the link and the element.
+    """
     link = next((lk for lk in mf.root.iter("link") if lk.get("name") == link_name), None)
     if link is None:
         return None
     for tag in ("collision", "visual"):
-        pts = []
-        for el in link.findall(tag):
-            geom = el.find("geometry")
-            if geom is None or not len(geom):
-                continue
-            local = _urdf_shape(mf, geom[0], link_name)
-            if local is None:
-                continue
-            origin = el.find("origin")
-            what = f"link '{link_name}' <{tag}> origin"
-            xyz = _vector(mf, origin.get("xyz") if origin is not None else None, 3, what)
-            rpy = _vector(mf, origin.get("rpy") if origin is not None else None, 3, what)
-            pts.append(local @ pin.rpy.rpyToMatrix(*rpy).T + xyz)
+        pts = [p for el in link.findall(tag) if (p := _urdf_element_points(mf, el, link_name, tag)) is not None]
         if pts:
             return np.concatenate(pts)
     return None
 
 
-def mesh_vertices(mf: ModelFile, filename: str) -> np.ndarray | None:
-    """Vertices of a mesh file (strided when large); None, with a warning, when unreadable."""
-    path = resolve_mesh(mf, filename, mf.folder)
+def _urdf_element_points(mf: ModelFile, element: ET.Element, link: str, tag: str) -> np.ndarray | None:
+    """Points of one ``<collision>`` or ``<visual>`` in the link frame (None: no usable shape)."""
+    from yourdfpy import URDF
+
+    geometry = element.find("geometry")
+    if geometry is None or not len(geometry) or geometry[0].tag not in _URDF_SHAPES:
+        return None
+    shape = geometry[0]
+    try:
+        parsed = URDF._parse_geometry(geometry)
+        origin = URDF._parse_origin(element.find("origin"))
+    except KeyError as exc:
+        raise ModelError(str(mf.path), f"link '{link}' <{shape.tag}> has no '{exc.args[0]}'") from None
+    except (ValueError, TypeError) as exc:
+        _check_numbers(mf, element, shape, link, tag)  # names the attribute when it is a number
+        raise ModelError(str(mf.path), f"link '{link}' <{tag}>: {exc}") from None
+    local = _urdf_shape(mf, parsed)
+    if local is None:
+        return None
+    if origin is None:
+        return local
+    return local @ origin[:3, :3].T + origin[:3, 3]
+
+
+def _urdf_shape(mf: ModelFile, parsed) -> np.ndarray | None:
+    """Bounding points of a shape yourdfpy parsed, in the shape's frame."""
+    if parsed.box is not None:
+        return _box(np.asarray(parsed.box.size, dtype=float).reshape(3) / 2)
+    if parsed.cylinder is not None:
+        r, h = float(parsed.cylinder.radius), float(parsed.cylinder.length)
+        return _box(np.array([r, r, h / 2]))
+    if parsed.sphere is not None:
+        return _box(np.full(3, float(parsed.sphere.radius)))
+    local = mesh_vertices(mf, parsed.mesh.filename or "")
+    if local is not None and parsed.mesh.scale is not None:
+        local = local * np.broadcast_to(np.asarray(parsed.mesh.scale, dtype=float), (3,))
+    return local
+
+
+def _check_numbers(mf: ModelFile, element: ET.Element, shape: ET.Element, link: str, tag: str) -> None:
+    """Raise ModelError naming the attribute of a shape or origin that is not a number."""
+    for attr in ("size", "radius", "length", "scale"):
+        _vector(mf, shape.get(attr), 3, f"link '{link}' <{shape.tag}>")
+    origin = element.find("origin")
+    if origin is not None:
+        for attr in ("xyz", "rpy"):
+            _vector(mf, origin.get(attr), 3, f"link '{link}' <{tag}> origin")
+
+
+# --------------------------------------------------------------------------- meshes
+
+
+def mesh_vertices(mf: ModelFile, filename: str, base=None) -> np.ndarray | None:
+    """Vertices of a mesh file (strided when large); None, with a warning, when unreadable.
+
+    ``filename`` resolves through :func:`resolve_mesh` against ``base`` (default the model
+    folder). The file is handed to trimesh as bytes, so no other file (an ``.obj``'s material
+    library) is read.
+
+    Raises
+    ------
+    ModelError
+        The reference leaves the model folder and the package folders.
+    """
+    path = resolve_mesh(mf, filename, mf.folder if base is None else base)
     if path is None:
         warnings.warn(f"{mf.path}: mesh '{filename}' not found; tip estimated without it", stacklevel=3)
         return None
     try:
+        if path.stat().st_size > _MAX_MESH_BYTES:
+            raise ValueError(f"larger than {_MAX_MESH_BYTES // 2**20} MB")
         import trimesh
 
-        mesh = trimesh.load(str(path), force="mesh", process=False)
-        if not isinstance(mesh, trimesh.Trimesh):  # force="mesh" gives one unless unreadable
+        mesh = trimesh.load(io.BytesIO(path.read_bytes()), file_type=path.suffix.lstrip(".").lower(),
+                            force="mesh", process=False)
+        if not isinstance(mesh, trimesh.Trimesh) or not len(mesh.vertices):
             raise ValueError("not a triangle mesh")
         vertices = np.asarray(mesh.vertices, dtype=np.float64)
     except Exception as exc:  # trimesh raises many kinds for unreadable meshes
@@ -111,13 +211,16 @@ def mesh_vertices(mf: ModelFile, filename: str) -> np.ndarray | None:
     return vertices
 
 
-def _mjcf_defaults(mf: ModelFile) -> dict[str, dict[str, str]]:
-    """Geom attributes per default class, inherited down the ``<default>`` tree."""
+# --------------------------------------------------------------------------- MJCF
+
+
+def _mjcf_defaults(mf: ModelFile, tag: str = "geom") -> dict[str, dict[str, str]]:
+    """Attributes of ``tag`` elements per default class, inherited down the ``<default>`` tree."""
     out: dict[str, dict[str, str]] = {}
 
     def walk(node: ET.Element, inherited: dict[str, str]) -> None:
-        geom = node.find("geom")
-        attrs = {**inherited, **(geom.attrib if geom is not None else {})}
+        element = node.find(tag)
+        attrs = {**inherited, **(element.attrib if element is not None else {})}
         out[node.get("class", "main")] = attrs
         for child in node.findall("default"):
             walk(child, attrs)
@@ -125,6 +228,49 @@ def _mjcf_defaults(mf: ModelFile) -> dict[str, dict[str, str]]:
     for top in mf.root.findall("default"):
         walk(top, {})
     return out
+
+
+def _mjcf_mesh_points(mf: ModelFile, geom) -> np.ndarray | None:
+    """Points of one compiled mesh geom (``loaders.mujoco.MeshGeom``) in its body frame.
+
+    A mesh read from a file is read here with trimesh (MuJoCo saw only a stand-in) and given
+    the asset's ``scale``, ``refpos`` and ``refquat``; an inline mesh's compiled vertices are
+    its own.
+    """
+    from .mujoco import mesh_asset_name
+
+    asset = next((el for a in mf.root.iter("asset") for el in a.findall("mesh")
+                  if mesh_asset_name(el) == geom.mesh), None)
+    if asset is None or not asset.get("file"):
+        local = geom.vertices
+    else:
+        attrs = {**_mjcf_defaults(mf, "mesh").get(asset.get("class", "main"), {}), **asset.attrib}
+        local = mesh_vertices(mf, _mesh_file(mf, attrs["file"]), mf.folder / _mesh_dir(mf))
+        if local is None:
+            return None
+        what = f"mesh '{geom.mesh}'"
+        refquat = _vector(mf, attrs.get("refquat", "1 0 0 0"), 4, f"{what} refquat")
+        turn = pin.Quaternion(*refquat).normalized().matrix()
+        # MuJoCo: v' = scale * (conj(refquat) * (v - refpos)), elementwise scale last.
+        local = ((local - _vector(mf, attrs.get("refpos"), 3, f"{what} refpos")) @ turn) \
+            * _vector(mf, attrs.get("scale"), 3, f"{what} scale", 1.0)
+    rot = pin.Quaternion(*(float(v) for v in geom.quat)).normalized().matrix()
+    return local @ rot.T + geom.pos
+
+
+def _mesh_dir(mf: ModelFile) -> str:
+    """The folder MuJoCo reads mesh files from, relative to the model folder."""
+    compiler = mf.root.find("compiler")
+    if compiler is None:
+        return ""
+    return compiler.get("meshdir", compiler.get("assetdir", ""))
+
+
+def _mesh_file(mf: ModelFile, file: str) -> str:
+    compiler = mf.root.find("compiler")
+    if compiler is not None and compiler.get("strippath", "false").strip().lower() == "true":
+        return file.replace("\\", "/").rsplit("/", 1)[-1]
+    return file
 
 
 def _mjcf_geom(mf: ModelFile, attrs: dict[str, str], body: str) -> np.ndarray | None:
@@ -148,7 +294,10 @@ def _mjcf_geom(mf: ModelFile, attrs: dict[str, str], body: str) -> np.ndarray | 
 
 
 def mjcf_body_points(mf: ModelFile, body_name: str) -> np.ndarray | None:
-    """Bounding points of an MJCF body's primitive geoms, in the body frame."""
+    """Bounding points of an MJCF body's primitive geoms read from the XML, in the body frame.
+
+    The reading used without MuJoCo: geoms placed by ``pos`` and ``quat`` only.
+    """
     parents = {c: p for p in mf.root.iter() for c in p}
     body = next((b for b in mf.root.iter("body") if b.get("name") == body_name), None)
     if body is None:

@@ -15,7 +15,9 @@ valid whatever default class gave a geom its mesh, so no default resolution is r
 Handing MuJoCo the real mesh bytes was the other choice; it was rejected because it would make
 kinematics fail on a missing or corrupt mesh, feed untrusted binary files to a C parser, and
 spend seconds on convex hulls nobody uses. The price: compiled positions and sizes of mesh
-geoms are those of the stand-in, so :func:`compiled_geometry` leaves mesh geoms out.
+geoms are those of the stand-in, so :func:`compiled_geometry` leaves mesh geoms out and
+:func:`compiled_mesh_geoms` undoes the stand-in's re-centring to give the placement the file
+gives each mesh geom.
 
 Joint values. MuJoCo places bodies at the reference configuration ``qpos0`` (the joints'
 ``ref``) and moves a joint by ``qpos - qpos0``. The Pinocchio model built here takes MuJoCo's
@@ -75,7 +77,7 @@ def fileless_copy(mf) -> ET.Element:
             if "file" not in child.attrib:
                 continue
             if child.tag == "mesh":
-                name = child.get("name") or child.get("file").replace("\\", "/").rsplit("/", 1)[-1].rsplit(".", 1)[0]
+                name = mesh_asset_name(child)
                 keep = {k: v for k, v in child.attrib.items() if k in ("class",)}
                 child.attrib.clear()
                 child.attrib.update({**keep, "name": name, "vertex": _STAND_IN})
@@ -94,6 +96,12 @@ def fileless_copy(mf) -> ET.Element:
                 raise ModelError(mf.path, f"<{child.tag} file='{child.get('file')}'> is not supported "
                                  "(only meshes, textures, height fields and skins may name files)")
     return root
+
+
+def mesh_asset_name(mesh: ET.Element) -> str:
+    """The name MuJoCo gives a ``<mesh>`` asset: its ``name``, else its file name without
+    folder and extension."""
+    return mesh.get("name") or (mesh.get("file") or "").replace("\\", "/").rsplit("/", 1)[-1].rsplit(".", 1)[0]
 
 
 def compile_model(mf):
@@ -364,3 +372,53 @@ def body_points(geometry: Geometry, body: str) -> np.ndarray | None:
         rot = pin.Quaternion(*(float(v) for v in geometry.quat[k])).normalized().matrix()
         pts.append((signs * half) @ rot.T + geometry.pos[k])
     return np.concatenate(pts) if pts else None
+
+
+@dataclass(frozen=True)
+class MeshGeom:
+    """A compiled mesh geom, placed as the file places it (MuJoCo's re-centring undone).
+
+    Attributes
+    ----------
+    body : its body's name; mesh : the mesh asset's name (:func:`mesh_asset_name`).
+    pos, quat : (3,), (4,) placement (w, x, y, z) in the body frame of the mesh asset's own
+        coordinates (after its ``scale``, ``refpos``, ``refquat``), every orientation form,
+        class and ``<frame>`` resolved.
+    vertices : (n, 3) the compiled mesh's vertices in those coordinates (the real vertices of
+        an inline ``vertex=`` mesh; a stand-in's for a mesh read from a file).
+    """
+
+    body: str
+    mesh: str
+    pos: np.ndarray
+    quat: np.ndarray
+    vertices: np.ndarray
+
+
+def _rotation(quat_wxyz) -> np.ndarray:
+    return pin.Quaternion(*(float(v) for v in quat_wxyz)).normalized().matrix()
+
+
+def compiled_mesh_geoms(m) -> list[MeshGeom]:
+    """The mesh geoms of a compiled model with the placement the file gives them.
+
+    MuJoCo moves a mesh's vertices into the mesh's inertial frame (``mesh_pos``, ``mesh_quat``)
+    and folds that motion into the geom: ``geom_pos = pos + R(quat) mesh_pos``, ``geom_quat =
+    quat * mesh_quat``. Undoing the recorded motion gives ``pos`` and ``quat`` back exactly,
+    whatever mesh (the stand-in here) was centred, so a mesh read from its file by other means
+    is placed where MuJoCo would place it.
+    """
+    out = []
+    for g in range(m.ngeom):
+        if int(m.geom_type[g]) != int(mujoco.mjtGeom.mjGEOM_MESH) or int(m.geom_bodyid[g]) <= 0:
+            continue
+        k = int(m.geom_dataid[g])
+        centring = pin.SE3(_rotation(m.mesh_quat[k]), m.mesh_pos[k].astype(float))
+        placement = _se3(m.geom_pos[g], m.geom_quat[g]) * centring.inverse()
+        start, count = int(m.mesh_vertadr[k]), int(m.mesh_vertnum[k])
+        vertices = m.mesh_vert[start:start + count].astype(float) @ centring.rotation.T + centring.translation
+        quat = pin.Quaternion(placement.rotation).coeffs()  # x, y, z, w
+        out.append(MeshGeom(_name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])),
+                            _name(m, mujoco.mjtObj.mjOBJ_MESH, k), placement.translation.copy(),
+                            np.array([quat[3], quat[0], quat[1], quat[2]]), vertices))
+    return out
