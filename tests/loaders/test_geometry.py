@@ -284,3 +284,17 @@ def test_without_mujoco_mjcf_falls_back_to_the_xml_primitives(monkeypatch):
     geometry = LinkGeometry(open_model(MESH_TIP))
     assert geometry.points("a_dist") is None  # mesh only: unread without MuJoCo
     np.testing.assert_allclose(geometry.points("a_prox").max(axis=0), [0.005, 0.005, 0.035])
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ('size="0.01 0.01 0.03"', 'size="0.01 0.01"', "link 'l1' <box>: size needs 3 numbers"),
+    ('<origin xyz="0 0 0.015"/>', '<origin xyz="0 0 0.015" rpy="1 x 2"/>', "link 'l1' <collision> origin: 'x'"),
+    ('<box size="0.01 0.01 0.03"/>', "<box/>", "link 'l1' <box> has no 'size'"),
+    ('<origin xyz="0 0 0.015"/>', '<origin xyz="0 0"/>', "link 'l1' <collision>: cannot read"),
+])
+def test_malformed_shapes_name_the_link(tmp_path, old, new, message):
+    path = tmp_path / "m.urdf"
+    path.write_text((MODELS / "mini_hand.urdf").read_text().replace(old, new, 1))
+    with pytest.raises(ModelError, match=message) as info:
+        urdf_link_points(open_model(path), "l1")
+    assert info.value.path == str(path) and "\n" not in str(info.value)

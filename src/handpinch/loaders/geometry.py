@@ -140,8 +140,8 @@ def _urdf_element_points(mf: ModelFile, element: ET.Element, link: str, tag: str
         raise ModelError(str(mf.path), f"link '{link}' <{shape.tag}> has no '{exc.args[0]}'") from None
     except (ValueError, TypeError) as exc:
         _check_numbers(mf, element, shape, link, tag)  # names the attribute when it is a number
-        raise ModelError(str(mf.path), f"link '{link}' <{tag}>: {exc}") from None
-    local = _urdf_shape(mf, parsed)
+        raise ModelError(str(mf.path), f"link '{link}' <{tag}>: cannot read its geometry or origin ({exc})") from None
+    local = _urdf_shape(mf, parsed, link)
     if local is None:
         return None
     if origin is None:
@@ -149,10 +149,13 @@ def _urdf_element_points(mf: ModelFile, element: ET.Element, link: str, tag: str
     return local @ origin[:3, :3].T + origin[:3, 3]
 
 
-def _urdf_shape(mf: ModelFile, parsed) -> np.ndarray | None:
+def _urdf_shape(mf: ModelFile, parsed, link: str) -> np.ndarray | None:
     """Bounding points of a shape yourdfpy parsed, in the shape's frame."""
     if parsed.box is not None:
-        return _box(np.asarray(parsed.box.size, dtype=float).reshape(3) / 2)
+        size = np.asarray(parsed.box.size, dtype=float).ravel()
+        if size.size != 3:
+            raise ModelError(str(mf.path), f"link '{link}' <box>: size needs 3 numbers, not {size.size}")
+        return _box(size / 2)
     if parsed.cylinder is not None:
         r, h = float(parsed.cylinder.radius), float(parsed.cylinder.length)
         return _box(np.array([r, r, h / 2]))
@@ -160,7 +163,10 @@ def _urdf_shape(mf: ModelFile, parsed) -> np.ndarray | None:
         return _box(np.full(3, float(parsed.sphere.radius)))
     local = mesh_vertices(mf, parsed.mesh.filename or "")
     if local is not None and parsed.mesh.scale is not None:
-        local = local * np.broadcast_to(np.asarray(parsed.mesh.scale, dtype=float), (3,))
+        scale = np.asarray(parsed.mesh.scale, dtype=float).ravel()
+        if scale.size not in (1, 3):
+            raise ModelError(str(mf.path), f"link '{link}' <mesh>: scale needs 3 numbers, not {scale.size}")
+        local = local * scale
     return local
 
 
