@@ -20,6 +20,7 @@ from __future__ import annotations
 import io
 import warnings
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -183,7 +184,7 @@ def _check_numbers(mf: ModelFile, element: ET.Element, shape: ET.Element, link: 
 # --------------------------------------------------------------------------- meshes
 
 
-def mesh_vertices(mf: ModelFile, filename: str, base=None) -> np.ndarray | None:
+def mesh_vertices(mf: ModelFile, filename: str, base: Path | None = None) -> np.ndarray | None:
     """Vertices of a mesh file (strided when large); None, with a warning, when unreadable.
 
     ``filename`` resolves through :func:`resolve_mesh` against ``base`` (default the model
