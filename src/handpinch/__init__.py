@@ -13,6 +13,7 @@ Lower layers are public too: ``JointGrid`` and ``sample_digit`` give the phalanx
 digit over its joint grid, and ``handpinch.detect`` holds the detectors.
 """
 
+from ._version import __version__
 from .errors import (
     FrameNotFound,
     HandpinchError,
@@ -30,13 +31,12 @@ from .kinematics import DigitSamples, sample_digit
 from .load import load_hand
 from .results import PINCHES, DigitResult, Evaluation, PinchResult
 from .results_io import load_results, save_results
-from ._version import __version__
 from .settings import Settings
 from .spec import DigitSpec, HandSpec
 
-
 __all__ = [
     "PINCHES",
+    "__version__",
     "Digit",
     "DigitResult",
     "DigitSamples",

@@ -3,6 +3,8 @@ yourdfpy, MJCF placed by MuJoCo; bad numbers name the link; meshes stay in the a
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -286,14 +288,17 @@ def test_without_mujoco_mjcf_falls_back_to_the_xml_primitives(monkeypatch):
 
 
 @pytest.mark.parametrize(("old", "new", "message"), [
-    ('size="0.01 0.01 0.03"', 'size="0.01 0.01"', "link 'l1' <box>: size needs 3 numbers"),
-    ('<origin xyz="0 0 0.015"/>', '<origin xyz="0 0 0.015" rpy="1 x 2"/>', "link 'l1' <collision> origin: 'x'"),
+    # Numbers are checked when the file is opened (loaders/validate.py) ...
+    ('size="0.01 0.01 0.03"', 'size="0.01 0.01"', "<box> of <link name='l1'> size='0.01 0.01' has 2 numbers, expected 3"),
+    ('<origin xyz="0 0 0.015"/>', '<origin xyz="0 0 0.015" rpy="1 x 2"/>',
+     "<origin> of <link name='l1'> rpy='1 x 2': 'x' is not a number"),
+    ('<origin xyz="0 0 0.015"/>', '<origin xyz="0 0"/>', "<origin> of <link name='l1'> xyz='0 0' has 2 numbers, expected 3"),
+    # ... and a shape without its size when its geometry is read.
     ('<box size="0.01 0.01 0.03"/>', "<box/>", "link 'l1' <box> has no 'size'"),
-    ('<origin xyz="0 0 0.015"/>', '<origin xyz="0 0"/>', "link 'l1' <collision>: cannot read"),
 ])
 def test_malformed_shapes_name_the_link(tmp_path, old, new, message):
     path = tmp_path / "m.urdf"
     path.write_text((MODELS / "mini_hand.urdf").read_text().replace(old, new, 1))
-    with pytest.raises(ModelError, match=message) as info:
+    with pytest.raises(ModelError, match=re.escape(message)) as info:
         urdf_link_points(open_model(path), "l1")
     assert info.value.path == str(path) and "\n" not in str(info.value)
