@@ -38,6 +38,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
+from .capture import capture_stderr, first_message
 
 try:  # MuJoCo is optional: without it the Pinocchio reader is used where it is known to be right
     import mujoco
@@ -112,10 +113,16 @@ def compile_model(mf):
         raise ModelError(mf.path, _INSTALL)
     text = ET.tostring(fileless_copy(mf), encoding="unicode")
     try:
-        return mujoco.MjModel.from_xml_string(text, {})
+        # MuJoCo prints its warnings (``XML contains a 'NaN'``) on the terminal itself.
+        with capture_stderr(stdout=True) as err:
+            compiled = mujoco.MjModel.from_xml_string(text, {})
     except Exception as exc:  # MuJoCo raises ValueError with its compiler's message
         lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
         raise ModelError(mf.path, f"MuJoCo cannot compile it: {lines[0] if lines else type(exc).__name__}") from None
+    if first_message(err.text):
+        warnings.warn(f"{mf.path}: MuJoCo reported (the model compiled anyway): {first_message(err.text)}",
+                      stacklevel=2)
+    return compiled
 
 
 def _name(m, kind, index: int) -> str:
