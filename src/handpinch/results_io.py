@@ -73,7 +73,8 @@ def save_results(evaluation: Evaluation, path: str | os.PathLike) -> Path:
     arrays["meta"] = np.array(json.dumps(_plain(meta)))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, **arrays)
+    # Naming the keyword keeps an array key from ever standing for it, and refuses object arrays.
+    np.savez_compressed(path, allow_pickle=False, **arrays)
     return path
 
 

@@ -78,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     if spec_out is not None:
         from ..spec import write_spec
 
+        assert hand.spec is not None, "load_hand always resolves the spec"
         write_spec(hand.spec, spec_out)
         print(f"wrote {spec_out}", file=sys.stderr)
     info = info_dict(hand, grids, args.res, args.step)

@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from handpinch import paper
 from handpinch.detect._screen import _TARGET, _check_points, _check_spans, _max_norm, _SpanScreen
@@ -55,28 +56,28 @@ class LateralResult:
     """
 
     spans: np.ndarray
-    thumb: np.ndarray
-    index: np.ndarray
+    thumb: NDArray[np.bool_]
+    index: NDArray[np.bool_]
 
     @property
-    def thumb_detected(self) -> np.ndarray:
+    def thumb_detected(self) -> NDArray[np.bool_]:
         """Thumb configurations detected at any span on any segment, shape (N,)."""
-        return self.thumb.any(axis=(0, 1))
+        return np.asarray(self.thumb.any(axis=(0, 1)))
 
     @property
-    def index_detected(self) -> np.ndarray:
+    def index_detected(self) -> NDArray[np.bool_]:
         """Index configurations detected at any span on any segment, shape (M,)."""
-        return self.index.any(axis=(0, 1))
+        return np.asarray(self.index.any(axis=(0, 1)))
 
     @property
-    def thumb_by_span(self) -> np.ndarray:
+    def thumb_by_span(self) -> NDArray[np.bool_]:
         """Thumb configurations detected per span, any segment, shape (S, N)."""
-        return self.thumb.any(axis=1)
+        return np.asarray(self.thumb.any(axis=1))
 
     @property
-    def index_by_span(self) -> np.ndarray:
+    def index_by_span(self) -> NDArray[np.bool_]:
         """Index configurations detected per span, any segment, shape (S, M)."""
-        return self.index.any(axis=1)
+        return np.asarray(self.index.any(axis=1))
 
 
 def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -21,6 +21,7 @@ from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from handpinch import paper
 from handpinch.detect._screen import _TARGET, _check_points, _check_spans, _max_norm, _SpanScreen
@@ -47,19 +48,19 @@ class TipResult:
     """
 
     spans: np.ndarray
-    thumb: Mapping[str, np.ndarray]
-    finger: Mapping[str, np.ndarray]
+    thumb: Mapping[str, NDArray[np.bool_]]
+    finger: Mapping[str, NDArray[np.bool_]]
 
     @property
-    def thumb_detected(self) -> np.ndarray:
+    def thumb_detected(self) -> NDArray[np.bool_]:
         """Thumb configurations detected with any finger at any span, shape (N,)."""
         masks = [m.any(axis=0) for m in self.thumb.values()]
         return np.logical_or.reduce(masks) if masks else np.zeros(0, dtype=bool)
 
     @property
-    def finger_detected(self) -> dict[str, np.ndarray]:
+    def finger_detected(self) -> dict[str, NDArray[np.bool_]]:
         """Per finger, its configurations detected at any span, shape (M,)."""
-        return {name: m.any(axis=0) for name, m in self.finger.items()}
+        return {name: np.asarray(m.any(axis=0)) for name, m in self.finger.items()}
 
 
 @dataclass(frozen=True)

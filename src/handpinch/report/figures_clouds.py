@@ -18,7 +18,7 @@ from matplotlib.ticker import MaxNLocator
 from ..errors import NotFoundError
 from ..hand import Hand
 from ..kinematics import frame_positions, sample_digit
-from ..results import PINCH_TITLES, Evaluation
+from ..results import PINCH_TITLES, Evaluation, PinchResult
 from ..settings import AlignmentSettings, PinchSettings
 from .figures_base import (
     NEUTRAL,
@@ -204,9 +204,11 @@ def detected_regions_cases(
 # --------------------------------------------------------------------------- helpers
 
 
-def _tip_clouds(hand: Hand, result, max_points: int) -> tuple[dict, dict]:
+def _tip_clouds(hand: Hand, result: PinchResult,
+                max_points: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Tips (HL) of all and of detected configurations per digit, each subsampled."""
-    everything, detected = {}, {}
+    everything: dict[str, np.ndarray] = {}
+    detected: dict[str, np.ndarray] = {}
     for digit in ordered_digits(result.digits):
         r = result.digits[digit]
         tip = hand.digit(digit).tip

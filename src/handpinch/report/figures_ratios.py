@@ -7,6 +7,7 @@ Ratios are detected / evaluated configurations in percent, as in the paper.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -28,7 +29,7 @@ from .figures_base import (
 )
 
 _RATIO_LABEL = "detected / evaluated (%)"
-_PAPER_MARKER = {"marker": "D", "ms": 7, "mfc": "white", "mew": 1.6, "ls": ""}
+_PAPER_MARKER: dict[str, Any] = {"marker": "D", "ms": 7, "mfc": "white", "mew": 1.6, "ls": ""}
 
 
 def ratio_vs_resolution(
@@ -170,11 +171,12 @@ def span_bars(evaluations: Mapping[str, Evaluation], pinch: str) -> Figure:
                 note_axes(a, f"{case_label(name)}: {why}")
             continue
         spans = np.asarray(result.spans, dtype=float)
-        present = [d for d in digits if d in result.digits and result.digits[d].by_span is not None]
+        by_span = {d: m for d in digits if d in result.digits and (m := result.digits[d].by_span) is not None}
+        present = list(by_span)
         width = 0.8 / max(len(present), 1)
         for j, digit in enumerate(present):
-            r = result.digits[digit]
-            y = [percent(c, r.evaluated) for c in np.count_nonzero(r.by_span, axis=1)]
+            evaluated = result.digits[digit].evaluated
+            y = [percent(c, evaluated) for c in np.count_nonzero(by_span[digit], axis=1)]
             x = np.arange(spans.size) + (j - (len(present) - 1) / 2) * width
             ax.bar(x, y, width * 0.92, color=digit_colour(digit, digits), label=digit)
         ax.set_xticks(np.arange(spans.size), [f"{s:.1f}" for s in spans], fontsize=8)

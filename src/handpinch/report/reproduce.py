@@ -71,7 +71,7 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
 
     # Table 11 (and the Res 1 counts of Sections 5.4-5.5): grid sizes only.
     t = time.perf_counter()
-    sizes = {}
+    sizes: dict[str, dict[str, dict[str, int]]] = {}
     for res in ("res1", "res3"):
         sizes[res] = {}
         for case, hand in rep.hands.items():
@@ -179,7 +179,8 @@ def _ratios(ev: Evaluation, pinch: str) -> dict[str, float]:
 
 
 def _fig8b_table(ours: dict, pub: dict, res: str) -> Table:
-    rows, bad = [], set()
+    rows: list[list[str]] = []
+    bad: set[int] = set()
     for eps_text, values in pub.items():
         if not eps_text[0].isdigit():
             continue

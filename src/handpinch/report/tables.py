@@ -91,7 +91,8 @@ def comparison_table(
     paper, ours : ``case -> digit -> value`` (counts, or percentages with ``percent``).
     tolerance : differences up to this are not flagged as mismatches.
     """
-    rows, bad = [], set()
+    rows: list[list[str]] = []
+    bad: set[int] = set()
     fmt = fmt_percent if percent else fmt_count
     for case, digits in paper.items():
         for digit, p in digits.items():

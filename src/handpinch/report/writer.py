@@ -8,11 +8,16 @@ import json
 import platform
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .. import __version__
 from ..results import _plain
 from .reproduce import Reproduction, summary_lines
+
+if TYPE_CHECKING:  # matplotlib is the [report] extra: imported only where figures are drawn
+    from matplotlib.figure import Figure
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:1100px;margin:2em auto;
@@ -39,12 +44,12 @@ CAPTIONS = {
 }
 
 
-def render_figures(rep: Reproduction) -> dict[str, object]:
+def render_figures(rep: Reproduction) -> dict[str, Figure]:
     """Draw the report's figures (matplotlib Figures keyed by file name)."""
     from . import figures as F
 
     ev = rep.evaluations
-    out: dict[str, object] = {
+    out: dict[str, Figure] = {
         "fig06_reachable_areas.png": F.reachable_areas(rep.hands, resolution="res1"),
         "fig08a_ratio_vs_resolution.png": F.ratio_vs_resolution(ev["fig8a"], pinch="alignment"),
         "fig08b_ratio_vs_eps.png": F.ratio_vs_eps(ev["fig8b"], pinch="alignment",
@@ -61,7 +66,7 @@ def render_figures(rep: Reproduction) -> dict[str, object]:
     return out
 
 
-def write_report(rep: Reproduction, out_dir: str | Path, figures: dict[str, object] | None = None) -> list[Path]:
+def write_report(rep: Reproduction, out_dir: str | Path, figures: Mapping[str, Figure] | None = None) -> list[Path]:
     """Write the report folder; returns the paths written."""
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)

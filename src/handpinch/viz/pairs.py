@@ -194,6 +194,6 @@ def _pairs(pinch, result, ref_s, part_s, part_d, tries, part_idx, span_hl, hl) -
         return np.unique(found.reshape(-1, 2), axis=0)
     points = np.stack([part_s.positions[f] for f in part_d.points], axis=1)[part_idx]
     samples = result.settings.samples
-    found = [lateral_pairs(ref_distal, ref_tip, points, span, k, eps, samples, limit=_LATERAL_LIMIT)
-             for k in range(points.shape[1] - 1)]
-    return np.unique(np.concatenate(found).reshape(-1, 2), axis=0)
+    per_segment = [lateral_pairs(ref_distal, ref_tip, points, span, k, eps, samples, limit=_LATERAL_LIMIT)
+                   for k in range(points.shape[1] - 1)]
+    return np.unique(np.concatenate(per_segment).reshape(-1, 2), axis=0)
