@@ -79,16 +79,8 @@ def evaluate(
     t0 = time.perf_counter()
     grids = {name: JointGrid.for_digit(d, settings.grid.resolution, step_deg=settings.grid.step_deg)
              for name, d in hand.digits.items()}
-    # Sample only the digits the chosen pinches read, each once; only lateral pinch needs the
-    # index's phalanx points, everything else needs distal joint and tip.
     reads = {p: RUNNERS[p].digits(hand) for p in wanted}
-    with_points = {d for p in wanted if RUNNERS[p].phalanx_points for d in reads[p][1:]}
-    samples = {}
-    for name, grid in grids.items():
-        if any(name in r for r in reads.values()):
-            d = hand.digit(name)
-            frames = [d.distal, d.tip, *(d.points if name in with_points else ())]
-            samples[name] = sample_digit(hand, name, grid, frames=frames)
+    samples = _sample_read_digits(hand, grids, reads)
     timing["kinematics"] = time.perf_counter() - t0
     results = {}
     for pinch in wanted:
@@ -104,6 +96,23 @@ def evaluate(
         "digits": {name: {"joints": list(g.joints), "samples": g.size} for name, g in grids.items()},
     }
     return Evaluation(hand.name, hand_info, settings, results, timing)
+
+
+def _sample_read_digits(hand: Hand, grids: Mapping[str, JointGrid],
+                        reads: Mapping[str, tuple[str, ...]]) -> dict[str, DigitSamples]:
+    """Sample the digits the chosen pinches read (``pinch -> digits, reference first``), each once.
+
+    Only a pinch whose runner needs phalanx points (lateral) samples its partners' points;
+    everything else needs the distal joint and the tip.
+    """
+    with_points = {d for p, digits in reads.items() if RUNNERS[p].phalanx_points for d in digits[1:]}
+    samples = {}
+    for name, grid in grids.items():
+        if any(name in r for r in reads.values()):
+            d = hand.digit(name)
+            frames = [d.distal, d.tip, *(d.points if name in with_points else ())]
+            samples[name] = sample_digit(hand, name, grid, frames=frames)
+    return samples
 
 
 # --------------------------------------------------------------------------- per pinch

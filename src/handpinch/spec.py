@@ -147,19 +147,7 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
     """A HandSpec from the plain data of a spec file (see ``read_spec``)."""
     _mapping(data, where, None)
     _known(data, TOP_KEYS, where, None)
-    frame = data.get("hand_frame")
-    hand_frame = rotation = origin = None
-    if isinstance(frame, str):
-        hand_frame = frame
-    elif frame is not None:
-        _mapping(frame, where, "hand_frame")
-        _known(frame, ("rotation", "origin"), where, "hand_frame")
-        if "rotation" in frame:
-            rows = _seq(frame["rotation"], where, "hand_frame.rotation", 3, "rows")
-            rotation = tuple(_vec3(row, where, f"hand_frame.rotation[{i}]")
-                             for i, row in enumerate(rows))
-        if "origin" in frame:
-            origin = _vec3(frame["origin"], where, "hand_frame.origin")
+    hand_frame, rotation, origin = _hand_frame(data.get("hand_frame"), where)
     digits = {}
     raw_digits = data.get("digits")
     if raw_digits is not None:
@@ -168,39 +156,8 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
             raise SpecError(where, "digits", "the spec lists no digits (digits is empty); list at least "
                             "a thumb and a finger, or leave 'digits' out to detect them")
         for name, d in raw_digits.items():
-            d = {} if d is None else d
-            _mapping(d, where, f"digits.{name}")
-            _known(d, DIGIT_KEYS, where, f"digits.{name}")
-            tip, tip_offset = d.get("tip"), None
-            if isinstance(tip, dict):
-                _known(tip, ("parent", "xyz", "name"), where, f"digits.{name}.tip")
-                if "parent" not in tip:
-                    raise SpecError(where, f"digits.{name}.tip", "needs 'parent' (a link or frame)")
-                tip_offset = (_str(tip["parent"], where, f"digits.{name}.tip.parent"),
-                              _vec3(tip.get("xyz", [0, 0, 0]), where, f"digits.{name}.tip.xyz"))
-                tip = _str(tip.get("name", f"{name}_tip"), where, f"digits.{name}.tip.name")
-            points = _names(d.get("points"), where, f"digits.{name}.points")
-            digits[str(name)] = DigitSpec(
-                name=str(name),
-                joints=_names(d.get("joints"), where, f"digits.{name}.joints"),
-                tip=_opt_str(tip, where, f"digits.{name}.tip"),
-                distal=_opt_str(d.get("distal"), where, f"digits.{name}.distal"),
-                points=points or None,
-                ranges=_ranges(d.get("ranges"), where, f"digits.{name}.ranges"),
-                tip_offset=tip_offset,
-            )
-    couplings = {}
-    raw_couplings = data.get("couplings")
-    if raw_couplings is not None:
-        _mapping(raw_couplings, where, "couplings")
-    for joint, c in (raw_couplings or {}).items():
-        _mapping(c, where, f"couplings.{joint}")
-        _known(c, ("follows", "multiplier", "offset"), where, f"couplings.{joint}")
-        if "follows" not in c:
-            raise SpecError(where, f"couplings.{joint}", "needs 'follows: <joint>'")
-        couplings[str(joint)] = (_str(c["follows"], where, f"couplings.{joint}.follows"),
-                                 _num(c.get("multiplier", 1.0), where, f"couplings.{joint}.multiplier"),
-                                 _num(c.get("offset", 0.0), where, f"couplings.{joint}.offset"))
+            digits[str(name)] = _digit(name, d, where)
+    couplings = _couplings(data.get("couplings"), where)
     hl = data.get("hand_length")
     if hl is not None:
         hl = _num(hl, where, "hand_length")
@@ -219,6 +176,65 @@ def spec_from_dict(data: Any, where: str) -> HandSpec:
         digits_given=raw_digits is not None,
         mirror=_opt_bool(data.get("mirror"), where, "mirror"),
     )
+
+
+def _hand_frame(frame: Any, where: str) -> tuple[str | None, tuple[tuple[float, ...], ...] | None,
+                                                 tuple[float, float, float] | None]:
+    """``hand_frame``: a frame name, or a mapping of ``rotation`` (3 rows) and ``origin``."""
+    hand_frame = rotation = origin = None
+    if isinstance(frame, str):
+        hand_frame = frame
+    elif frame is not None:
+        _mapping(frame, where, "hand_frame")
+        _known(frame, ("rotation", "origin"), where, "hand_frame")
+        if "rotation" in frame:
+            rows = _seq(frame["rotation"], where, "hand_frame.rotation", 3, "rows")
+            rotation = tuple(_vec3(row, where, f"hand_frame.rotation[{i}]")
+                             for i, row in enumerate(rows))
+        if "origin" in frame:
+            origin = _vec3(frame["origin"], where, "hand_frame.origin")
+    return hand_frame, rotation, origin
+
+
+def _digit(name: Any, d: Any, where: str) -> DigitSpec:
+    """One entry of ``digits``; a tip given as a mapping is a new frame on ``parent``."""
+    d = {} if d is None else d
+    _mapping(d, where, f"digits.{name}")
+    _known(d, DIGIT_KEYS, where, f"digits.{name}")
+    tip, tip_offset = d.get("tip"), None
+    if isinstance(tip, dict):
+        _known(tip, ("parent", "xyz", "name"), where, f"digits.{name}.tip")
+        if "parent" not in tip:
+            raise SpecError(where, f"digits.{name}.tip", "needs 'parent' (a link or frame)")
+        tip_offset = (_str(tip["parent"], where, f"digits.{name}.tip.parent"),
+                      _vec3(tip.get("xyz", [0, 0, 0]), where, f"digits.{name}.tip.xyz"))
+        tip = _str(tip.get("name", f"{name}_tip"), where, f"digits.{name}.tip.name")
+    points = _names(d.get("points"), where, f"digits.{name}.points")
+    return DigitSpec(
+        name=str(name),
+        joints=_names(d.get("joints"), where, f"digits.{name}.joints"),
+        tip=_opt_str(tip, where, f"digits.{name}.tip"),
+        distal=_opt_str(d.get("distal"), where, f"digits.{name}.distal"),
+        points=points or None,
+        ranges=_ranges(d.get("ranges"), where, f"digits.{name}.ranges"),
+        tip_offset=tip_offset,
+    )
+
+
+def _couplings(raw: Any, where: str) -> dict[str, tuple[str, float, float]]:
+    """``couplings``: follower joint -> ``follows``, ``multiplier`` (1), ``offset`` (0)."""
+    couplings = {}
+    if raw is not None:
+        _mapping(raw, where, "couplings")
+    for joint, c in (raw or {}).items():
+        _mapping(c, where, f"couplings.{joint}")
+        _known(c, ("follows", "multiplier", "offset"), where, f"couplings.{joint}")
+        if "follows" not in c:
+            raise SpecError(where, f"couplings.{joint}", "needs 'follows: <joint>'")
+        couplings[str(joint)] = (_str(c["follows"], where, f"couplings.{joint}.follows"),
+                                 _num(c.get("multiplier", 1.0), where, f"couplings.{joint}.multiplier"),
+                                 _num(c.get("offset", 0.0), where, f"couplings.{joint}.offset"))
+    return couplings
 
 
 def _mapping(value: Any, where: str, what: str | None) -> None:

@@ -122,22 +122,10 @@ def detected_regions(
         fig.suptitle(title, fontsize=11)
         return fig
     digits = ordered_digits(result.digits)
-    everything, detected = _tip_clouds(hand, result, max_points)
-    bounds = _bounds(list(everything.values()))
     panels = len(digits) + (len(digits) > 1)
     rows, cols = _grid(panels, max_cols=3)
     fig = new_figure(height_in=3.3 * rows + 0.7)
-    for k, digit in enumerate(digits):
-        r = result.digits[digit]
-        ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
-        _scatter_evaluated(ax, everything[digit])
-        _scatter(ax, detected[digit], digit_colour(digit, digits))
-        _frame(ax, bounds, f"{digit}: {100 * r.ratio:.2f} % ({r.detected:,} / {r.evaluated:,})", call_order=True)
-    if len(digits) > 1:
-        ax = fig.add_subplot(rows, cols, len(digits) + 1, projection="3d")
-        for digit in digits:
-            _scatter(ax, detected[digit], digit_colour(digit, digits))
-        _frame(ax, bounds, "all digits, detected")
+    _digit_panels(fig, rows, cols, hand, result, digits, max_points)
     handles = [Line2D([], [], ls="", marker="o", ms=6, color=NEUTRAL, label="evaluated")]
     fig.legend(handles=handles + _legend(digits, suffix=" detected"), loc="outside lower center",
                ncols=len(digits) + 1, fontsize=9, frameon=False)
@@ -202,6 +190,24 @@ def detected_regions_cases(
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+def _digit_panels(fig: Figure, rows: int, cols: int, hand: Hand, result: PinchResult,
+                  digits: list[str], max_points: int) -> None:
+    """One 3D panel per digit, evaluated tips grey and detected ones coloured, then the overlay."""
+    everything, detected = _tip_clouds(hand, result, max_points)
+    bounds = _bounds(list(everything.values()))
+    for k, digit in enumerate(digits):
+        r = result.digits[digit]
+        ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
+        _scatter_evaluated(ax, everything[digit])
+        _scatter(ax, detected[digit], digit_colour(digit, digits))
+        _frame(ax, bounds, f"{digit}: {100 * r.ratio:.2f} % ({r.detected:,} / {r.evaluated:,})", call_order=True)
+    if len(digits) > 1:
+        ax = fig.add_subplot(rows, cols, len(digits) + 1, projection="3d")
+        for digit in digits:
+            _scatter(ax, detected[digit], digit_colour(digit, digits))
+        _frame(ax, bounds, "all digits, detected")
 
 
 def _tip_clouds(hand: Hand, result: PinchResult,

@@ -10,6 +10,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter
@@ -231,26 +232,8 @@ def paper_comparison(
     all_digits = ordered_digits(d for t in (ours_by_case, paper_by_case) for v in t.values() for d in v)
     ylabel = _RATIO_LABEL if percent_unit else f"detected ({unit})"
     for ax, case in zip(axes, cases, strict=False):
-        mine, theirs = ours_by_case.get(case, {}), paper_by_case.get(case, {})
-        digits = [d for d in all_digits if d in mine or d in theirs]
-        x = np.arange(len(digits))
-        colours = [digit_colour(d, all_digits) for d in digits]
-        a = np.array([_value(mine, d) for d in digits])
-        b = np.array([_value(theirs, d) for d in digits])
-        ax.bar(x - 0.2, a, 0.38, color=colours)
-        ax.bar(x + 0.2, b, 0.38, color="white", edgecolor=colours, hatch="///", lw=1.2)
-        top = np.nanmax(np.concatenate([a, b, [0.0]]))
-        for xi, ai, bi in zip(x, a, b, strict=True):
-            # One label per pair, the difference, which is what the comparison is for.
-            ax.annotate(_difference(ai, bi, percent_unit), (xi, np.nanmax([ai, bi, 0.0])),
-                        xytext=(0, 2), textcoords="offset points", ha="center", va="bottom", fontsize=7,
-                        rotation=90)
-        ax.set_xticks(x, digits, fontsize=8, rotation=30)
-        ax.set_title(case_label(case), fontsize=10)
-        ax.set_ylim(0, 1.25 * (100.0 if percent_unit and top <= 100 else max(top, 1e-9)))
-        ax.grid(axis="y", alpha=0.3)
-        ax.tick_params(axis="y", labelsize=8)
-        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:,.0f}"))
+        _comparison_panel(ax, case, ours_by_case.get(case, {}), paper_by_case.get(case, {}),
+                          all_digits, percent_unit)
     for ax in axes[len(cases):]:
         fig.delaxes(ax)
     # Shared percentages need the label once per row; counts have one scale per panel.
@@ -267,6 +250,30 @@ def paper_comparison(
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+def _comparison_panel(ax: Axes, case: str, mine: Mapping[str, float], theirs: Mapping[str, float],
+                      all_digits: list[str], percent_unit: bool) -> None:
+    """One case of :func:`paper_comparison`: ours solid beside the paper's hatched, per digit."""
+    digits = [d for d in all_digits if d in mine or d in theirs]
+    x = np.arange(len(digits))
+    colours = [digit_colour(d, all_digits) for d in digits]
+    a = np.array([_value(mine, d) for d in digits])
+    b = np.array([_value(theirs, d) for d in digits])
+    ax.bar(x - 0.2, a, 0.38, color=colours)
+    ax.bar(x + 0.2, b, 0.38, color="white", edgecolor=colours, hatch="///", lw=1.2)
+    top = np.nanmax(np.concatenate([a, b, [0.0]]))
+    for xi, ai, bi in zip(x, a, b, strict=True):
+        # One label per pair, the difference, which is what the comparison is for.
+        ax.annotate(_difference(ai, bi, percent_unit), (xi, np.nanmax([ai, bi, 0.0])),
+                    xytext=(0, 2), textcoords="offset points", ha="center", va="bottom", fontsize=7,
+                    rotation=90)
+    ax.set_xticks(x, digits, fontsize=8, rotation=30)
+    ax.set_title(case_label(case), fontsize=10)
+    ax.set_ylim(0, 1.25 * (100.0 if percent_unit and top <= 100 else max(top, 1e-9)))
+    ax.grid(axis="y", alpha=0.3)
+    ax.tick_params(axis="y", labelsize=8)
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:,.0f}"))
 
 
 def _digits(evaluations, pinch: str) -> list[str]:

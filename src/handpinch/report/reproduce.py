@@ -69,7 +69,15 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
     rep.hands = {case: load_hand(case) for case in paper.CASES}
     align_res = "res1" if quick else paper.ALIGNMENT_RESOLUTION
 
-    # Table 11 (and the Res 1 counts of Sections 5.4-5.5): grid sizes only.
+    _table11(rep, pub)
+    align = _tables12_13(rep, pub, align_res, progress, say)
+    _fig8(rep, pub, align, align_res, progress, say)
+    _tables14_15(rep, pub, progress, say)
+    return rep
+
+
+def _table11(rep: Reproduction, pub: dict[str, Any]) -> None:
+    """Table 11 (and the Res 1 counts of Sections 5.4-5.5): grid sizes only."""
     t = time.perf_counter()
     sizes: dict[str, dict[str, dict[str, int]]] = {}
     for res in ("res1", "res3"):
@@ -85,9 +93,12 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
         note="Grid sizes: samples per joint with endpoints included (90 deg: 30, 60 deg: 20, 130 deg: 33).")
     rep.timing_s["table11"] = time.perf_counter() - t
 
-    # Tables 12 and 13: alignment and no-thumb at the paper's Res 3, eps 1e-5.
+
+def _tables12_13(rep: Reproduction, pub: dict[str, Any], align_res: str, progress: ProgressFactory | None,
+                 say: Log) -> dict[str, Evaluation]:
+    """Tables 12 and 13: alignment and no-thumb at the paper's Res 3, eps 1e-5; returns the evaluations."""
     t = time.perf_counter()
-    align = {}
+    align: dict[str, Evaluation] = {}
     for case, hand in rep.hands.items():
         align[case] = evaluate(hand, resolution=align_res, eps=paper.ALIGNMENT_EPS,
                                pinches=("alignment", "no_thumb"), progress=progress)
@@ -95,7 +106,7 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
     rep.evaluations["alignment"] = align
     ours12 = {c: {d: r.detected for d, r in ev.pinches["alignment"].digits.items()} for c, ev in align.items()}
     ours13 = {c: {d: r.detected for d, r in ev.pinches["no_thumb"].digits.items()} for c, ev in align.items()}
-    res_note = "Res 3" if not quick else "Res 1 (--quick; the paper's values are at Res 3, so they differ)"
+    res_note = "Res 3" if not rep.quick else "Res 1 (--quick; the paper's values are at Res 3, so they differ)"
     p12 = _paper_cases(pub["table12_alignment_detected_res3_eps1e-5"])
     p13 = _paper_cases(pub["table13_no_thumb_detected_res3_eps1e-5"])
     rep.data["table12"] = {"resolution": align_res, "paper": p12, "ours": ours12}
@@ -107,11 +118,15 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
         f"Table 13: detected configurations, no-thumb pinch ({res_note}, eps 1e-5)", p13, ours13,
         note="The index finger is the reference; its count is its detections against middle, ring or little.")
     rep.timing_s["tables12_13"] = time.perf_counter() - t
+    return align
 
-    # Fig. 8(a): Case 4 ratio vs resolution; Fig. 8(b): Case 1 ratio vs eps.
+
+def _fig8(rep: Reproduction, pub: dict[str, Any], align: dict[str, Evaluation], align_res: str,
+          progress: ProgressFactory | None, say: Log) -> None:
+    """Fig. 8(a): Case 4 ratio vs resolution; Fig. 8(b): Case 1 ratio vs eps (reusing ``align``)."""
     t = time.perf_counter()
     by_res = {}
-    for res in ("res1", "res2", "res3")[: (2 if quick else 3)]:
+    for res in ("res1", "res2", "res3")[: (2 if rep.quick else 3)]:
         if res == align_res:
             by_res[res] = align["case4"]
         else:
@@ -134,7 +149,9 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
     rep.tables["fig8b"] = _fig8b_table(rep.data["fig8b"], pub["fig8b_alignment_percent_res3"], align_res)
     rep.timing_s["fig8"] = time.perf_counter() - t
 
-    # Tables 14 and 15: lateral and tip pinch at Res 1.
+
+def _tables14_15(rep: Reproduction, pub: dict[str, Any], progress: ProgressFactory | None, say: Log) -> None:
+    """Tables 14 and 15: lateral and tip pinch at Res 1."""
     t = time.perf_counter()
     lateral, tip, tip_model = {}, {}, {}
     # The lateral and tip families default to the paper's sweeps (paper.LATERAL, paper.TIP).
@@ -167,7 +184,6 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
         "Table 15 with the Table 9 finger ranges (no tip-specific range)", p15, ours15m, percent=True,
         tolerance=0.005, note="The same detector on the full finger grid, for comparison.")
     rep.timing_s["tables14_15"] = time.perf_counter() - t
-    return rep
 
 
 def _ratios(ev: Evaluation, pinch: str) -> dict[str, float]:

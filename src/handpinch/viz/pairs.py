@@ -22,9 +22,9 @@ from ..detect.geometry import norm3
 from ..detect.lateral import lateral_pairs
 from ..detect.tip import tip_pairs
 from ..errors import NotFoundError, ResultsError
-from ..hand import Hand
-from ..kinematics import configuration, sample_digit
-from ..results import Evaluation
+from ..hand import Digit, Hand
+from ..kinematics import DigitSamples, configuration, sample_digit
+from ..results import Evaluation, PinchResult
 from .layers import span_key
 
 # Reference configurations searched, most typical first, before giving up.
@@ -95,19 +95,12 @@ def pinch_example(
         raise NotFoundError("pinch type in the results", pinch, evaluation.pinches)
     if result.not_applicable or not result.digits:
         raise ResultsError(None, f"{pinch} pinch is not applicable to {evaluation.hand}: {result.not_applicable}")
-    reference = "thumb" if pinch in ("lateral", "tip") else (
-        getattr(result.settings, "reference", None) or next(iter(result.digits)))
-    partners = [d for d in result.digits if d != reference]
-    if finger is None:
-        finger = next((d for d in partners if result.digits[d].detected), partners[0] if partners else "")
-    if finger not in partners:
-        raise NotFoundError(f"partner of {reference} in {pinch} pinch", finger, partners)
+    reference, finger = _pair_of_digits(result, pinch, finger)
     ref, part = result.digits[reference], result.digits[finger]
     ref_d, part_d = hand.digit(reference), hand.digit(finger)
     ref_s = sample_digit(hand, ref_d, ref.grid, frames=[ref_d.distal, ref_d.tip])
     part_frames = [*part_d.points] if pinch == "lateral" else [part_d.distal, part_d.tip]
     part_s = sample_digit(hand, part_d, part.grid, frames=list(dict.fromkeys([*part_frames, part_d.tip])))
-    hl = hand.hand_length
 
     span_index = None
     spans = result.spans
@@ -126,6 +119,32 @@ def pinch_example(
     tips = ref_s.tip[ref_idx]
     tries = ref_idx[np.argsort(norm3(tips - tips.mean(axis=0)), kind="stable")[:_MAX_TRIES]]
     span = float(spans[span_index]) if spans is not None and span_index is not None else None
+    best = _best_pair(pinch, result, ref_s, part_s, part_d, tries, part_idx, span, hand.hand_length)
+    if best is None:
+        raise ResultsError(None, f"no pair found for the {where} among {tries.size} "
+                                 "detected reference configurations (were the results computed for this hand?)")
+    t, j = best
+    q = configuration(hand, ref_d, ref.grid.angles(t))
+    q = configuration(hand, part_d, part.grid.angles(j), q)
+    return PinchExample(pinch, reference, finger, span, t, j, q, ref_s.tip[t].copy(), part_s.tip[j].copy())
+
+
+def _pair_of_digits(result: PinchResult, pinch: str, finger: str | None) -> tuple[str, str]:
+    """The reference digit of ``pinch`` and the partner asked for (or the first with detections)."""
+    reference = "thumb" if pinch in ("lateral", "tip") else (
+        getattr(result.settings, "reference", None) or next(iter(result.digits)))
+    partners = [d for d in result.digits if d != reference]
+    if finger is None:
+        finger = next((d for d in partners if result.digits[d].detected), partners[0] if partners else "")
+    if finger not in partners:
+        raise NotFoundError(f"partner of {reference} in {pinch} pinch", finger, partners)
+    return reference, finger
+
+
+def _best_pair(pinch: str, result: PinchResult, ref_s: DigitSamples, part_s: DigitSamples, part_d: Digit,
+               tries: np.ndarray, part_idx: np.ndarray, span: float | None,
+               hl: float) -> tuple[int, int] | None:
+    """The flat indices ``(reference, partner)`` of the pair to show, or None if none pinches."""
     best: tuple[int, int] | None = None
     if pinch in ("alignment", "no_thumb"):
         # Alignment only asks for parallel, overlapping distal phalanges, which may be far
@@ -149,13 +168,7 @@ def pinch_example(
                 k = int(np.argmin(norm3(ctips - ctips.mean(axis=0))))
                 best = (int(tries[lo + pairs[:, 0].min()]), int(part_idx[first[k]]))
                 break
-    if best is None:
-        raise ResultsError(None, f"no pair found for the {where} among {tries.size} "
-                                 "detected reference configurations (were the results computed for this hand?)")
-    t, j = best
-    q = configuration(hand, ref_d, ref.grid.angles(t))
-    q = configuration(hand, part_d, part.grid.angles(j), q)
-    return PinchExample(pinch, reference, finger, span, t, j, q, ref_s.tip[t].copy(), part_s.tip[j].copy())
+    return best
 
 
 def _pick_span(pinch: str, spans: np.ndarray, by_span: np.ndarray, span_hl: float | None, finger: str) -> int:
