@@ -62,6 +62,23 @@ def test_samples_for_the_papers_ranges(degrees: int, counts: tuple[int, int, int
     assert samples_for_range(-math.pi / 2, 2 * math.pi / 9, "res3") == 33
 
 
+
+@pytest.mark.parametrize(("degrees", "res3", "res4", "res5"), [(90, 30, 45, 60), (60, 20, 30, 40), (130, 33, 50, 66)])
+def test_res4_and_res5_refine_res3_by_one_and_a_half_and_two(degrees: int, res3: int, res4: int, res5: int) -> None:
+    """Past the paper: 1.5 and 2 times the Res 3 samples of each range, endpoints included."""
+    assert samples_for_range(0.0, degrees * DEG, "res3") == res3
+    assert samples_for_range(0.0, degrees * DEG, "res4") == res4 == math.floor(1.5 * res3 + 0.5)
+    assert samples_for_range(0.0, degrees * DEG, "res5") == res5 == 2 * res3
+    # Other ranges get steps of 2 and 1.5 degrees: 120 deg -> 60 and 80 samples.
+    assert samples_for_range(0.0, 120 * DEG, "res4") == 60
+    assert samples_for_range(0.0, 120 * DEG, "res5") == 80
+
+
+def test_res5_grid_of_case4_is_counted_before_it_is_sampled(case4) -> None:
+    thumb = JointGrid.for_digit(case4.digit("thumb"), "res5")
+    assert thumb.shape == (60, 60, 40, 60, 60) and thumb.size == 518_400_000
+
+
 def test_samples_for_other_ranges() -> None:
     assert samples_for_range(0.0, 0.0, "res1") == 1  # a fixed joint
     assert samples_for_range(0.3, 0.3 + 1e-13, "res3") == 1
@@ -78,9 +95,9 @@ def test_samples_for_range_rejects_bad_input() -> None:
     with pytest.raises(OptionError, match="inverted") as info:
         samples_for_range(1.0, 0.0, "res1")
     assert info.value.option == "range"
-    with pytest.raises(NotFoundError, match="res4.*res1, res2, res3") as unknown:
-        samples_for_range(0.0, 1.0, "res4")
-    assert (unknown.value.kind, unknown.value.name) == ("resolution", "res4")
+    with pytest.raises(NotFoundError, match="res6.*res1, res2, res3, res4, res5") as unknown:
+        samples_for_range(0.0, 1.0, "res6")
+    assert (unknown.value.kind, unknown.value.name) == ("resolution", "res6")
 
 
 def test_samples_for_step() -> None:

@@ -15,17 +15,20 @@ import numpy as np
 
 from .errors import MemoryBudgetError, NotFoundError, OptionError
 
-RESOLUTIONS = ("res1", "res2", "res3")
+RESOLUTIONS = ("res1", "res2", "res3", "res4", "res5")
 
-# Section 5.2 of the paper: samples for the three joint ranges it uses. Endpoints are included
-# (numpy.linspace), which is the reading that reproduces Tables 11 and 12 exactly.
-PAPER_SAMPLES: dict[int, tuple[int, int, int]] = {
-    90: (9, 18, 30),
-    60: (6, 12, 20),
-    130: (11, 22, 33),
+# Section 5.2 of the paper: samples for the three joint ranges it uses at Res 1-3. Endpoints are
+# included (numpy.linspace), which is the reading that reproduces Tables 11 and 12 exactly.
+# Res 4 and Res 5 go past the paper, to see how its measures behave on finer grids: 1.5 and 2
+# times the Res 3 samples of each range (rounded half up).
+PAPER_SAMPLES: dict[int, tuple[int, ...]] = {
+    90: (9, 18, 30, 45, 60),
+    60: (6, 12, 20, 30, 40),
+    130: (11, 22, 33, 50, 66),
 }
-# For any other range: one sample per this many degrees, so 90 deg gives 9 / 18 / 30 as above.
-RESOLUTION_STEP_DEG = {"res1": 10.0, "res2": 5.0, "res3": 3.0}
+# For any other range: one sample per this many degrees, so 90 deg gives 9 / 18 / 30 / 45 / 60
+# as above.
+RESOLUTION_STEP_DEG = {"res1": 10.0, "res2": 5.0, "res3": 3.0, "res4": 2.0, "res5": 1.5}
 # Most samples one joint may get: a range of 1e308 rad or a step of 1e-300 deg must not reach
 # math.floor (OverflowError on infinity) or numpy.linspace (a request for exabytes).
 MAX_JOINT_SAMPLES = 1_000_000
@@ -41,14 +44,15 @@ def _checked_count(count: float, lower: float, upper: float) -> float:
 def samples_for_range(lower: float, upper: float, resolution: str) -> int:
     """Number of samples for a joint range at a paper resolution preset.
 
-    The paper's own ranges (90, 60 and 130 degrees) get its published counts; any other range
-    gets ``round(range / step)`` samples (at least 2), with steps of 10, 5 and 3 degrees.
+    The paper's own ranges (90, 60 and 130 degrees) get its published counts at Res 1-3 and
+    1.5 and 2 times its Res 3 counts at Res 4 and Res 5; any other range gets
+    ``round(range / step)`` samples (at least 2), with steps of 10, 5, 3, 2 and 1.5 degrees.
     A zero-width range gets one sample.
 
     Parameters
     ----------
     lower, upper : range in radians.
-    resolution : ``res1``, ``res2`` or ``res3``.
+    resolution : ``res1`` .. ``res5`` (Res 1-3 are the paper's).
     """
     if resolution not in RESOLUTIONS:
         raise NotFoundError("resolution", resolution, RESOLUTIONS)

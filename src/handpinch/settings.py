@@ -105,7 +105,7 @@ class GridSettings(_Family):
 
     Attributes
     ----------
-    resolution : paper preset ``res1``, ``res2`` or ``res3``; None when ``step_deg`` sets the grid.
+    resolution : preset ``res1`` .. ``res5`` (Res 1-3 the paper's); None when ``step_deg`` sets the grid.
     step_deg : largest spacing between samples, degrees; given, it replaces the preset.
     """
 

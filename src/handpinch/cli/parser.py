@@ -21,7 +21,9 @@ def _add_hand_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _add_grid_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--res", choices=RESOLUTIONS, default="res1", help="paper resolution preset (default res1)")
+    p.add_argument("--res", choices=RESOLUTIONS, default="res1",
+                   help="grid preset: res1..res3 as in the paper, res4 and res5 1.5x and 2x the res3 samples "
+                        "(default res1)")
     p.add_argument("--step", type=float, metavar="DEG", help="grid step in degrees (overrides --res)")
 
 
