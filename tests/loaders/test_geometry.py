@@ -12,6 +12,7 @@ import pytest
 from handpinch.autodetect import detect
 from handpinch.errors import ModelError
 from handpinch.loaders import ModelFile, build_model, open_model
+from handpinch.loaders.compiled_geometry import compiled_mesh_geoms
 from handpinch.loaders.geometry import (
     _MAX_VERTICES,
     LinkGeometry,
@@ -232,7 +233,7 @@ def test_mjcf_mesh_points_agree_with_mujoco_reading_the_real_mesh():
 
     mf = open_model(MESH_TIP)
     real = mujoco.MjModel.from_xml_path(str(MESH_TIP))
-    ours = compiled.compiled_mesh_geoms(compiled.compile_model(mf))
+    ours = compiled_mesh_geoms(compiled.compile_model(mf))
     theirs = [g for g in range(real.ngeom) if int(real.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_MESH)]
     assert len(ours) == len(theirs) == 3
     for mesh_geom, g in zip(ours, theirs, strict=True):

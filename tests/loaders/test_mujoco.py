@@ -25,6 +25,7 @@ from handpinch.loaders import apply_couplings, build_model, lock_outside, open_m
 from hands_catalog import HANDS, MODELS, SHARED, SHARED_MJCF, shared
 
 mujoco = pytest.importorskip("mujoco")
+from handpinch.loaders import compiled_geometry as cg  # noqa: E402
 from handpinch.loaders import mujoco as compiled  # noqa: E402
 
 FIXTURES = MODELS / "mjcf"
@@ -250,11 +251,11 @@ def test_compiled_geometry_gives_the_points_autodetect_reads_from_the_xml(name):
     from handpinch.loaders.geometry import mjcf_body_points as _mjcf_body_points
 
     mf = open_model(shared(SHARED[name][0]))
-    geometry = compiled.compiled_geometry(compiled.compile_model(mf))
+    geometry = cg.compiled_geometry(compiled.compile_model(mf))
     compared = 0
     for body in mf.root.iter("body"):
         xml_points = _mjcf_body_points(mf, body.get("name"))
-        ours = compiled.body_points(geometry, body.get("name"))
+        ours = cg.body_points(geometry, body.get("name"))
         assert (xml_points is None) == (ours is None), body.get("name")
         if ours is not None:
             np.testing.assert_allclose(np.sort(ours, axis=0), np.sort(xml_points, axis=0), atol=1e-9)
@@ -265,7 +266,7 @@ def test_compiled_geometry_gives_the_points_autodetect_reads_from_the_xml(name):
 def test_compiled_geometry_resolves_euler_geoms_the_xml_reading_skips():
     path = FIXTURES / "euler_xyz_upper.xml"
     m = mujoco.MjModel.from_xml_path(str(path))
-    geometry = compiled.compiled_geometry(compiled.compile_model(open_model(path)))
+    geometry = cg.compiled_geometry(compiled.compile_model(open_model(path)))
     k = geometry.body.index("link2")
     g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "link2")
     geom = int(m.body_geomadr[g])

@@ -6,7 +6,7 @@ with trimesh, only through :func:`resolve_mesh` (the model folder and the packag
 
 MJCF: with MuJoCo installed, the compiled model gives primitive geoms with every default class,
 orientation form and ``<frame>`` resolved, and mesh geoms at the placement the file gives them
-(``loaders.mujoco.compiled_mesh_geoms``); the mesh files themselves are read with trimesh and
+(``loaders.compiled_geometry.compiled_mesh_geoms``); the mesh files themselves are read with trimesh and
 the mesh asset's ``scale``, ``refpos`` and ``refquat`` applied as MuJoCo applies them. Without
 MuJoCo, primitives placed by ``pos`` and ``quat`` are read from the XML and meshes are skipped.
 
@@ -59,15 +59,16 @@ class LinkGeometry:
         return self._points[link]
 
     def _mjcf_points(self, body: str) -> np.ndarray | None:
+        from . import compiled_geometry as cg
         from . import mujoco as compiled
 
         if not compiled.available():
             return mjcf_body_points(self.mf, body)
         if self._compiled is None:
             m = compiled.compile_model(self.mf)
-            self._compiled = (compiled.compiled_geometry(m), compiled.compiled_mesh_geoms(m))
+            self._compiled = (cg.compiled_geometry(m), cg.compiled_mesh_geoms(m))
         geometry, mesh_geoms = self._compiled
-        pts = [p for p in [compiled.body_points(geometry, body)] if p is not None]
+        pts = [p for p in [cg.body_points(geometry, body)] if p is not None]
         pts += [p for g in mesh_geoms if g.body == body and (p := _mjcf_mesh_points(self.mf, g)) is not None]
         return np.concatenate(pts) if pts else None
 
@@ -238,7 +239,7 @@ def _mjcf_defaults(mf: ModelFile, tag: str = "geom") -> dict[str, dict[str, str]
 
 
 def _mjcf_mesh_points(mf: ModelFile, geom) -> np.ndarray | None:
-    """Points of one compiled mesh geom (``loaders.mujoco.MeshGeom``) in its body frame.
+    """Points of one compiled mesh geom (``loaders.compiled_geometry.MeshGeom``) in its body frame.
 
     A mesh read from a file is read here with trimesh (MuJoCo saw only a stand-in) and given
     the asset's ``scale``, ``refpos`` and ``refquat``; an inline mesh's compiled vertices are
