@@ -105,7 +105,7 @@ OWN_HAND = [
     new_markdown_cell("""\
 # Your own hand: the Allegro hand
 
-Any URDF works. handpinch detects which joint chain is which digit and where the hand frame is;
+Any URDF, xacro or MJCF file works. handpinch detects which joint chain is which digit and where the hand frame is;
 a `HandSpec` overrides any of it. Here: the Allegro right hand shipped by the
 `example-robot-data` package."""),
     new_code_cell(SETUP),
@@ -116,29 +116,22 @@ urdf = share / "example-robot-data" / "robots" / "allegro_hand_description" / "u
 print(urdf, urdf.exists())"""),
     new_markdown_cell("## Detection\n`package_dirs` names the folder that holds the `package://` meshes, for the viewer."),
     new_code_cell("""\
-try:
-    hand = handpinch.load_hand(urdf, package_dirs=[str(share)])
-except handpinch.HandpinchError as exc:  # older versions could not tell the digits apart
-    print("auto detection failed:", exc)
-    spec = handpinch.HandSpec(digits={
-        "thumb": handpinch.DigitSpec("thumb", ("joint_12.0", "joint_13.0", "joint_14.0", "joint_15.0"), "link_15.0_tip"),
-        "index": handpinch.DigitSpec("index", ("joint_0.0", "joint_1.0", "joint_2.0", "joint_3.0"), "link_3.0_tip"),
-        "middle": handpinch.DigitSpec("middle", ("joint_4.0", "joint_5.0", "joint_6.0", "joint_7.0"), "link_7.0_tip"),
-        "ring": handpinch.DigitSpec("ring", ("joint_8.0", "joint_9.0", "joint_10.0", "joint_11.0"), "link_11.0_tip"),
-    })
-    hand = handpinch.load_hand(urdf, spec, package_dirs=[str(share)])
+hand = handpinch.load_hand(urdf, package_dirs=[str(share)])
 print(f"{hand.name}: hand length {hand.hand_length:.3f} m, {hand.handedness} hand")
 for name, digit in hand.digits.items():
     ranges = ", ".join(f"{j} [{lo:+.2f}, {hi:+.2f}]" for j, lo, hi in zip(digit.joints, digit.lower, digit.upper))
     print(f"  {name:<7} tip {digit.tip:<14} {ranges}")
 print("hand frame in the model's world frame:")
 print(np.round(hand.world_from_hand, 3))"""),
-    new_markdown_cell("## The spec\nWhat was detected, as a spec you could save and edit (`handpinch info HAND --write-spec FILE`)."),
+    new_markdown_cell("""\
+## The spec
+What was detected, fully resolved, as a spec you can save, edit and load again with
+`handpinch.load_hand(urdf, "allegro.yaml")` (the command line: `handpinch info HAND --write-spec FILE`).
+The format is in `docs/hand-spec.md`."""),
     new_code_cell("""\
-spec = hand.spec
-if spec is not None:
-    for name, d in spec.digits.items():
-        print(name, d.joints, "tip:", d.tip)"""),
+from handpinch.spec import write_spec
+write_spec(hand.spec, "allegro.yaml")
+print(open("allegro.yaml", encoding="utf-8").read()[:900])"""),
     new_markdown_cell("## Results at Res 1\nThe Allegro hand has no little finger; its spans are in hand lengths (HL above)."),
     new_code_cell("""\
 ev = evaluate(hand, resolution="res1")

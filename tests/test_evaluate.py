@@ -179,6 +179,18 @@ def test_check_hand_accepts_the_hand_it_was_computed_for(case1, case1_eval, tmp_
     assert back.source == tmp_path / "r.npz"
 
 
+def test_check_hand_message_tells_close_hand_lengths_apart(case1, case1_eval):
+    from dataclasses import replace
+
+    # Beyond the tolerance but equal to 6 digits: the message must still show two numbers.
+    close = replace(case1, hand_length=1.0 + 3e-9)
+    with pytest.raises(ResultsError) as info:
+        case1_eval.check_hand(close)
+    reason = str(info.value).rsplit("hand length ", 1)[1]
+    ours, theirs = reason.split(" vs ")
+    assert float(ours) == 1.0 and float(theirs) == close.hand_length and ours != theirs
+
+
 def test_check_hand_refuses_another_hand(case1, case1_eval, tmp_path):
     from dataclasses import replace
 

@@ -175,13 +175,14 @@ class Evaluation:
         hl = self.hand_info.get("hand_length") if isinstance(self.hand_info, dict) else None
 
         def fail(reason: str) -> None:
-            ours = f"'{self.hand}'" + (f" (HL {float(hl):g})" if isinstance(hl, (int, float)) else "")
+            # 12 digits: lengths that differ beyond the 1e-9 tolerance must not print alike
+            ours = f"'{self.hand}'" + (f" (HL {float(hl):.12g})" if isinstance(hl, (int, float)) else "")
             raise ResultsError(self.source, f"results were computed for hand {ours}, not for "
-                                 f"'{hand.name}' (HL {hand.hand_length:g}): {reason}")
+                                 f"'{hand.name}' (HL {hand.hand_length:.12g}): {reason}")
 
         if isinstance(hl, (int, float)) and not isinstance(hl, bool):
             if abs(float(hl) - hand.hand_length) > 1e-9 * max(abs(float(hl)), abs(hand.hand_length)):
-                fail(f"hand length {float(hl):g} vs {hand.hand_length:g}")
+                fail(f"hand length {float(hl):.12g} vs {hand.hand_length:.12g}")
         info_digits = self.hand_info.get("digits") if isinstance(self.hand_info, dict) else None
         expected: dict[str, tuple[str, ...]] = {}
         if isinstance(info_digits, dict):

@@ -24,6 +24,13 @@ def test_evaluate_json_file(tmp_path, capsys):
     assert "alignment" in capsys.readouterr().out
 
 
+def test_evaluate_json_makes_its_folder(tmp_path, capsys):
+    out = tmp_path / "new" / "deeper" / "r.json"
+    assert main(["evaluate", "case1", "--pinch", "alignment", "--step", "45", "--json", str(out),
+                 "--quiet"]) == 0
+    assert json.loads(out.read_text())["results"]["alignment"]["thumb"]["evaluated"] == 81
+
+
 def test_evaluate_bad_pinch_exit_2(capsys):
     assert main(["evaluate", "case1", "--pinch", "pulp", "--quiet"]) == 2
     assert "no pinch type 'pulp'" in capsys.readouterr().err

@@ -29,6 +29,12 @@ def test_info_text(capsys):
     assert "thumb" in out and "39,366 configurations" in out
 
 
+def test_write_spec_makes_its_folder(tmp_path, capsys):
+    spec = tmp_path / "new" / "hand.yaml"
+    assert main(["info", "case1", "--write-spec", str(spec)]) == 0
+    assert "digits:" in spec.read_text()
+
+
 def test_write_spec_writes_yaml_and_refuses_a_folder(tmp_path, capsys):
     spec = tmp_path / "case1.yaml"
     assert main(["info", "case1", "--write-spec", str(spec)]) == 0

@@ -77,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
                   lateral_eps=tol.distance, tip_eps=tol.distance)
     print(ev.to_json(indent=2) if args.json == "-" else evaluation_table(ev))
     if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)  # as --out makes its folder
         json_path.write_text(ev.to_json(indent=2), encoding="utf-8")
         print(f"wrote {json_path}", file=sys.stderr)
     if out is not None:

@@ -79,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
         from ..spec import write_spec
 
         assert hand.spec is not None, "load_hand always resolves the spec"
+        spec_out.parent.mkdir(parents=True, exist_ok=True)  # as evaluate --out makes its folder
         write_spec(hand.spec, spec_out)
         print(f"wrote {spec_out}", file=sys.stderr)
     info = info_dict(hand, grids, args.res, args.step)

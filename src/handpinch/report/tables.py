@@ -112,7 +112,11 @@ def evaluation_table(ev: Evaluation) -> str:
     """Terminal summary of an Evaluation: per pinch and digit, evaluated, detected and ratio."""
     grid = ev.settings.grid
     res = grid.resolution or f"step {grid.step_deg:g} deg"
-    parts = [f"hand {ev.hand}  grid {res}  eps {ev.settings.alignment.eps}  ({ev.timing_s.get('total', 0):.1f} s)"]
+    eps = ev.settings.alignment.eps
+    # The distance tolerance is named only where --angle-tol or --distance-tol set it apart.
+    distances = {ev.settings.lateral.eps_hl, ev.settings.tip.eps_hl} - {eps}
+    tols = f"eps {eps:.4g}" + "".join(f"  distance tol {d:.4g} HL" for d in sorted(distances))
+    parts = [f"hand {ev.hand}  grid {res}  {tols}  ({ev.timing_s.get('total', 0):.1f} s)"]
     for name, p in ev.pinches.items():
         title = f"{name}: {PINCH_TITLES.get(name, name)}"
         if p.not_applicable:
