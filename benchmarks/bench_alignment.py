@@ -1,7 +1,8 @@
 """Time the distal-phalanx alignment detector on the paper's four hands, check its counts against
 Tables 12 and 13 (Res 3), and check it against the brute-force loops (Res 1).
 
-Usage: ``python benchmarks/bench_alignment.py [--quick] [--res 1,3] [--cases 1,2,3,4] [--no-twin]``
+Usage: ``python benchmarks/bench_alignment.py [--quick] [--res 1,3] [--cases 1,2,3,4] [--eps 1e-5] [--no-twin]``
+(``--quick``: Res 1 only, a few seconds).
 
 Times are wall clock (CPU time of the process beside them). "peak" is the peak of numpy's
 allocations during the detection, traced with tracemalloc (the inputs, allocated before, are not

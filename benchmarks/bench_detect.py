@@ -1,6 +1,8 @@
 """Time every pinch detector on the paper's four hands in one run, each beside its brute-force twin.
 
-Usage: ``python benchmarks/bench_detect.py [--quick]``
+Usage: ``python benchmarks/bench_detect.py [--quick]``. Even with ``--quick`` the lateral twins run
+(several minutes on two cores); ``bench_lateral_tip.py --method tip --cases 1`` or
+``bench_alignment.py --quick`` are the quick checks.
 
 Measurements, on the product's kinematics (``handpinch.load_hand("caseN")`` and
 ``handpinch.kinematics.sample_digit``):

@@ -8,7 +8,8 @@ output's memory is really allocated and the peak RSS (``getrusage(RUSAGE_SELF).r
 that process, taken right after ``sample_digit``) is that of the measured work alone plus the
 interpreter, numpy, Pinocchio and the hand model.
 
-Run: ``python benchmarks/bench_kinematics.py [--repeat 3] [--sample 20000]``
+Run: ``python benchmarks/bench_kinematics.py [--repeat 3] [--sample 20000]`` (``--repeat 1 --sample 2000``:
+a few seconds, peak RSS under 1 GB).
 """
 
 from __future__ import annotations

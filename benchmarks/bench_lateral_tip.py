@@ -1,6 +1,7 @@
 """Time the lateral- and tip-pinch detectors on the paper's hands and set our tables beside its.
 
-Run: ``python benchmarks/bench_lateral_tip.py [--method all]``.
+Run: ``python benchmarks/bench_lateral_tip.py [--method lateral|tip|all] [--cases 1,2,3,4] [--no-twin]
+[--full-twin]``; ``--method tip --cases 1`` takes a few seconds.
 
 Inputs come from the product's kinematics (``handpinch.load_hand("caseN")`` and
 ``handpinch.kinematics.sample_digit``, Res 1); tip pinch samples the fingers over
@@ -220,7 +221,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(note)
             for text in _table(method, case, fast, tables):
                 print(text, flush=True)
-        print(f"detect: {method} all cases res1: {total:.2f} s", flush=True)
+        which = "all cases" if sorted(cases) == [1, 2, 3, 4] else "cases " + ",".join(map(str, cases))
+        print(f"detect: {method} {which} res1: {total:.2f} s", flush=True)
     return 0 if ok else 1
 
 

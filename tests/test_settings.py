@@ -135,9 +135,9 @@ def _spelled_defaults(path: Path) -> list[str]:
     return found
 
 
-#: cli.py still spells the value of its --eps default in its parser; it is left out of the
-#: check until the parser reads ``paper.ALIGNMENT_EPS`` (``Settings()`` above does).
-_NOT_CHECKED = {"paper.py", "cli.py"}
+#: paper.py is where the defaults are spelled; everything else reads them from it (the CLI's
+#: parser included).
+_NOT_CHECKED = {"paper.py"}
 
 
 def test_no_default_is_spelled_outside_paper():

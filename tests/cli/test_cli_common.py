@@ -37,3 +37,12 @@ def test_output_checks(tmp_path):
 def test_no_progress_bars_when_quiet_or_not_a_terminal(capsys):
     assert tqdm_progress(False) is None
     assert tqdm_progress(True) is None  # pytest captures stderr: not a terminal
+
+
+def test_a_package_dir_that_is_not_a_folder_is_refused(tmp_path, capsys):
+    from handpinch.cli import main
+
+    assert main(["info", "case1", "--package-dir", str(tmp_path / "typo")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"handpinch: error: --package-dir: {tmp_path / 'typo'}: no such folder\n"
+    assert main(["info", "case1", "--package-dir", str(tmp_path)]) == 0

@@ -40,6 +40,10 @@ def load_from_args(args: argparse.Namespace) -> Hand:
     """Load the hand named on the command line (``HAND``, ``--spec``, ``--root``, ...)."""
     from ..load import load_hand
 
+    for folder in args.package_dir:
+        # A mistyped folder would only show later as a package or mesh that is not found.
+        if not Path(folder).is_dir():
+            raise OptionError("--package-dir", f"{folder}: no such folder")
     kwargs: dict = {}
     if args.root:
         kwargs["root"] = args.root
