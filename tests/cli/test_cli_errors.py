@@ -86,3 +86,10 @@ def test_module_and_console_entry_points_agree():
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert '"thumb"' in run.stdout
+
+
+def test_a_mistyped_case_name_lists_the_paper_cases(capsys):
+    assert main(["info", "case5"]) == 2
+    assert capsys.readouterr().err.strip().endswith("or a paper case: case1, case2, case3, case4)")
+    assert main(["info", "no_such_hand.urdf"]) == 2
+    assert "paper case" not in capsys.readouterr().err  # a file name with a suffix is a file

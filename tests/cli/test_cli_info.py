@@ -49,3 +49,11 @@ def test_write_spec_writes_yaml_and_refuses_a_folder(tmp_path, capsys):
 def test_bad_step_exit_2(capsys, step):
     assert main(["info", "case1", "--step", step]) == 2
     assert "--step: must be a positive number of degrees" in capsys.readouterr().err
+
+
+def test_text_header_reads_like_evaluate(capsys):
+    assert main(["info", "case1", "--step", "45"]) == 0
+    header = capsys.readouterr().out.splitlines()[0]
+    assert header == "hand case1  (HL = 1 in model units, grid step 45 deg)"
+    assert main(["evaluate", "case1", "--step", "45", "--pinch", "alignment", "--quiet"]) == 0
+    assert "grid step 45 deg" in capsys.readouterr().out.splitlines()[0]

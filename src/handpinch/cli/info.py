@@ -51,7 +51,7 @@ def _vec(v: Iterable[float]) -> str:
 
 
 def _print_text(hand: Hand, info: dict, grid_name: str) -> None:
-    print(f"hand {hand.name}  (HL = {hand.hand_length:g} model units, grid {grid_name})")
+    print(f"hand {hand.name}  (HL = {hand.hand_length:g} in model units, grid {grid_name})")
     if hand.source:
         print(f"  source {hand.source}")
     axes = hand.world_from_hand[:3, :3]
@@ -87,5 +87,5 @@ def run(args: argparse.Namespace) -> int:
         json.dump(info, sys.stdout, indent=2)
         print()
         return 0
-    _print_text(hand, info, f"step {args.step} deg" if args.step else args.res)
+    _print_text(hand, info, f"step {args.step:g} deg" if args.step else args.res)
     return 0

@@ -18,6 +18,7 @@ from pathlib import Path
 import pinocchio as pin
 
 from ..errors import ModelError
+from ..paper import CASES
 from .capture import capture_stderr, first_message
 from .edits import apply_couplings, lock_outside
 from .geometry import distal_points
@@ -52,7 +53,9 @@ def open_model(path: Path, package_dirs: tuple[str, ...] = (), xacro_args=None) 
     """
     path = Path(path)
     if not path.exists():
-        raise ModelError(path, f"no such file (expected one of {', '.join(MODEL_SUFFIXES)})")
+        # A bare word is more likely a mistyped case name than a file without a suffix.
+        cases = f", or a paper case: {', '.join(CASES)}" if not path.suffix else ""
+        raise ModelError(path, f"no such file (expected one of {', '.join(MODEL_SUFFIXES)}{cases})")
     if path.is_dir():
         raise ModelError(path, "is a folder, not a model file")
     packages = PackageIndex(package_dirs, model=path)
