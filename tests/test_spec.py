@@ -10,6 +10,7 @@ import yaml
 
 from handpinch.cli import main
 from handpinch.errors import SpecError
+from handpinch.evaluate import evaluate
 from handpinch.kinematics import sample_digit
 from handpinch.load import load_hand
 from handpinch.spec import HandSpec, read_spec, spec_from_dict, spec_to_dict, write_spec
@@ -48,6 +49,20 @@ def test_info_write_spec_loads_back_the_same_hand(source, tmp_path, capsys):
     assert main(["info", model, "--write-spec", str(path)]) == 0
     capsys.readouterr()
     _same_hand(load_hand(model), load_hand(model, spec=path))
+
+
+def test_written_spec_loads_back_the_hand_bit_for_bit(tmp_path):
+    """Rounded numbers would move tips by 1e-10, enough to flip a tip-pinch hit at eps 1e-5
+    and to fail the results check of ``handpinch view``."""
+    model = MODELS / "coupled_palm.urdf"  # a detected frame that is not the identity
+    hand = load_hand(model)
+    assert not np.allclose(hand.world_from_hand[:3, :3], np.eye(3))
+    path = tmp_path / "hand.yaml"
+    write_spec(hand.spec, path)
+    again = load_hand(model, spec=path)
+    assert again.hand_length == hand.hand_length
+    assert np.array_equal(again.world_from_hand, hand.world_from_hand)
+    evaluate(hand, step_deg=45, pinches=("alignment",)).check_hand(again)
 
 
 def test_resolved_spec_holds_every_item():

@@ -344,15 +344,15 @@ def spec_to_dict(spec: HandSpec) -> dict:
     if spec.root:
         out["root"] = spec.root
     if spec.hand_length is not None:
-        out["hand_length"] = round(float(spec.hand_length), 9)
+        out["hand_length"] = float(spec.hand_length)
     if spec.hand_frame is not None:
         out["hand_frame"] = spec.hand_frame
     elif spec.hand_rotation is not None or spec.hand_origin is not None:
         frame: dict[str, Any] = {}
         if spec.hand_rotation is not None:
-            frame["rotation"] = [[round(float(v), 9) for v in row] for row in spec.hand_rotation]
+            frame["rotation"] = [[float(v) for v in row] for row in spec.hand_rotation]
         if spec.hand_origin is not None:
-            frame["origin"] = [round(float(v), 9) for v in spec.hand_origin]
+            frame["origin"] = [float(v) for v in spec.hand_origin]
         out["hand_frame"] = frame
     if spec.digits_given:
         out["digits"] = {name: _digit_to_dict(d) for name, d in spec.digits.items()}
