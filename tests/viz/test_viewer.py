@@ -29,7 +29,7 @@ def test_static_page_holds_the_hand_clouds_and_postures(hand, evaluation, tmp_pa
     array = thumb["object"]["geometries"][0]["data"]["attributes"]["position"]["array"]
     n_points = len(array.data) // 12  # msgpack typed-array extension: float32 x 3 per point
     assert n_points == 300  # capped
-    assert "at most 300 points" in page and "300 of " in page
+    assert "at most 300 points" in page and "300 drawn" in page
 
 
 def test_names_in_the_page_are_escaped(hand):

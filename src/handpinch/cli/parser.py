@@ -9,8 +9,9 @@ from ..grid import RESOLUTIONS
 from ..results import PINCHES
 
 
-def _add_hand_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("hand", help="case1..case4 (the paper's hands) or a path to a .urdf, .xacro or MJCF .xml")
+def _add_hand_arguments(p: argparse.ArgumentParser, nargs: str | None = None) -> None:
+    p.add_argument("hand", nargs=nargs,
+                   help="case1..case4 (the paper's hands) or a path to a .urdf, .xacro or MJCF .xml")
     p.add_argument("--spec", metavar="FILE", help="hand spec (YAML) overriding digit detection")
     p.add_argument("--root", metavar="LINK", help="cut the hand out of a larger robot at this link")
     p.add_argument("--package-dir", metavar="DIR", action="append", default=[],
@@ -43,6 +44,24 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
+def _add_view(sub) -> None:
+    p = sub.add_parser("view", help="look at hands, their pinch detections and postures in the browser")
+    _add_hand_arguments(p, nargs="+")  # two or more hands are drawn side by side
+    p.add_argument("--results", metavar="FILE", action="append", default=[],
+                   help="results.npz written by 'handpinch evaluate --out'; once per HAND, in the same order")
+    p.add_argument("--static", metavar="FILE.html", help="write a self-contained HTML scene and exit")
+    p.add_argument("--port", type=int, default=0, help="port of the local viewer server (default: any free)")
+    p.add_argument("--max-points", type=int, default=None, metavar="N",
+                   help="largest number of points drawn per cloud (default 20000 or $HANDPINCH_VIEW_MAX_POINTS)")
+    p.add_argument("--postures", type=int, metavar="N",
+                   help="posture browser: an animation through up to N detected pairs spread over the detected set")
+    p.add_argument("--pinch", choices=PINCHES, help="pinch type of the posture browser (default: the first in the results)")
+    p.add_argument("--partner", metavar="DIGIT", help="posture browser: only pairs with this digit (default: every partner)")
+    p.add_argument("--span", type=float, metavar="HL", help="posture browser: only this span in hand lengths (default: every span)")
+    p.add_argument("--frame", type=int, default=0, metavar="K",
+                   help="frame the page opens at when its URL gives no #frame=K (default 0)")
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for the docs and tests)."""
     top = argparse.ArgumentParser(
@@ -67,11 +86,5 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="alignment at Res 1 instead of Res 3 (about half a minute)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
-    p = sub.add_parser("view", help="look at a hand and its pinch detections in the browser")
-    _add_hand_arguments(p)
-    p.add_argument("--results", metavar="FILE", help="results.npz written by 'handpinch evaluate --out'")
-    p.add_argument("--static", metavar="FILE.html", help="write a self-contained HTML scene and exit")
-    p.add_argument("--port", type=int, default=0, help="port of the local viewer server (default: any free)")
-    p.add_argument("--max-points", type=int, default=None, metavar="N",
-                   help="largest number of points drawn per cloud (default 20000 or $HANDPINCH_VIEW_MAX_POINTS)")
+    _add_view(sub)
     return top

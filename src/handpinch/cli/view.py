@@ -1,8 +1,11 @@
 """``handpinch view``: the viewer from the command line.
 
-``handpinch view HAND [--results FILE.npz] [--static FILE.html] [--port N]`` loads the hand,
-draws its reachable fingertip clouds and, with ``--results``, the detections of every pinch
-type and one example posture per type (hidden until its checkbox is ticked). ``--static``
+``handpinch view HAND [HAND ...] [--results FILE.npz ...] [--static FILE.html] [--port N]``
+loads the hands and draws each one's reachable fingertip clouds and, with ``--results`` (given
+once per hand, in the order of the hands), the detections of every pinch type under a legend of
+ratios. One hand also gets one example posture per pinch type, or with ``--postures N`` the
+posture browser: an animation through up to N detected pairs of ``--pinch`` (optionally one
+``--partner`` and one ``--span``). Two or more hands are drawn side by side. ``--static``
 writes a self-contained page and exits; otherwise the scene is served on 127.0.0.1 until
 Ctrl-C, and the server process is stopped on the way out.
 """
@@ -51,34 +54,85 @@ def max_points_from(args: argparse.Namespace) -> int:
     return cap
 
 
-def _check_options(args: argparse.Namespace) -> tuple[Path | None, Path | None, int]:
+def _hands_of(args: argparse.Namespace) -> list[str]:
+    hands = args.hand
+    return [hands] if isinstance(hands, str) else list(hands)
+
+
+def _check_options(args: argparse.Namespace) -> tuple[Path | None, list[Path], int]:
     static = check_output_file("--static", args.static)
-    results = Path(args.results) if args.results else None
-    if results is not None and not results.is_file():
-        raise OptionError("--results", f"{results}: no such file (write one with 'handpinch evaluate --out DIR')")
+    results = [Path(r) for r in (getattr(args, "results", None) or [])]
+    if isinstance(getattr(args, "results", None), str):
+        results = [Path(args.results)]
+    for path in results:
+        if not path.is_file():
+            raise OptionError("--results", f"{path}: no such file (write one with 'handpinch evaluate --out DIR')")
+    hands = _hands_of(args)
+    if results and len(results) != len(hands):
+        raise OptionError("--results", f"give --results once per HAND, in the same order: "
+                                       f"{len(hands)} hands, {len(results)} results")
     if not 0 <= args.port < 65536:
         raise OptionError("--port", f"must be in 0..65535, got {args.port}")
+    postures = getattr(args, "postures", None)
+    if postures is not None:
+        if postures < 1:
+            raise OptionError("--postures", f"must be at least 1, got {postures}")
+        if len(hands) != 1:
+            raise OptionError("--postures", f"the posture browser shows one hand, got {len(hands)}")
+        if not results:
+            raise OptionError("--postures", "needs --results (postures are detected pairs)")
+    else:
+        for flag in ("partner", "span"):
+            if getattr(args, flag, None) is not None:
+                raise OptionError(f"--{flag}", "applies to the posture browser: give --postures N too")
     return static, results, max_points_from(args)
+
+
+def _one_hand(args, hand, results, cap):
+    from ..viz import hand_viewer
+
+    kwargs = {"max_points": cap, "xacro_args": xacro_args(args.xacro_arg or [])}
+    pinch = getattr(args, "pinch", None)
+    if getattr(args, "postures", None) is None:
+        visible = {pinch: True} if pinch and results is not None else None
+        return hand_viewer(hand, results, visible=visible, **kwargs)
+    if pinch is None:
+        pinch = next(p for p, r in results.pinches.items() if not r.not_applicable and r.digits)
+    # The browser poses the hand itself: the detected clouds start hidden, a toggle away.
+    viewer = hand_viewer(hand, results, examples=None, visible={}, **kwargs)
+    postures = viewer.add_postures(results, pinch, args.partner, args.span, args.postures)
+    if not 0 <= args.frame < len(postures):
+        raise OptionError("--frame", f"must be in 0..{len(postures) - 1} ({len(postures)} postures), got {args.frame}")
+    viewer.start_frame = args.frame
+    return viewer
 
 
 def run(args: argparse.Namespace) -> int:
     """Build the scene from the parsed arguments, then write it (``--static``) or serve it."""
-    static, results_path, cap = _check_options(args)
+    static, results_paths, cap = _check_options(args)
     require("meshcat", "viz")
-    from ..viz import hand_viewer
+    from ..viz import compare_viewer
 
-    results = load_results(results_path) if results_path is not None else None
-    hand = load_from_args(args)
-    if results is not None:
+    results = [load_results(p) for p in results_paths]
+    hands = [load_from_args(argparse.Namespace(**{**vars(args), "hand": name})) for name in _hands_of(args)]
+    for hand, ev in zip(hands, results, strict=False):
         # Results that know how to check their hand say so; the viewer also compares the joint
         # names of every digit it draws (layers.TipCache).
-        check_hand = getattr(results, "check_hand", None)
+        check_hand = getattr(ev, "check_hand", None)
         if callable(check_hand):
             check_hand(hand)
-    viewer = hand_viewer(hand, results, max_points=cap, xacro_args=xacro_args(args.xacro_arg or []))
-    shown = sum(x.shown for x in viewer.layers)
-    print(f"{hand.name}: {len(viewer.layers)} point clouds, {shown:,} points "
-          f"(at most {cap:,} per cloud), {len(viewer.examples)} example postures", file=sys.stderr)
+    if len(hands) == 1:
+        viewer = _one_hand(args, hands[0], results[0] if results else None, cap)
+        layers, examples = viewer.layers, len(viewer.examples)
+        frames = viewer.captions()
+    else:
+        viewer = compare_viewer(hands, results or None, max_points=cap, xacro_args=xacro_args(args.xacro_arg or []))
+        layers, examples, frames = [x for v in viewer.viewers for x in v.layers], 0, []
+    shown = sum(x.shown for x in layers)
+    names = ", ".join(h.name for h in hands)
+    print(f"{names}: {len(layers)} point clouds, {shown:,} points (at most {cap:,} per cloud), "
+          f"{examples} example postures" + (f", {len(frames)} frames in the posture browser" if frames else ""),
+          file=sys.stderr)
     if static is not None:
         viewer.save_html(static)
         print(f"wrote {static} ({static.stat().st_size / 2**20:.1f} MB)", file=sys.stderr)
@@ -86,6 +140,8 @@ def run(args: argparse.Namespace) -> int:
     with viewer:
         url = viewer.serve(args.port)
         print(f"viewer at {url}  (listening on 127.0.0.1 only; Ctrl-C to stop)", flush=True)
+        for k, frame in enumerate(frames):  # the live page has no caption: the frames, once
+            print(f"  t = {k / viewer.fps:g} s: {frame['title']}", flush=True)
         while viewer.server is not None and viewer.server.running:
             time.sleep(0.5)
     print("handpinch: error: the viewer server stopped unexpectedly", file=sys.stderr)

@@ -187,26 +187,38 @@ def _pick_span(pinch: str, spans: np.ndarray, by_span: np.ndarray, span_hl: floa
     return s
 
 
-def _pairs(pinch, result, ref_s, part_s, part_d, tries, part_idx, span_hl, hl) -> np.ndarray:
+def _pairs(pinch, result, ref_s, part_s, part_d, tries, part_idx, span_hl, hl, *,
+           segments: bool = False) -> np.ndarray:
     """Detected pairs of ``tries`` with ``part_idx``, by the detector's own pair search.
 
-    Returns (K, 2) int rows of positions ``(in tries, in part_idx)``, without repeats, sorted.
-    Tolerances and spans are given to the detectors in model units (hand lengths times ``hl``).
+    Returns (K, 2) int rows of positions ``(in tries, in part_idx)``, without repeats, sorted;
+    with ``segments``, (K, 3) rows whose last column is the index phalanx a lateral pair
+    touches (-1 for the other pinch types). Tolerances and spans are given to the detectors in
+    model units (hand lengths times ``hl``).
     """
     ref_distal, ref_tip = ref_s.distal[tries], ref_s.tip[tries]
     every = max(1, tries.size * part_idx.size)  # no cap: the search has found them all anyway
     if pinch in ("alignment", "no_thumb"):
         found = aligned_pairs(ref_distal, ref_tip, part_s.distal[part_idx], part_s.tip[part_idx],
                               eps=result.settings.eps, overlap=result.settings.overlap, limit=every)
-        return np.unique(found.reshape(-1, 2), axis=0)
+        return _rows(found, segments)
     eps = result.settings.eps_hl * hl
     span = float(span_hl) * hl
     if pinch == "tip":
         found = tip_pairs(ref_distal, ref_tip, part_s.distal[part_idx], part_s.tip[part_idx],
                           span, eps, limit=every)
-        return np.unique(found.reshape(-1, 2), axis=0)
+        return _rows(found, segments)
     points = np.stack([part_s.positions[f] for f in part_d.points], axis=1)[part_idx]
     samples = result.settings.samples
     per_segment = [lateral_pairs(ref_distal, ref_tip, points, span, k, eps, samples, limit=_LATERAL_LIMIT)
                    for k in range(points.shape[1] - 1)]
-    return np.unique(np.concatenate(per_segment).reshape(-1, 2), axis=0)
+    if not segments:
+        return np.unique(np.concatenate(per_segment).reshape(-1, 2), axis=0)
+    tagged = [np.column_stack([np.asarray(f).reshape(-1, 2), np.full(np.asarray(f).size // 2, k)])
+              for k, f in enumerate(per_segment)]
+    return np.unique(np.concatenate(tagged).astype(np.int64), axis=0)
+
+
+def _rows(found: np.ndarray, segments: bool) -> np.ndarray:
+    pairs = np.unique(np.asarray(found).reshape(-1, 2), axis=0)
+    return np.column_stack([pairs, np.full(pairs.shape[0], -1)]) if segments else pairs

@@ -13,7 +13,7 @@ from __future__ import annotations
 import base64
 import html
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -86,15 +86,17 @@ class SceneRecorder:
             node.animation = packed
 
     def commands(self) -> Iterator[bytes]:
-        """The packed commands that rebuild the scene, in replay order."""
-        for node in walk(self.tree):
-            if node.object is not None:
-                yield node.object
-            yield from node.properties
-            if node.transform is not None:
-                yield node.transform
-            if node.animation is not None:
-                yield node.animation
+        """The packed commands that rebuild the scene, in replay order.
+
+        Animations come last: meshcat binds an animation to the objects that exist when it
+        arrives, and an animation is recorded at the root, which the tree walk visits first.
+        """
+        yield from scene_commands(self.tree)
+
+    @property
+    def has_animation(self) -> bool:
+        """Whether an animation was recorded (a posture browser)."""
+        return any(node.animation is not None for node in walk(self.tree))
 
     def paths(self) -> list[str]:
         """Every path that holds an object, e.g. ``/handpinch/reachable/thumb``."""
@@ -115,6 +117,20 @@ class SceneRecorder:
         return static_html(self)
 
 
+def scene_commands(tree) -> Iterator[bytes]:
+    """The packed commands of a meshcat scene tree: objects, properties, transforms, then animations."""
+    animations = []
+    for node in walk(tree):
+        if node.object is not None:
+            yield node.object
+        yield from node.properties
+        if node.transform is not None:
+            yield node.transform
+        if node.animation is not None:
+            animations.append(node.animation)
+    yield from animations
+
+
 # The commands are decoded and applied synchronously, in order: meshcat's own page fetches each
 # one from a data URL, and those fetches may resolve out of order, and a set_object landing after
 # its set_transform resets the object's placement.
@@ -127,6 +143,14 @@ body {{ margin: 0; }}
 #handpinch-legend {{ position: absolute; left: 8px; top: 8px; max-width: 40vw; max-height: 95vh;
   overflow: auto; font: 12px/1.35 sans-serif; color: #222; background: rgba(255,255,255,0.85);
   padding: 6px 9px; border-radius: 4px; }}
+#handpinch-legend label {{ cursor: pointer; }}
+#handpinch-legend .grp {{ margin-top: 4px; font-weight: bold; }}
+#handpinch-legend .sub {{ margin-left: 14px; }}
+#handpinch-caption {{ position: absolute; left: 8px; bottom: 8px; max-width: 70vw;
+  font: 12px/1.35 sans-serif; color: #222; background: rgba(255,255,255,0.9); padding: 6px 9px;
+  border-radius: 4px; }}
+#handpinch-caption .t {{ font-weight: bold; }}
+#handpinch-caption input[type=range] {{ width: 40vw; vertical-align: middle; }}
 #handpinch-legend .sw {{ display: inline-block; width: 10px; height: 10px; margin-right: 5px;
   border: 1px solid #555; vertical-align: -1px; }}
 </style></head>
@@ -150,13 +174,96 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
   }}
 }})();
 </script>
+<script>
+// Legend checkboxes: each toggles the scene paths it lists (data-paths, JSON).
+document.querySelectorAll("#handpinch-legend input[data-paths]").forEach(function (box) {{
+  box.addEventListener("change", function () {{
+    JSON.parse(box.dataset.paths).forEach(function (path) {{
+      viewer.set_property(path.split("/").filter(Boolean), "visible", box.checked);
+    }});
+  }});
+}});
+</script>
+{player}
 <script type="application/json" id="handpinch-scene-paths">{paths}</script>
 </body>
 </html>
 """
 
 
-def static_html(recorder: SceneRecorder, legend_html: str = "", title: str = "handpinch") -> str:
+# The posture browser's caption: frame k is the animation at time k / fps. The page opens at
+# #frame=K (or the default frame) and follows the hash, the buttons, the slider and the arrow
+# keys; each frame activates the actions and seeks them, because meshcat's animator only moves
+# actions that are playing.
+_PLAYER = """<div id="handpinch-caption"><div>
+<button id="hp-prev" title="previous (left arrow)">&#9664;</button>
+<button id="hp-play" title="play / pause (space)">&#9654;</button>
+<button id="hp-next" title="next (right arrow)">&#9654;&#9654;</button>
+<input id="hp-slider" type="range" min="0" max="{last}" step="1" value="0"></div>
+<div class="t" id="hp-title"></div><div id="hp-lines"></div></div>
+<script type="application/json" id="handpinch-frames">{frames}</script>
+<script>
+(function () {{
+  var data = JSON.parse(document.getElementById("handpinch-frames").textContent);
+  var anim = viewer.animator, n = data.frames.length, current = -1, timer = null;
+  var slider = document.getElementById("hp-slider");
+  function show(k) {{
+    k = Math.max(0, Math.min(n - 1, k | 0));
+    anim.pause();
+    anim.actions.forEach(function (a) {{ a.play(); a.paused = true; }});
+    anim.seek(k / data.fps);
+    anim.display_progress(k / data.fps);
+    current = k;
+    slider.value = k;
+    document.getElementById("hp-title").textContent = data.frames[k].title;
+    var lines = document.getElementById("hp-lines");
+    lines.textContent = "";
+    data.frames[k].lines.forEach(function (t) {{
+      var d = document.createElement("div"); d.textContent = t; lines.appendChild(d);
+    }});
+    document.body.dataset.frame = k;
+  }}
+  function fromHash() {{
+    var m = /frame=(\\d+)/.exec(window.location.hash);
+    return m ? parseInt(m[1], 10) : data.start;
+  }}
+  function toggle() {{
+    if (timer) {{ clearInterval(timer); timer = null; return; }}
+    timer = setInterval(function () {{ show((current + 1) % n); }}, 1000 / data.fps);
+  }}
+  document.getElementById("hp-prev").onclick = function () {{ show(current - 1); }};
+  document.getElementById("hp-next").onclick = function () {{ show(current + 1); }};
+  document.getElementById("hp-play").onclick = toggle;
+  slider.oninput = function () {{ show(parseInt(slider.value, 10)); }};
+  window.addEventListener("hashchange", function () {{ show(fromHash()); }});
+  document.addEventListener("keydown", function (e) {{
+    if (e.target.tagName === "INPUT" && e.target.type !== "range") return;
+    if (e.key === "ArrowLeft") show(current - 1);
+    else if (e.key === "ArrowRight") show(current + 1);
+    else if (e.key === " ") {{ toggle(); e.preventDefault(); }}
+  }});
+  show(fromHash());
+}})();
+</script>"""
+
+
+def player_html(frames: Sequence[Mapping[str, Any]], fps: float, start: int = 0) -> str:
+    """The caption, buttons and slider of a posture browser (see :data:`_PLAYER`).
+
+    Parameters
+    ----------
+    frames : per frame ``{"title": str, "lines": [str, ...]}``, shown as text (never markup).
+    fps : the animation's frames per second.
+    start : the frame shown when the URL gives none (``#frame=K``).
+    """
+    import json
+
+    data = {"fps": float(fps), "start": int(start), "frames": list(frames)}
+    return _PLAYER.format(last=max(0, len(frames) - 1), frames=json.dumps(data).replace("<", "\\u003c"))
+
+
+def static_html(recorder: SceneRecorder, legend_html: str = "", title: str = "handpinch",
+                player: str = "") -> str:
     """A self-contained HTML page (viewer code and scene inline, no network) of a recorded scene.
 
     Parameters
@@ -164,6 +271,7 @@ def static_html(recorder: SceneRecorder, legend_html: str = "", title: str = "ha
     recorder : the recorded scene.
     legend_html : an HTML fragment shown over the scene's top-left corner (colours, caps).
     title : page title.
+    player : the posture browser's caption (:func:`player_html`), or "".
 
     Notes
     -----
@@ -182,6 +290,7 @@ def static_html(recorder: SceneRecorder, legend_html: str = "", title: str = "ha
         viewer_js=_VIEWER_JS.read_text(encoding="utf-8"),
         commands=commands,
         paths=paths,
+        player=player,
     )
 
 

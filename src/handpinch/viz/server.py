@@ -186,6 +186,14 @@ def _serve(port: int, parent: int | None) -> None:
                 (r"/", zmqserver.WebSocketHandler, {"bridge": self}),
             ])
 
+        def send_scene(self, websocket):
+            # meshcat replays an animation where the tree walk meets it, at the root, before
+            # the objects it moves exist; a tab opened later would get a dead animation.
+            from handpinch.viz.recorder import scene_commands
+
+            for packed in scene_commands(self.tree):
+                websocket.write_message(packed, binary=True)
+
         def setup_zmq(self, url):
             socket, stream, _ = super().setup_zmq(url)
             # Bound to an OS-chosen port ("*"); report the one it got.

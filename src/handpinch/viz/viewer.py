@@ -16,10 +16,9 @@ moves the hand's centre to the origin: meshcat's camera always looks at the orig
 
 from __future__ import annotations
 
-import html
 import warnings
 from collections.abc import Iterable, Mapping
-from pathlib import Path
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -28,23 +27,23 @@ import pinocchio as pin
 from .._optional import require
 from ..errors import HandpinchError, OptionError
 from ..hand import Hand
-from ..loaders.capture import capture_stderr, first_message
 from ..results import Evaluation
 from . import layers as L
+from .browser import add_browser, frame_captions
 from .legend import hex_colour, legend_html
+from .page import PageOutput
 from .pairs import PinchExample, pinch_example
-from .recorder import SceneRecorder, static_html
-from .server import LocalServer
+from .postures import Posture, posture_set
+from .recorder import SceneRecorder, player_html, static_html
+from .visuals import visual_model
 
 if TYPE_CHECKING:
     import meshcat
     import meshcat.geometry as mg
-    import umsgpack
     from pinocchio.visualize import MeshcatVisualizer
 else:  # the [viz] extra: one line naming it when a package is missing
     meshcat = require("meshcat", "viz")
     mg = require("meshcat.geometry", "viz")
-    umsgpack = require("umsgpack", "viz")
     # Pinocchio's meshcat bridge imports meshcat itself, so it is looked up once meshcat is there.
     MeshcatVisualizer = require("pinocchio.visualize", "viz").MeshcatVisualizer
 
@@ -62,7 +61,7 @@ class _FlatPointsMaterial(mg.PointsMaterial):
                 "vertexColors": False}
 
 
-class HandViewer:
+class HandViewer(PageOutput):
     """A meshcat scene of one hand.
 
     Parameters
@@ -73,6 +72,10 @@ class HandViewer:
     point_size : point size in hand lengths.
     xacro_args : arguments to expand a ``.xacro`` source for its visual geometry.
     show_hand : draw the hand's visual geometry.
+    vis, root : draw into this meshcat visualizer under this path instead of a scene of the
+        viewer's own (:func:`handpinch.viz.compare.compare_viewer` puts several hands in one).
+    offset : where the hand's centre is drawn, in the scene's (hand-frame) axes.
+    camera : place the camera to fit this hand (False when a comparison places it).
 
     Examples
     --------
@@ -89,21 +92,34 @@ class HandViewer:
         point_size: float = 0.009,
         xacro_args: Mapping[str, str] | None = None,
         show_hand: bool = True,
+        vis: Any = None,
+        root: str = L.ROOT,
+        offset: np.ndarray | None = None,
+        camera: bool = True,
     ) -> None:
         if int(max_points) <= 0:
             raise OptionError("max_points", f"must be positive, got {max_points}")
         self.hand = hand
         self.max_points = int(max_points)
         self.point_size = float(point_size) * hand.hand_length
-        self.recorder = SceneRecorder()
-        self.vis = meshcat.Visualizer(window=self.recorder)
+        self.root = root
+        self.offset = np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
+        self.camera = camera
+        self.recorder = vis.window if vis is not None else SceneRecorder()
+        self.vis = vis if vis is not None else meshcat.Visualizer(window=self.recorder)
         self.layers: list[L.PointLayer] = []
         self.examples: list[PinchExample] = []
-        self.server: LocalServer | None = None
+        self.evaluations: list[Evaluation] = []
+        self.postures: list[Posture] = []
+        #: Posture-browser frames per second when played (frame k is at k / fps seconds).
+        self.fps = 2.0
+        #: Posture-browser frame the static page opens at when its URL has no ``#frame=K``.
+        self.start_frame = 0
+        self.server = None
         self._tips = L.TipCache(hand)
         self._notes: list[str] = []
         self._xacro_args = dict(xacro_args or {})
-        self._hand_viz = self._load_hand(f"{L.ROOT}/hand") if show_hand else None
+        self._hand_viz = self._load_hand(f"{root}/hand") if show_hand else None
         # meshcat's grid lies in the world XY plane, which means nothing once the scene is drawn
         # in the hand frame; a light background keeps dark and bright clouds readable.
         self.vis["/Grid"].set_property("visible", False)
@@ -127,6 +143,8 @@ class HandViewer:
         """Draw one point cloud at its path (replacing whatever was there)."""
         if layer.shown == 0:
             return
+        if layer.path.startswith(L.ROOT + "/") and self.root != L.ROOT:
+            layer = replace(layer, path=self.root + layer.path[len(L.ROOT):])
         geometry = mg.PointsGeometry(np.ascontiguousarray(layer.points_world.T, dtype=np.float32))
         # Detected sets are sparse next to the reachable clouds: draw their points larger.
         size = self.point_size * (1.0 if layer.total > 500 else 2.0)
@@ -151,6 +169,7 @@ class HandViewer:
         ``visible`` maps pinch type -> shown when the page opens (default: the first one only).
         """
         self._check_results(evaluation)
+        self.evaluations = [e for e in self.evaluations if e is not evaluation] + [evaluation]
         out = L.detection_layers(self.hand, evaluation, max_points=self.max_points, cache=self._tips,
                                  visible=visible)
         for layer in out:
@@ -179,7 +198,7 @@ class HandViewer:
             if evaluation is None:
                 raise OptionError("evaluation", "give the evaluation to look an example up in")
             example = pinch_example(self.hand, evaluation, *example)
-        base = f"{L.ROOT}/postures/{example.name}"
+        base = f"{self.root}/postures/{example.name}"
         if copy and self._hand_viz is not None:
             viz = self._load_hand(f"{base}/hand")
             if viz is not None:
@@ -194,6 +213,33 @@ class HandViewer:
         self.vis[base].set_property("visible", bool(visible))
         self.examples = [e for e in self.examples if e.name != example.name] + [example]
         return example
+
+    def add_postures(
+        self,
+        evaluation: Evaluation,
+        pinch: str,
+        partner: str | None = None,
+        span_hl: float | None = None,
+        n: int = 50,
+        *,
+        fps: float = 2.0,
+    ) -> list[Posture]:
+        """The posture browser: an animation stepping through up to ``n`` detected pairs.
+
+        Pairs are spread over the detected set (:func:`handpinch.viz.postures.posture_set`);
+        frame ``k`` poses the hand at pair ``k`` and shows its contacting phalanges and contact
+        points (:mod:`handpinch.viz.browser`). The static page opens at ``#frame=K`` (default 0)
+        with a caption describing the frame.
+        """
+        self._check_results(evaluation)
+        postures = posture_set(self.hand, evaluation, pinch, partner, span_hl, n)
+        add_browser(self, postures, fps=fps)
+        self.postures, self.fps = postures, float(fps)
+        return postures
+
+    def captions(self) -> list[dict]:
+        """Per posture-browser frame, its title and lines of joint values (what the caption shows)."""
+        return frame_captions(self.postures, self.hand.hand_length)
 
     def hide(self, path: str, hidden: bool = True) -> None:
         """Hide (or show) a path, e.g. ``/handpinch/hand``, as its checkbox would."""
@@ -211,68 +257,19 @@ class HandViewer:
 
     def legend_html(self) -> str:
         """The legend shown over the page: colours, counts and the subsampling cap (escaped)."""
-        return legend_html(self.hand, self.layers, self.examples, self._notes, self.max_points)
+        return legend_html(self.hand, self.layers, self.examples, self._notes, self.max_points,
+                           evaluations=self.evaluations, root=self.root, postures=self.postures)
 
     def static_html(self) -> str:
         """The scene as one self-contained HTML page (no network needed to open it)."""
-        return static_html(self.recorder, self.legend_html(), title=f"handpinch: {self.hand.name}")
-
-    def save_html(self, path: str | Path) -> Path:
-        """Write :meth:`static_html` to ``path`` (folders are created)."""
-        path = Path(path)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(self.static_html(), encoding="utf-8")
-        except OSError as exc:
-            raise OptionError("path", f"{path}: cannot write the page: {exc.strerror or exc}") from None
-        return path
-
-    def notebook_html(self, height: int = 480):
-        """An ``IPython.display.HTML`` cell embedding the static page (works offline, no server)."""
-        from IPython.display import HTML
-
-        doc = html.escape(self.static_html(), quote=True)
-        with warnings.catch_warnings():
-            # IPython suggests IFrame, which needs a URL; srcdoc keeps the notebook self-contained.
-            warnings.simplefilter("ignore", UserWarning)
-            return HTML(f'<iframe srcdoc="{doc}" style="width:100%;height:{int(height)}px;border:none"></iframe>')
-
-    def serve(self, port: int = 0) -> str:
-        """Serve the scene live on 127.0.0.1 and return the URL; later changes are shown live.
-
-        The server process stops with :meth:`close`, at exit, or on SIGTERM/SIGHUP.
-        """
-        if self.server is None:
-            self.server = LocalServer(port)
-            window = self.server.connect()  # quiet: the caller prints the URL, once
-            for packed in self.recorder.commands():  # replay what was built so far
-                data = umsgpack.unpackb(packed)
-                window.zmq_socket.send_multipart([data["type"].encode(), data.get("path", "").encode(), packed])
-                window.zmq_socket.recv()
-            self.recorder.forward = window
-        return self.server.web_url
-
-    def close(self) -> None:
-        """Stop the live server, if any (the recorded scene stays)."""
-        if self.server is not None:
-            # The forwarded window is the one serve() connected: a meshcat ViewerWindow.
-            window: Any = self.recorder.forward
-            self.recorder.forward = None
-            if window is not None:
-                window.zmq_socket.close(linger=0)
-            self.server.close()
-            self.server = None
-
-    def __enter__(self) -> HandViewer:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+        player = player_html(self.captions(), self.fps, self.start_frame) if self.postures else ""
+        return static_html(self.recorder, self.legend_html(), title=f"handpinch: {self.hand.name}",
+                           player=player)
 
     # ------------------------------------------------------------------ internals
 
     def _load_hand(self, root: str):
-        visual = _visual_model(self.hand, self._xacro_args)
+        visual = visual_model(self.hand, self._xacro_args)
         if visual is None:
             return None
         viz = MeshcatVisualizer(self.hand.model, None, visual)
@@ -287,22 +284,23 @@ class HandViewer:
         if evaluation.hand != self.hand.name:
             self.note(f"results are for '{evaluation.hand}', shown on '{self.hand.name}'")
 
-    def _frame(self) -> None:
-        """Draw the hand frame upright at the origin and put the camera at a fitting distance."""
+    def extent(self) -> tuple[np.ndarray, float]:
+        """Centre and radius of what is drawn (hand and clouds), in the hand frame."""
         points = [self._hand_points()] + [L.subsample(_to_hand(self.hand, x.points_world), 2000)
                                           for x in self.layers]
         allp = np.concatenate(points)
         lo, hi = allp.min(axis=0), allp.max(axis=0)
-        centre, radius = (lo + hi) / 2, max(float(np.linalg.norm(hi - lo)) / 2, 0.3 * self.hand.hand_length)
+        return (lo + hi) / 2, max(float(np.linalg.norm(hi - lo)) / 2, 0.3 * self.hand.hand_length)
+
+    def _frame(self) -> None:
+        """Draw the hand frame upright at ``offset`` and put the camera at a fitting distance."""
+        centre, radius = self.extent()
         shift = np.eye(4)
-        shift[:3, 3] = -centre
+        shift[:3, 3] = self.offset - centre
         # Drawn in the right-handed frame: a mirrored (left) hand's reflection would draw its mirror.
-        self.vis[L.ROOT].set_transform(shift @ np.linalg.inv(self.hand.upright_from_hand))
-        d = _VIEW_DIRECTION / np.linalg.norm(_VIEW_DIRECTION) * 1.45 * radius
-        if self.hand.mirrored:  # a left hand drawn upright has its thumb on -y_o
-            d = d * np.array([1.0, -1.0, 1.0])
-        # The camera node is Y-up: world (x, y, z) is (x, z, -y) there.
-        self.vis["/Cameras/default/rotated/<object>"].set_property("position", [float(d[0]), float(d[2]), float(-d[1])])
+        self.vis[self.root].set_transform(shift @ np.linalg.inv(self.hand.upright_from_hand))
+        if self.camera:
+            place_camera(self.vis, radius, mirrored=self.hand.mirrored)
 
     def _hand_points(self) -> np.ndarray:
         data = self.hand.model.createData()
@@ -311,28 +309,13 @@ class HandViewer:
         return _to_hand(self.hand, world)
 
 
-def _visual_model(hand: Hand, xacro_args: Mapping[str, str]) -> pin.GeometryModel | None:
-    """The hand's visual GeometryModel from its source file, or None (with a warning)."""
-    if hand.source is None:
-        return None
-    src = Path(hand.source)
-    dirs = list(hand.package_dirs) or [str(src.parent)]
-    try:
-        with capture_stderr(stdout=True) as err:  # urdfdom, assimp, Pinocchio print reasons
-            if src.suffix == ".xacro":
-                from ..build import render_xacro
-
-                return pin.buildGeomFromUrdfString(hand.model, render_xacro(src, xacro_args),
-                                                   pin.GeometryType.VISUAL, package_dirs=dirs)
-            if src.suffix in (".xml", ".mjcf"):
-                return pin.buildGeomFromMJCF(hand.model, str(src), pin.GeometryType.VISUAL)
-            return pin.buildGeomFromUrdf(hand.model, str(src), pin.GeometryType.VISUAL, package_dirs=dirs)
-    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with urdfdom's or assimp's text
-        reason = first_message(err.text, level="Error:") or first_message(str(exc)) or type(exc).__name__
-        warnings.warn(f"{src}: visual geometry not shown ({reason}); for package:// meshes pass "
-                      "package_dirs (--package-dir) naming the folder that holds the package",
-                      stacklevel=3)
-        return None
+def place_camera(vis, radius: float, *, mirrored: bool = False) -> None:
+    """Put meshcat's camera on the view direction at a distance that fits ``radius``."""
+    d = _VIEW_DIRECTION / np.linalg.norm(_VIEW_DIRECTION) * 1.45 * radius
+    if mirrored:  # a left hand drawn upright has its thumb on -y_o
+        d = d * np.array([1.0, -1.0, 1.0])
+    # The camera node is Y-up: world (x, y, z) is (x, z, -y) there.
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [float(d[0]), float(d[2]), float(-d[1])])
 
 
 def _to_hand(hand: Hand, points_world: np.ndarray) -> np.ndarray:
@@ -353,6 +336,7 @@ def hand_viewer(
     reachable: bool = True,
     examples: Iterable[tuple] | str | None = "auto",
     max_points: int = L.DEFAULT_MAX_POINTS,
+    visible: Mapping[str, bool] | None = None,
     **kwargs,
 ) -> HandViewer:
     """A viewer with the usual content: reachable clouds, detections and example postures.
@@ -363,8 +347,23 @@ def hand_viewer(
     reachable : draw the reachable clouds (hidden at first when there are detections).
     examples : ``(pinch, finger, span_hl)`` tuples, ``"auto"`` for one hidden posture per
         pinch type (the first finger with detections, its most frequent span), or None.
+    visible : pinch type -> its detections shown when the page opens (default: the first).
+    kwargs : passed to :class:`HandViewer`.
     """
     viewer = HandViewer(hand, max_points=max_points, **kwargs)
+    fill(viewer, evaluation, reachable=reachable, examples=examples, visible=visible)
+    return viewer
+
+
+def fill(
+    viewer: HandViewer,
+    evaluation: Evaluation | None,
+    *,
+    reachable: bool = True,
+    examples: Iterable[tuple] | str | None = "auto",
+    visible: Mapping[str, bool] | None = None,
+) -> None:
+    """Add the content :func:`hand_viewer` draws to an existing viewer."""
     grids = None
     if evaluation is not None:  # draw reachability on the grids that were evaluated
         grids = {d: r.grid for p in ("alignment", "lateral", "no_thumb")
@@ -372,8 +371,8 @@ def hand_viewer(
     if reachable:
         viewer.add_reachable(grids, visible=evaluation is None)
     if evaluation is None:
-        return viewer
-    viewer.add_detections(evaluation)
+        return
+    viewer.add_detections(evaluation, visible=visible)
     if examples == "auto":
         examples = [(p,) for p, r in evaluation.pinches.items() if not r.not_applicable and r.digits]
     for spec in examples or ():
@@ -381,4 +380,3 @@ def hand_viewer(
             viewer.add_example(tuple(spec), evaluation, visible=False)
         except HandpinchError as exc:
             viewer.note(f"no example for {' '.join(map(str, spec))}: {exc}")
-    return viewer
