@@ -195,7 +195,8 @@ document.querySelectorAll("#handpinch-legend input[data-paths]").forEach(functio
 # #frame=K (or the default frame) and follows the hash, the buttons, the slider and the arrow
 # keys; each frame activates the actions and seeks them, because meshcat's animator only moves
 # actions that are playing.
-_PLAYER = """<div id="handpinch-caption"><div>
+_PLAYER = """<style>#handpinch-legend {{ max-height: calc(100vh - 150px); }}</style>
+<div id="handpinch-caption"><div>
 <button id="hp-prev" title="previous (left arrow)">&#9664;</button>
 <button id="hp-play" title="play / pause (space)">&#9654;</button>
 <button id="hp-next" title="next (right arrow)">&#9654;&#9654;</button>
