@@ -77,3 +77,47 @@ def test_default_cap_is_the_viewers():
     from handpinch.viz import DEFAULT_MAX_POINTS as VIEWER_DEFAULT
 
     assert DEFAULT_MAX_POINTS == VIEWER_DEFAULT
+
+
+def _frames(page: str) -> dict:
+    import json
+
+    return json.loads(page.split('id="handpinch-frames">')[1].split("</script>")[0])
+
+
+def test_view_posture_browser_page(evaluation, tmp_path, capsys):
+    results = tmp_path / "results.npz"
+    save_results(evaluation, results)
+    out = tmp_path / "tip.html"
+    args = ["view", "case4", "--results", str(results), "--pinch", "tip", "--max-points", "500", "--static", str(out)]
+    assert cli_main([*args, "--postures", "5", "--partner", "ring", "--frame", "2"]) == 0
+    assert "5 frames in the posture browser" in capsys.readouterr().err
+    frames = _frames(out.read_text(encoding="utf-8"))
+    assert frames["start"] == 2 and len(frames["frames"]) == 5
+    assert all("with ring" in f["title"] for f in frames["frames"])
+    for bad, flag in ((["--postures", "5", "--frame", "5"], "--frame"), (["--postures", "0"], "--postures"),
+                      (["--partner", "ring"], "--partner"), (["--span", "0.4"], "--span"),
+                      (["--postures", "3", "--partner", "pinky"], "pinky")):
+        assert cli_main([*args, *bad]) == 2, bad
+        assert flag in capsys.readouterr().err
+    assert cli_main(["view", "case4", "--postures", "3", "--static", str(out)]) == 2
+    assert "--postures: needs --results" in capsys.readouterr().err
+
+
+def test_view_compares_hands_side_by_side(evaluation, case1, tmp_path, capsys):
+    r4, r1 = tmp_path / "r4.npz", tmp_path / "r1.npz"
+    save_results(evaluation, r4)
+    ev1 = evaluate(case1, pinches=["tip"], step_deg=30.0, tip_eps=0.02)
+    save_results(ev1, r1)
+    out = tmp_path / "both.html"
+    base = ["view", "case1", "case4", "--max-points", "300", "--static", str(out)]
+    assert cli_main([*base, "--results", str(r1), "--results", str(r4)]) == 0
+    page = out.read_text(encoding="utf-8")
+    assert "/handpinch/case1/hand/" in page and "/handpinch/case4/detections/tip/" in page
+    assert f"{100 * ev1.pinches['tip'].digits['thumb'].ratio:.2f} %" in page
+    assert cli_main(base) == 0  # no results: the hands alone
+    assert cli_main([*base, "--results", str(r4)]) == 2
+    assert "once per HAND" in capsys.readouterr().err
+    assert cli_main([*base, "--results", str(r4), "--results", str(r1)]) == 2  # swapped: refused
+    assert cli_main([*base, "--results", str(r1), "--results", str(r4), "--postures", "3"]) == 2
+    assert "--postures: the posture browser shows one hand" in capsys.readouterr().err
