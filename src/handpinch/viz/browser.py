@@ -122,7 +122,7 @@ def _draw_overlay(vis, path: str, hand, p: Posture, scale: float) -> None:
     contact = L.to_world(hand, p.contact)
     for name, point in (("contact_reference", contact[0]), ("contact_partner", contact[1])):
         node = vis[f"{path}/{name}"]
-        node.set_object(mg.Sphere(0.026 * scale), mg.MeshLambertMaterial(color=_CONTACT))
+        node.set_object(mg.Sphere(0.038 * scale), mg.MeshLambertMaterial(color=_CONTACT))
         node.set_transform(_translation(point))
     if np.linalg.norm(contact[1] - contact[0]) > 1e-9 * scale:
         _bar(vis[f"{path}/span"], contact[0], contact[1], 0.006 * scale, mg.MeshLambertMaterial(color=0x202020))
