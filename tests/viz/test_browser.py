@@ -61,6 +61,17 @@ def test_one_frame_per_posture_with_the_hand_posed_as_pinocchio_places_it(browse
                for v in first.reference_joints.values())
 
 
+def test_a_second_browser_replaces_the_first_and_notebooks_get_the_caption(hand, evaluation):
+    viewer = HandViewer(hand, max_points=100, show_hand=False)
+    viewer.add_postures(evaluation, "tip", n=5)
+    viewer.add_postures(evaluation, "alignment", n=2)
+    overlays = {p.split("/")[3] for p in viewer.paths() if p.startswith("/handpinch/browser/")}
+    assert overlays == {"frame_000", "frame_001"}
+    pytest.importorskip("IPython")
+    cell = viewer.notebook_html().data
+    assert "srcdoc=" in cell and "handpinch-frames" in cell and "alignment pinch" in cell
+
+
 def test_legend_is_toggles_with_ratios_not_scene_paths(browser, evaluation):
     legend = browser.legend_html()
     tip = evaluation.pinches["tip"].digits["index"]

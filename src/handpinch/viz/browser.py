@@ -73,6 +73,7 @@ def add_browser(viewer, postures: Sequence[Posture], *, fps: float = 2.0, play: 
     scale = hand.hand_length
     anim = SteppedAnimation(default_framerate=fps)
     paths = [frame_path(viewer.root, k) for k in range(len(postures))]
+    vis[f"{viewer.root}/browser"].delete()  # a browser built again replaces the earlier one
     for k, p in enumerate(postures):
         _draw_overlay(vis, paths[k], hand, p, scale)
         vis[paths[k]].set_property("visible", k == 0)

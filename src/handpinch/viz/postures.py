@@ -166,7 +166,7 @@ def posture_set(
         part_s = samples[finger]
         pool = ref_idx if ref_idx.size <= _MAX_PAIRS else np.sort(rng.choice(ref_idx, _MAX_PAIRS, replace=False))
         tries = pool[farthest_points(ref_s.tip[pool] / hl, per_combo)]
-        span = None if s is None else float(result.spans[s])
+        span = None if s is None or result.spans is None else float(result.spans[s])
         found = _pairs(pinch, result, ref_s, part_s, part_d, tries, part_idx, span, hl, segments=True)
         if found.shape[0]:
             rows.append(np.column_stack([np.full(found.shape[0], c), tries[found[:, 0]],
@@ -203,7 +203,7 @@ def _posture(hand, result, pinch, reference, ref_s, finger, part_s, s, t, j, k) 
         part_phalanx = np.stack([part_s.distal[j], part_s.tip[j]])
         contact = np.stack([ref_s.tip[t], part_s.tip[j]])
     return Posture(
-        pinch, reference, finger, None if s is None else float(result.spans[s]), t, j,
+        pinch, reference, finger, None if s is None or result.spans is None else float(result.spans[s]), t, j,
         k if k >= 0 else None, q,
         dict(zip(ref.grid.joints, map(float, ref.grid.angles(t)), strict=True)),
         dict(zip(part.grid.joints, map(float, part.grid.angles(j)), strict=True)),
