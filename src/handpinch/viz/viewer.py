@@ -35,7 +35,7 @@ from .page import PageOutput
 from .pairs import PinchExample, pinch_example
 from .postures import Posture, posture_set
 from .recorder import SceneRecorder, player_html, static_html
-from .visuals import visual_model
+from .visuals import visual_model as _visual_model
 
 if TYPE_CHECKING:
     import meshcat
@@ -269,7 +269,7 @@ class HandViewer(PageOutput):
     # ------------------------------------------------------------------ internals
 
     def _load_hand(self, root: str):
-        visual = visual_model(self.hand, self._xacro_args)
+        visual = _visual_model(self.hand, self._xacro_args)
         if visual is None:
             return None
         viz = MeshcatVisualizer(self.hand.model, None, visual)
