@@ -1,4 +1,4 @@
-"""The ``handpinch`` command: build, info, evaluate, reproduce, view.
+"""The ``handpinch`` command: build, info, evaluate, reproduce, view, sweep.
 
 Exit codes: 0 ok, 2 bad input (one line naming the file, link, joint or option at fault), 1 a bug.
 This is the one place where a :class:`~handpinch.errors.HandpinchError` or an ``OSError``
@@ -12,7 +12,7 @@ import warnings
 from collections.abc import Callable, Sequence
 
 from ..errors import HandpinchError
-from . import build, evaluate, info, reproduce, view
+from . import build, evaluate, info, reproduce, sweep, view
 from .parser import parser
 
 __all__ = ["main", "parser"]
@@ -23,6 +23,7 @@ COMMANDS: dict[str, Callable[..., int]] = {
     "evaluate": evaluate.run,
     "reproduce": reproduce.run,
     "view": view.run,
+    "sweep": sweep.run,
 }
 
 

@@ -7,6 +7,7 @@ import argparse
 from .. import paper
 from ..grid import RESOLUTIONS
 from ..results import PINCHES
+from .sweep import add_parser as _add_sweep
 
 
 def _add_hand_arguments(p: argparse.ArgumentParser) -> None:
@@ -74,4 +75,5 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=0, help="port of the local viewer server (default: any free)")
     p.add_argument("--max-points", type=int, default=None, metavar="N",
                    help="largest number of points drawn per cloud (default 20000 or $HANDPINCH_VIEW_MAX_POINTS)")
+    _add_sweep(sub)
     return top
