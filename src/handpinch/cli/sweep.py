@@ -54,6 +54,8 @@ class _Progress:
             from tqdm import tqdm
         except ImportError:
             return
+        if not todo:
+            return
         tty = sys.stderr.isatty()
         self.bar = tqdm(total=todo, desc="sweep", unit="candidate", file=sys.stderr, dynamic_ncols=True,
                         mininterval=0.5 if tty else 30.0)
