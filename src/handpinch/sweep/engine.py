@@ -6,9 +6,9 @@ Each candidate has a key (``task.candidate_key``); its record is written to
 finished candidate, and running it again computes only the keys without a record. Records are
 written by this process, not by the workers, so workers need no access to ``DIR``.
 
-The embedded cluster is one single-threaded worker process per core, listening on 127.0.0.1,
-with no dashboard: the detectors are numpy-bound and one thread per process keeps OpenBLAS
-from competing with itself.
+The embedded cluster is one single-threaded worker process per core (the detectors are
+numpy-bound, and one thread per process keeps OpenBLAS from competing with itself); the
+scheduler, the workers and their HTTP endpoints listen on free ports of 127.0.0.1 only.
 """
 
 from __future__ import annotations
@@ -190,7 +190,7 @@ def _connect(distributed, scheduler: str | None, workers: int | None):
         return client, None
     n = workers or cores()
     cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                       host="127.0.0.1", scheduler_port=0, dashboard_address=None,
+                                       host="127.0.0.1", scheduler_port=0, dashboard_address="127.0.0.1:0",
                                        silence_logs=silence)
     return distributed.Client(cluster, set_as_default=False), cluster
 
