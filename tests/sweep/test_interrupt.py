@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -14,14 +15,16 @@ def test_sigint_keeps_finished_candidates_and_a_rerun_completes_the_table(six_fi
     out = tmp_path / "interrupted"
     cmd = [sys.executable, "-m", "handpinch.cli", "sweep", str(six_file), "--out", str(out),
            "--workers", "1", "--quiet"]
-    proc = subprocess.Popen(cmd, env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Its own process group, signalled as a whole: what Ctrl-C in a terminal does.
+    proc = subprocess.Popen(cmd, env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     try:
         deadline = time.monotonic() + 120
         while not list((out / "candidates").glob("*.json")) and time.monotonic() < deadline:
             if proc.poll() is not None:
                 break
             time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
+        os.killpg(proc.pid, signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -29,6 +32,7 @@ def test_sigint_keeps_finished_candidates_and_a_rerun_completes_the_table(six_fi
             proc.wait()
     kept = {p.name: p.stat().st_mtime_ns for p in (out / "candidates").glob("*.json")}
     assert kept, stderr
+    assert "Traceback" not in stderr, stderr  # neither this process nor a worker prints one
     if len(kept) < 6:  # stopped in the middle, as intended
         assert proc.returncode == 130, stderr
         assert "to resume, run: handpinch sweep" in stderr and "Traceback" not in stderr

@@ -16,6 +16,8 @@ from __future__ import annotations
 import json
 import logging
 import os
+import signal
+import threading
 import time
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
@@ -189,10 +191,22 @@ def _connect(distributed, scheduler: str | None, workers: int | None):
                               f"{' '.join(str(exc).split())}") from None
         return client, None
     n = workers or cores()
-    cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                       host="127.0.0.1", scheduler_port=0, dashboard_address="127.0.0.1:0",
-                                       silence_logs=silence)
+    # Ctrl-C in a terminal reaches the whole process group. The workers are started ignoring it
+    # (an ignored signal stays ignored in a spawned child), so this process alone handles it
+    # and shuts them down, instead of every worker printing its own traceback.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
+    try:
+        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           host="127.0.0.1", scheduler_port=0,
+                                           dashboard_address="127.0.0.1:0", silence_logs=silence)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     return distributed.Client(cluster, set_as_default=False), cluster
+
+
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
 
 
 def _close(client, cluster, futures) -> None:
