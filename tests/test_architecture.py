@@ -144,7 +144,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("kinematics", ("handpinch._composition", "handpinch.kinematics")),
     ("evaluation", ("handpinch.settings", "handpinch.results", "handpinch.results_io",
                     "handpinch.evaluate")),
-    ("edges", ("handpinch.report", "handpinch.viz")),
+    ("edges", ("handpinch.report", "handpinch.viz", "handpinch.sweep")),
     ("command line", ("handpinch.cli",)),
     ("package root", ("handpinch",)),
 )
