@@ -31,9 +31,10 @@ def sweep(path: str | Path, out: str | Path, *, scheduler: str | None = None, wo
     """
     spec = read_sweep(path)
     outcome = run_sweep(spec, out, scheduler=scheduler, workers=workers)
-    write_table(spec, plan(spec), Path(out))
+    planned = plan(spec)
+    write_table(spec, planned, Path(out))
     if report:
         from .report import write_report
 
-        write_report(spec, plan(spec), Path(out))
+        write_report(spec, planned, Path(out))
     return outcome

@@ -21,7 +21,7 @@ import threading
 import time
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -58,7 +58,6 @@ class Outcome:
     interrupted: bool = False
     seconds: float = 0.0
     first_lost_error: str | None = None
-    keys: list[str] = field(default_factory=list)
 
 
 def plan(spec: SweepSpec) -> list[Planned]:
@@ -136,7 +135,7 @@ def run_sweep(
     t0 = time.perf_counter()
     out = Path(out)
     planned = plan(spec)
-    outcome = Outcome(total=len(planned), keys=[p.key for p in planned])
+    outcome = Outcome(total=len(planned))
     todo: dict[str, Planned] = {}
     for p in planned:
         if p.key not in todo and read_record(out, p.key) is None:
