@@ -67,6 +67,8 @@ def test_options_are_checked_before_any_work(tmp_path, capsys):
     assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "2",
                  "--scheduler", "tcp://127.0.0.1:1"]) == 2
     assert "--workers" in capsys.readouterr().err
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--scheduler", "nonsense://x"]) == 2
+    assert "--scheduler" in capsys.readouterr().err
     (tmp_path / "file").write_text("x")
     assert main(["sweep", str(path), "--out", str(tmp_path / "file")]) == 2
     assert "--out" in capsys.readouterr().err

@@ -141,51 +141,57 @@ def run_sweep(
         if p.key not in todo and read_record(out, p.key) is None:
             todo[p.key] = p
     outcome.reused = len({p.key for p in planned}) - len(todo)
-    (out / "candidates").mkdir(parents=True, exist_ok=True)
-    write_atomic(out / "sweep.yaml", spec.text)
-    if on_start is not None:
-        on_start(len(planned), len(todo))
-    if todo:
-        _compute(spec, out, todo, outcome, scheduler, workers, on_record)
+    # Connect (or start the embedded cluster) before writing anything: a scheduler that cannot
+    # be reached leaves no half-made output folder.
+    client, cluster = _connect(require("distributed", "sweep"), scheduler, workers) if todo else (None, None)
+    futures: list = []
+    try:
+        (out / "candidates").mkdir(parents=True, exist_ok=True)
+        write_atomic(out / "sweep.yaml", spec.text)
+        if on_start is not None:
+            on_start(len(planned), len(todo))
+        if client is not None:
+            _compute(client, spec, out, todo, outcome, futures, on_record)
+    except KeyboardInterrupt:
+        outcome.interrupted = True
+    finally:
+        if client is not None:
+            _close(client, cluster, futures)
     outcome.seconds = time.perf_counter() - t0
     return outcome
 
 
-def _compute(spec: SweepSpec, out: Path, todo: dict[str, Planned], outcome: Outcome,
-             scheduler: str | None, workers: int | None, on_record) -> None:
-    distributed = require("distributed", "sweep")
-    client, cluster = _connect(distributed, scheduler, workers)
-    futures = []
-    try:
-        done = distributed.as_completed(loop=client.loop)
-        for p in todo.values():
-            task = _task(spec, out, p)
-            if isinstance(task, dict):  # the model could not even be expanded
-                _keep(out, p, task, outcome, on_record)
-                continue
-            future = client.submit(run_task, task, key=f"handpinch-candidate-{p.key}", pure=False)
-            futures.append(future)
-            done.add(future)
-        for future in done:
-            p = todo[future.key.removeprefix("handpinch-candidate-")]
-            if future.status != "finished":
-                outcome.lost += 1
-                outcome.first_lost_error = outcome.first_lost_error or _future_error(future)
-                continue
-            _keep(out, p, future.result(), outcome, on_record)
-            future.release()
-    except KeyboardInterrupt:
-        outcome.interrupted = True
-    finally:
-        _close(client, cluster, futures)
+def _compute(client, spec: SweepSpec, out: Path, todo: dict[str, Planned], outcome: Outcome,
+             futures: list, on_record) -> None:
+    """Submit every candidate to do, keep each record as it arrives."""
+    from distributed import as_completed
+
+    done = as_completed(loop=client.loop)
+    for p in todo.values():
+        task = _task(spec, out, p)
+        if isinstance(task, dict):  # the model could not even be expanded
+            _keep(out, p, task, outcome, on_record)
+            continue
+        future = client.submit(run_task, task, key=f"handpinch-candidate-{p.key}", pure=False)
+        futures.append(future)
+        done.add(future)
+    for future in done:
+        p = todo[future.key.removeprefix("handpinch-candidate-")]
+        if future.status != "finished":
+            outcome.lost += 1
+            outcome.first_lost_error = outcome.first_lost_error or _future_error(future)
+            continue
+        _keep(out, p, future.result(), outcome, on_record)
+        future.release()
 
 
 def _connect(distributed, scheduler: str | None, workers: int | None):
     silence = logging.ERROR
     if scheduler is not None:
+        _check_address(scheduler)
         try:
             client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise OptionError("--scheduler", f"cannot reach a Dask scheduler at {scheduler}: "
                               f"{' '.join(str(exc).split())}") from None
         return client, None
@@ -202,6 +208,20 @@ def _connect(distributed, scheduler: str | None, workers: int | None):
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
     return distributed.Client(cluster, set_as_default=False), cluster
+
+
+def _check_address(address: str) -> None:
+    """A scheduler address Dask can connect to (``tcp://HOST:PORT`` or ``HOST:PORT``), or one line."""
+    from distributed.comm import parse_address
+    from distributed.comm.registry import backends
+
+    try:
+        scheme, location = parse_address(address)
+    except ValueError as exc:
+        raise OptionError("--scheduler", f"{address!r} is not an address: {exc}") from None
+    if scheme not in backends or not location:
+        raise OptionError("--scheduler", f"{address!r}: expected tcp://HOST:PORT "
+                          f"(schemes: {', '.join(sorted(backends))})")
 
 
 def _main_thread() -> bool:
