@@ -200,10 +200,15 @@ def _connect(distributed, scheduler: str | None, workers: int | None):
     # (an ignored signal stays ignored in a spawned child), so this process alone handles it
     # and shuts them down, instead of every worker printing its own traceback.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
+    # Dask sets MALLOC_TRIM_THRESHOLD_ in its workers, which turns off glibc's adaptive mmap
+    # threshold: every large temporary array of the detectors is then mapped and unmapped
+    # afresh (about 0.2 s of system time per Res 1 candidate). Workers here keep the default.
+    dask = require("dask", "sweep")
     try:
-        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           host="127.0.0.1", scheduler_port=0,
-                                           dashboard_address="127.0.0.1:0", silence_logs=silence)
+        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+            cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                               host="127.0.0.1", scheduler_port=0,
+                                               dashboard_address="127.0.0.1:0", silence_logs=silence)
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
