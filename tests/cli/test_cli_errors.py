@@ -78,7 +78,7 @@ def test_usage_errors_exit_2_and_every_command_is_listed(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["evaluate"])
     assert exc.value.code == 2
-    assert "{build,info,evaluate,reproduce,view}" in parser().format_usage()
+    assert "{build,info,evaluate,reproduce,view,sweep}" in parser().format_usage()
 
 
 def test_module_and_console_entry_points_agree():

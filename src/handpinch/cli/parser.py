@@ -7,6 +7,7 @@ import argparse
 from .. import paper
 from ..grid import RESOLUTIONS
 from ..results import PINCHES
+from .sweep import add_parser as _add_sweep
 
 
 def _add_hand_arguments(p: argparse.ArgumentParser, nargs: str | None = None) -> None:
@@ -89,4 +90,5 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
     _add_view(sub)
+    _add_sweep(sub)
     return top
