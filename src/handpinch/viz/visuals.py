@@ -1,36 +1,176 @@
-"""The hand's visual geometry, read from its source file for Pinocchio's meshcat bridge."""
+"""The hand's visual geometry, link by link, as a Pinocchio GeometryModel for the meshcat bridge.
+
+The geometry is read from the checked model file (``loaders.open_model``), not rebuilt by
+Pinocchio's own parsers: one missing mesh would make those drop the whole hand, they cannot
+see ROS packages found through handpinch's package index, and their MJCF reader does not match
+a model built from MuJoCo's compiled model.
+
+URDF/xacro: every ``<visual>`` of every link (box, cylinder, sphere, mesh with its scale), at
+its origin, coloured by its material's ``rgba`` (inline or named at the top of the file). Mesh
+files resolve only through :func:`handpinch.loaders.resolve_mesh` (the model folder, the
+package folders) and are read by trimesh from their bytes.
+
+MJCF: MuJoCo's compiled geoms (``viz.visuals_mjcf``).
+
+Each visual becomes one GeometryObject attached to its link's frame in ``hand.model``, so
+:class:`pinocchio.visualize.MeshcatVisualizer` poses it as it poses any visual model. A visual
+that cannot be read (missing or unreadable mesh, a mesh outside the allowed folders) is left
+out; one warning says how many and names the first.
+"""
 
 from __future__ import annotations
 
+import io
 import warnings
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pinocchio as pin
 
+from ..errors import ModelError
 from ..hand import Hand
 from ..loaders.capture import capture_stderr, first_message
 
+# Mesh files larger than this are not read (hand meshes are a few MB).
+MAX_MESH_BYTES = 256 * 2**20
+#: Colour of a visual without one (Pinocchio's default).
+DEFAULT_RGBA = np.array([0.9, 0.9, 0.9, 1.0])
+
+
+@dataclass
+class Skipped:
+    """Visuals left out of the drawing: how many, and the first one's file and reason."""
+
+    count: int = 0
+    first: str = ""
+
+    def add(self, filename: str, reason: str) -> None:
+        if not self.count:
+            self.first = f"'{filename}' ({reason})"
+        self.count += 1
+
+    def warn(self, where: Path) -> None:
+        if self.count:
+            noun = "visual" if self.count == 1 else "visuals"
+            warnings.warn(f"{where}: {self.count} {noun} not drawn, first {self.first}", stacklevel=4)
+
 
 def visual_model(hand: Hand, xacro_args: Mapping[str, str]) -> pin.GeometryModel | None:
-    """The hand's visual GeometryModel from its source file, or None (with a warning)."""
+    """The hand's visual GeometryModel, one object per visual, or None (with a warning).
+
+    None when the hand has no source file or the file can no longer be read; visuals that
+    cannot be read are left out with one warning.
+    """
     if hand.source is None:
         return None
-    src = Path(hand.source)
-    dirs = list(hand.package_dirs) or [str(src.parent)]
-    try:
-        with capture_stderr(stdout=True) as err:  # urdfdom, assimp, Pinocchio print reasons
-            if src.suffix == ".xacro":
-                from ..build import render_xacro
+    from ..loaders import build_model, open_model
 
-                return pin.buildGeomFromUrdfString(hand.model, render_xacro(src, xacro_args),
-                                                   pin.GeometryType.VISUAL, package_dirs=dirs)
-            if src.suffix in (".xml", ".mjcf"):
-                return pin.buildGeomFromMJCF(hand.model, str(src), pin.GeometryType.VISUAL)
-            return pin.buildGeomFromUrdf(hand.model, str(src), pin.GeometryType.VISUAL, package_dirs=dirs)
-    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with urdfdom's or assimp's text
+    src = Path(hand.source)
+    try:
+        mf = open_model(src, tuple(hand.package_dirs), dict(xacro_args or {}))
+        if mf.kind == "urdf":  # a file changed since loading must still be a model (cheap for URDF)
+            build_model(mf)
+    except ModelError as exc:
+        warnings.warn(f"{exc}; visual geometry not shown", stacklevel=3)
+        return None
+    skipped = Skipped()
+    if mf.kind == "urdf":
+        from .visuals_urdf import urdf_visuals
+
+        geometry = assemble(hand.model, urdf_visuals(mf, skipped), skipped)
+    else:
+        from ..loaders import mujoco as compiled
+
+        if not compiled.available():
+            return _pinocchio_mjcf(hand, src)
+        from .visuals_mjcf import mjcf_visuals
+
+        try:
+            visuals = mjcf_visuals(mf, skipped)
+        except ModelError as exc:
+            warnings.warn(f"{exc}; visual geometry not shown", stacklevel=3)
+            return None
+        geometry = assemble(hand.model, visuals, skipped)
+    skipped.warn(src)
+    return geometry
+
+
+@dataclass(frozen=True)
+class Visual:
+    """One shape to draw, in the frame of a link (URDF) or body (MJCF).
+
+    Attributes
+    ----------
+    link : the link or body it belongs to; name : its unique name in the scene.
+    placement : its placement in the link frame; shape : a coal shape or BVH mesh.
+    rgba : its colour, 4 numbers in [0, 1].
+    """
+
+    link: str
+    name: str
+    placement: pin.SE3
+    shape: object
+    rgba: np.ndarray
+
+
+def assemble(model: pin.Model, visuals: list[Visual], skipped: Skipped) -> pin.GeometryModel:
+    """A GeometryModel with each visual attached to its link's BODY frame in ``model``.
+
+    A visual of a link the model lacks is counted in ``skipped``.
+    """
+    geometry = pin.GeometryModel()
+    for v in visuals:
+        if not model.existFrame(v.link, pin.BODY):
+            skipped.add(v.name, f"no frame '{v.link}' in the model")
+            continue
+        fid = model.getFrameId(v.link, pin.BODY)
+        frame = model.frames[fid]
+        obj = pin.GeometryObject(v.name, frame.parentJoint, fid, frame.placement * v.placement, v.shape)
+        obj.meshColor = np.asarray(v.rgba, dtype=float)
+        geometry.addGeometryObject(obj)
+    return geometry
+
+
+def read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (n, 3) and triangles (m, 3) of a mesh file, read by trimesh from its bytes,
+    so no other file (an ``.obj``'s material library) is read.
+
+    Raises
+    ------
+    ValueError
+        The file is too large, or is not a triangle mesh; trimesh's own errors pass through.
+    """
+    if path.stat().st_size > MAX_MESH_BYTES:
+        raise ValueError(f"larger than {MAX_MESH_BYTES // 2**20} MB")
+    import trimesh
+
+    mesh = trimesh.load(io.BytesIO(path.read_bytes()), file_type=path.suffix.lstrip(".").lower(),
+                        force="mesh", process=False)
+    if not isinstance(mesh, trimesh.Trimesh) or not len(mesh.faces):
+        raise ValueError("not a triangle mesh")
+    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+
+
+def bvh(vertices: np.ndarray, faces: np.ndarray):
+    """A coal triangle mesh the meshcat bridge draws (vertices already scaled)."""
+    import coal
+
+    mesh = coal.BVHModelOBBRSS()
+    mesh.beginModel(len(faces), len(vertices))
+    mesh.addVertices(np.ascontiguousarray(vertices, dtype=np.float64))
+    mesh.addTriangles(np.ascontiguousarray(faces, dtype=np.int64))
+    mesh.endModel()
+    return mesh
+
+
+def _pinocchio_mjcf(hand: Hand, src: Path) -> pin.GeometryModel | None:
+    """Pinocchio's own MJCF geometry, for a model Pinocchio built (MuJoCo not installed)."""
+    try:
+        with capture_stderr(stdout=True) as err:
+            return pin.buildGeomFromMJCF(hand.model, str(src), pin.GeometryType.VISUAL)
+    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its parser's text
         reason = first_message(err.text, level="Error:") or first_message(str(exc)) or type(exc).__name__
-        warnings.warn(f"{src}: visual geometry not shown ({reason}); for package:// meshes pass "
-                      "package_dirs (--package-dir) naming the folder that holds the package",
-                      stacklevel=3)
+        warnings.warn(f"{src}: visual geometry not shown ({reason})", stacklevel=4)
         return None
