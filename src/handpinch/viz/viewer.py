@@ -35,6 +35,7 @@ from .page import PageOutput
 from .pairs import PinchExample, pinch_example
 from .postures import Posture, posture_set
 from .recorder import SceneRecorder, player_html, static_html
+from .visuals import visual_corners
 from .visuals import visual_model as _visual_model
 
 if TYPE_CHECKING:
@@ -306,6 +307,8 @@ class HandViewer(PageOutput):
         data = self.hand.model.createData()
         pin.framesForwardKinematics(self.hand.model, data, self.hand.q0)
         world = np.array([f.translation for f in data.oMf])
+        if self._hand_viz is not None:  # the drawn meshes reach beyond the link frames
+            world = np.concatenate([world, visual_corners(self.hand.model, self._hand_viz.visual_model, self.hand.q0)])
         return _to_hand(self.hand, world)
 
 

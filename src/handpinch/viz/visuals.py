@@ -174,3 +174,19 @@ def _pinocchio_mjcf(hand: Hand, src: Path) -> pin.GeometryModel | None:
         reason = first_message(err.text, level="Error:") or first_message(str(exc)) or type(exc).__name__
         warnings.warn(f"{src}: visual geometry not shown ({reason})", stacklevel=4)
         return None
+
+
+def visual_corners(model: pin.Model, geometry: pin.GeometryModel, q: np.ndarray) -> np.ndarray:
+    """(8 n, 3) corners of each visual's bounding box at ``q``, in the model's world frame,
+    so the camera can fit what is drawn (meshes reach beyond the link frames)."""
+    data, gdata = model.createData(), pin.GeometryData(geometry)
+    pin.forwardKinematics(model, data, q)
+    pin.updateGeometryPlacements(model, data, geometry, gdata)
+    signs = np.array([[sx, sy, sz] for sx in (0, 1) for sy in (0, 1) for sz in (0, 1)], float)
+    out = [np.zeros((0, 3))]
+    for k, obj in enumerate(geometry.geometryObjects):
+        obj.geometry.computeLocalAABB()
+        lo, hi = np.asarray(obj.geometry.aabb_local.min_), np.asarray(obj.geometry.aabb_local.max_)
+        corners = lo + signs * (hi - lo)
+        out.append(corners @ gdata.oMg[k].rotation.T + gdata.oMg[k].translation)
+    return np.concatenate(out)
