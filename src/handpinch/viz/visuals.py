@@ -20,6 +20,7 @@ out; one warning says how many and names the first.
 
 from __future__ import annotations
 
+import importlib
 import io
 import warnings
 from collections.abc import Mapping
@@ -65,36 +66,39 @@ def visual_model(hand: Hand, xacro_args: Mapping[str, str]) -> pin.GeometryModel
     """
     if hand.source is None:
         return None
-    from ..loaders import build_model, open_model
+    from ..loaders import mujoco as compiled
 
     src = Path(hand.source)
+    if src.suffix in (".xml", ".mjcf") and not compiled.available():
+        return _pinocchio_mjcf(hand, src)
+    skipped = Skipped()
     try:
-        mf = open_model(src, tuple(hand.package_dirs), dict(xacro_args or {}))
-        if mf.kind == "urdf":  # a file changed since loading must still be a model (cheap for URDF)
-            build_model(mf)
+        with warnings.catch_warnings():
+            # What the parsers and MuJoCo report about the file was said when the hand loaded.
+            warnings.simplefilter("ignore")
+            visuals = _read_visuals(src, tuple(hand.package_dirs), dict(xacro_args or {}), skipped)
     except ModelError as exc:
         warnings.warn(f"{exc}; visual geometry not shown", stacklevel=3)
         return None
-    skipped = Skipped()
+    geometry = assemble(hand.model, visuals, skipped)
+    skipped.warn(src)
+    return geometry
+
+
+def _read_visuals(src: Path, package_dirs: tuple[str, ...], xacro_args: dict[str, str],
+                  skipped: Skipped) -> list[Visual]:
+    """The visuals of a model file (ModelError when the file can no longer be read)."""
+    from ..loaders import build_model, open_model
+
+    mf = open_model(src, package_dirs, xacro_args)
     if mf.kind == "urdf":
         from .visuals_urdf import urdf_visuals
 
-        geometry = assemble(hand.model, urdf_visuals(mf, skipped), skipped)
-    else:
-        from ..loaders import mujoco as compiled
+        build_model(mf)  # a file changed since loading must still be a model (cheap for URDF)
+        return urdf_visuals(mf, skipped)
+    from .visuals_mjcf import mjcf_visuals
 
-        if not compiled.available():
-            return _pinocchio_mjcf(hand, src)
-        from .visuals_mjcf import mjcf_visuals
-
-        try:
-            visuals = mjcf_visuals(mf, skipped)
-        except ModelError as exc:
-            warnings.warn(f"{exc}; visual geometry not shown", stacklevel=3)
-            return None
-        geometry = assemble(hand.model, visuals, skipped)
-    skipped.warn(src)
-    return geometry
+    return mjcf_visuals(mf, skipped)  # MuJoCo compiles it: that is the check
 
 
 @dataclass(frozen=True)
@@ -153,10 +157,14 @@ def read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
 
 
+def coal_module():
+    """Pinocchio's collision library (``coal``, installed with Pinocchio), which holds the shapes."""
+    return importlib.import_module("coal")
+
+
 def bvh(vertices: np.ndarray, faces: np.ndarray):
     """A coal triangle mesh the meshcat bridge draws (vertices already scaled)."""
-    import coal
-
+    coal = coal_module()
     mesh = coal.BVHModelOBBRSS()
     mesh.beginModel(len(faces), len(vertices))
     mesh.addVertices(np.ascontiguousarray(vertices, dtype=np.float64))

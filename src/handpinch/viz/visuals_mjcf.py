@@ -23,7 +23,7 @@ from ..loaders import mujoco as compiled
 from ..loaders.geometry import _mesh_dir, _mesh_file, _mjcf_defaults, _vector
 from ..loaders.meshes import resolve_mesh
 from ..loaders.modelfile import ModelFile
-from .visuals import Skipped, Visual, bvh, read_mesh
+from .visuals import Skipped, Visual, bvh, coal_module, read_mesh
 
 
 def mjcf_visuals(mf: ModelFile, skipped: Skipped) -> list[Visual]:
@@ -40,7 +40,8 @@ def mjcf_visuals(mf: ModelFile, skipped: Skipped) -> list[Visual]:
     mesh_type = int(mujoco.mjtGeom.mjGEOM_MESH)
     mesh_ids = [g for g in range(m.ngeom) if int(m.geom_type[g]) == mesh_type and int(m.geom_bodyid[g]) > 0]
     placed = dict(zip(mesh_ids, cg.compiled_mesh_geoms(m), strict=True))
-    out, counts = [], {}
+    out: list[Visual] = []
+    counts: dict[str, int] = {}
     for g in drawn_geoms(m):
         body = names[int(m.geom_bodyid[g])]
         label = f"{body}_{counts.get(body, 0)}"
@@ -94,8 +95,7 @@ def _rgba(m, g: int) -> np.ndarray:
 
 def _primitive(m, g: int):
     """The coal shape of a compiled primitive geom; None for planes and height fields."""
-    import coal
-
+    coal = coal_module()
     mujoco = compiled.mujoco
     kind, s = int(m.geom_type[g]), m.geom_size[g].astype(float)
     t = mujoco.mjtGeom

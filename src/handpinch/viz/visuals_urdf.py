@@ -10,7 +10,7 @@ import pinocchio as pin
 from ..errors import ModelError
 from ..loaders.meshes import resolve_mesh
 from ..loaders.modelfile import ModelFile
-from .visuals import DEFAULT_RGBA, Skipped, Visual, bvh, read_mesh
+from .visuals import DEFAULT_RGBA, Skipped, Visual, bvh, coal_module, read_mesh
 
 
 def urdf_visuals(mf: ModelFile, skipped: Skipped) -> list[Visual]:
@@ -61,8 +61,7 @@ def _visual(mf: ModelFile, element: ET.Element, link: str, label: str,
 
 
 def _shape(mf: ModelFile, parsed):
-    import coal
-
+    coal = coal_module()
     if parsed.box is not None:
         size = np.asarray(parsed.box.size, dtype=float).ravel()
         if size.size != 3:
