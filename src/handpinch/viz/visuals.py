@@ -20,11 +20,8 @@ out; one warning says how many and names the first.
 
 from __future__ import annotations
 
-import importlib
-import io
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -33,29 +30,9 @@ import pinocchio as pin
 from ..errors import ModelError
 from ..hand import Hand
 from ..loaders.capture import capture_stderr, first_message
-
-# Mesh files larger than this are not read (hand meshes are a few MB).
-MAX_MESH_BYTES = 256 * 2**20
-#: Colour of a visual without one (Pinocchio's default).
-DEFAULT_RGBA = np.array([0.9, 0.9, 0.9, 1.0])
-
-
-@dataclass
-class Skipped:
-    """Visuals left out of the drawing: how many, and the first one's file and reason."""
-
-    count: int = 0
-    first: str = ""
-
-    def add(self, filename: str, reason: str) -> None:
-        if not self.count:
-            self.first = f"'{filename}' ({reason})"
-        self.count += 1
-
-    def warn(self, where: Path) -> None:
-        if self.count:
-            noun = "visual" if self.count == 1 else "visuals"
-            warnings.warn(f"{where}: {self.count} {noun} not drawn, first {self.first}", stacklevel=4)
+from .visual_shapes import Skipped, Visual
+from .visuals_mjcf import mjcf_visuals
+from .visuals_urdf import urdf_visuals
 
 
 def visual_model(hand: Hand, xacro_args: Mapping[str, str]) -> pin.GeometryModel | None:
@@ -92,31 +69,9 @@ def _read_visuals(src: Path, package_dirs: tuple[str, ...], xacro_args: dict[str
 
     mf = open_model(src, package_dirs, xacro_args)
     if mf.kind == "urdf":
-        from .visuals_urdf import urdf_visuals
-
         build_model(mf)  # a file changed since loading must still be a model (cheap for URDF)
         return urdf_visuals(mf, skipped)
-    from .visuals_mjcf import mjcf_visuals
-
     return mjcf_visuals(mf, skipped)  # MuJoCo compiles it: that is the check
-
-
-@dataclass(frozen=True)
-class Visual:
-    """One shape to draw, in the frame of a link (URDF) or body (MJCF).
-
-    Attributes
-    ----------
-    link : the link or body it belongs to; name : its unique name in the scene.
-    placement : its placement in the link frame; shape : a coal shape or BVH mesh.
-    rgba : its colour, 4 numbers in [0, 1].
-    """
-
-    link: str
-    name: str
-    placement: pin.SE3
-    shape: object
-    rgba: np.ndarray
 
 
 def assemble(model: pin.Model, visuals: list[Visual], skipped: Skipped) -> pin.GeometryModel:
@@ -135,42 +90,6 @@ def assemble(model: pin.Model, visuals: list[Visual], skipped: Skipped) -> pin.G
         obj.meshColor = np.asarray(v.rgba, dtype=float)
         geometry.addGeometryObject(obj)
     return geometry
-
-
-def read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (n, 3) and triangles (m, 3) of a mesh file, read by trimesh from its bytes,
-    so no other file (an ``.obj``'s material library) is read.
-
-    Raises
-    ------
-    ValueError
-        The file is too large, or is not a triangle mesh; trimesh's own errors pass through.
-    """
-    if path.stat().st_size > MAX_MESH_BYTES:
-        raise ValueError(f"larger than {MAX_MESH_BYTES // 2**20} MB")
-    import trimesh
-
-    mesh = trimesh.load(io.BytesIO(path.read_bytes()), file_type=path.suffix.lstrip(".").lower(),
-                        force="mesh", process=False)
-    if not isinstance(mesh, trimesh.Trimesh) or not len(mesh.faces):
-        raise ValueError("not a triangle mesh")
-    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
-
-
-def coal_module():
-    """Pinocchio's collision library (``coal``, installed with Pinocchio), which holds the shapes."""
-    return importlib.import_module("coal")
-
-
-def bvh(vertices: np.ndarray, faces: np.ndarray):
-    """A coal triangle mesh the meshcat bridge draws (vertices already scaled)."""
-    coal = coal_module()
-    mesh = coal.BVHModelOBBRSS()
-    mesh.beginModel(len(faces), len(vertices))
-    mesh.addVertices(np.ascontiguousarray(vertices, dtype=np.float64))
-    mesh.addTriangles(np.ascontiguousarray(faces, dtype=np.int64))
-    mesh.endModel()
-    return mesh
 
 
 def _pinocchio_mjcf(hand: Hand, src: Path) -> pin.GeometryModel | None:

@@ -23,7 +23,7 @@ from ..loaders import mujoco as compiled
 from ..loaders.geometry import _mesh_dir, _mesh_file, _mjcf_defaults, _vector
 from ..loaders.meshes import resolve_mesh
 from ..loaders.modelfile import ModelFile
-from .visuals import Skipped, Visual, bvh, coal_module, read_mesh
+from .visual_shapes import Skipped, Visual, bvh, coal_module, read_mesh
 
 
 def mjcf_visuals(mf: ModelFile, skipped: Skipped) -> list[Visual]:

@@ -10,7 +10,7 @@ import pinocchio as pin
 from ..errors import ModelError
 from ..loaders.meshes import resolve_mesh
 from ..loaders.modelfile import ModelFile
-from .visuals import DEFAULT_RGBA, Skipped, Visual, bvh, coal_module, read_mesh
+from .visual_shapes import DEFAULT_RGBA, Skipped, Visual, bvh, coal_module, read_mesh
 
 
 def urdf_visuals(mf: ModelFile, skipped: Skipped) -> list[Visual]:

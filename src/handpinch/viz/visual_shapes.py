@@ -1,0 +1,89 @@
+"""What the hand's visuals are made of: shapes per link, meshes read by trimesh, the skip count."""
+
+from __future__ import annotations
+
+import importlib
+import io
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+# Mesh files larger than this are not read (hand meshes are a few MB).
+MAX_MESH_BYTES = 256 * 2**20
+#: Colour of a visual without one (Pinocchio's default).
+DEFAULT_RGBA = np.array([0.9, 0.9, 0.9, 1.0])
+
+
+@dataclass
+class Skipped:
+    """Visuals left out of the drawing: how many, and the first one's file and reason."""
+
+    count: int = 0
+    first: str = ""
+
+    def add(self, filename: str, reason: str) -> None:
+        if not self.count:
+            self.first = f"'{filename}' ({reason})"
+        self.count += 1
+
+    def warn(self, where: Path) -> None:
+        if self.count:
+            noun = "visual" if self.count == 1 else "visuals"
+            warnings.warn(f"{where}: {self.count} {noun} not drawn, first {self.first}", stacklevel=4)
+
+
+@dataclass(frozen=True)
+class Visual:
+    """One shape to draw, in the frame of a link (URDF) or body (MJCF).
+
+    Attributes
+    ----------
+    link : the link or body it belongs to; name : its unique name in the scene.
+    placement : its placement in the link frame; shape : a coal shape or BVH mesh.
+    rgba : its colour, 4 numbers in [0, 1].
+    """
+
+    link: str
+    name: str
+    placement: pin.SE3
+    shape: object
+    rgba: np.ndarray
+
+
+def read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (n, 3) and triangles (m, 3) of a mesh file, read by trimesh from its bytes,
+    so no other file (an ``.obj``'s material library) is read.
+
+    Raises
+    ------
+    ValueError
+        The file is too large, or is not a triangle mesh; trimesh's own errors pass through.
+    """
+    if path.stat().st_size > MAX_MESH_BYTES:
+        raise ValueError(f"larger than {MAX_MESH_BYTES // 2**20} MB")
+    import trimesh
+
+    mesh = trimesh.load(io.BytesIO(path.read_bytes()), file_type=path.suffix.lstrip(".").lower(),
+                        force="mesh", process=False)
+    if not isinstance(mesh, trimesh.Trimesh) or not len(mesh.faces):
+        raise ValueError("not a triangle mesh")
+    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+
+
+def coal_module():
+    """Pinocchio's collision library (``coal``, installed with Pinocchio), which holds the shapes."""
+    return importlib.import_module("coal")
+
+
+def bvh(vertices: np.ndarray, faces: np.ndarray):
+    """A coal triangle mesh the meshcat bridge draws (vertices already scaled)."""
+    coal = coal_module()
+    mesh = coal.BVHModelOBBRSS()
+    mesh.beginModel(len(faces), len(vertices))
+    mesh.addVertices(np.ascontiguousarray(vertices, dtype=np.float64))
+    mesh.addTriangles(np.ascontiguousarray(faces, dtype=np.int64))
+    mesh.endModel()
+    return mesh
