@@ -166,3 +166,21 @@ def test_the_hand_renders_in_headless_chromium(path, tmp_path):
     scene = (slice(100, 600), slice(0, 800))  # below the legend
     changed = np.abs(shots[0][scene] - shots[1][scene]).max(axis=-1) > 0.1
     assert changed.sum() > 5000  # the hand covers a good part of the view
+
+
+def _signed_volume(mesh) -> float:
+    v = mesh.vertices()
+    faces = [[mesh.tri_indices(k)[i] for i in range(3)] for k in range(mesh.num_tris)]
+    tris = v[np.array(faces)]
+    return float(np.einsum("ij,ij->i", tris[:, 0], np.cross(tris[:, 1], tris[:, 2])).sum() / 6)
+
+
+@pytest.mark.parametrize("scale", ["1.5 1 1", "-1.5 1 1"])
+def test_a_mirroring_scale_keeps_the_mesh_outside_out(tmp_path, scale):
+    path = _mesh_tip_copy(tmp_path, "", old='scale="1.5 1 1"')
+    path.write_text(path.read_text(encoding="utf-8").replace('scale="1.5 1 1"', f'scale="{scale}"'),
+                    encoding="utf-8")
+    geometry, _ = _model(load_hand(path))
+    rod = geometry.geometryObjects[0].geometry
+    assert np.sign(rod.vertices()[:, 0].sum()) == np.sign(float(scale.split()[0]))
+    assert _signed_volume(rod) > 0  # triangles wound counter-clockwise seen from outside

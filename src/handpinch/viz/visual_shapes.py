@@ -78,9 +78,16 @@ def coal_module():
     return importlib.import_module("coal")
 
 
-def bvh(vertices: np.ndarray, faces: np.ndarray):
-    """A coal triangle mesh the meshcat bridge draws (vertices already scaled)."""
+def bvh(vertices: np.ndarray, faces: np.ndarray, scale=None):
+    """A coal triangle mesh the meshcat bridge draws, its vertices scaled by ``scale`` (one
+    number or three). A mirroring scale (negative product) turns the triangles inside out, so
+    their order is reversed to keep the outside facing out."""
     coal = coal_module()
+    if scale is not None:
+        factors = np.broadcast_to(np.asarray(scale, dtype=float).ravel(), (3,))
+        vertices = vertices * factors
+        if np.prod(factors) < 0:
+            faces = faces[:, ::-1]
     mesh = coal.BVHModelOBBRSS()
     mesh.beginModel(len(faces), len(vertices))
     mesh.addVertices(np.ascontiguousarray(vertices, dtype=np.float64))

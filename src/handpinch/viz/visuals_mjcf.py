@@ -139,6 +139,5 @@ def _mesh(mf: ModelFile, m, g: int, geom: cg.MeshGeom) -> tuple[pin.SE3, object]
     what = f"mesh '{geom.mesh}'"
     turn = pin.Quaternion(*_vector(mf, attrs.get("refquat", "1 0 0 0"), 4, f"{what} refquat")).normalized().matrix()
     # MuJoCo: v' = scale * (conj(refquat) * (v - refpos)), elementwise scale last.
-    vertices = ((vertices - _vector(mf, attrs.get("refpos"), 3, f"{what} refpos")) @ turn) \
-        * _vector(mf, attrs.get("scale"), 3, f"{what} scale", 1.0)
-    return placement, bvh(vertices, faces)
+    vertices = (vertices - _vector(mf, attrs.get("refpos"), 3, f"{what} refpos")) @ turn
+    return placement, bvh(vertices, faces, _vector(mf, attrs.get("scale"), 3, f"{what} scale", 1.0))

@@ -78,12 +78,10 @@ def _shape(mf: ModelFile, parsed):
     if path is None:
         raise ValueError("not found")
     vertices, faces = read_mesh(path)
-    if parsed.mesh.scale is not None:
-        scale = np.asarray(parsed.mesh.scale, dtype=float).ravel()
-        if scale.size not in (1, 3):
-            raise ValueError(f"mesh scale needs 3 numbers, not {scale.size}")
-        vertices = vertices * scale
-    return bvh(vertices, faces)
+    scale = None if parsed.mesh.scale is None else np.asarray(parsed.mesh.scale, dtype=float).ravel()
+    if scale is not None and scale.size not in (1, 3):
+        raise ValueError(f"mesh scale needs 3 numbers, not {scale.size}")
+    return bvh(vertices, faces, scale)
 
 
 def _rgba(element: ET.Element | None) -> np.ndarray | None:
