@@ -19,7 +19,7 @@ from handpinch.load import load_hand
 from handpinch.viz import HandViewer
 from handpinch.viz.recorder import decode_commands
 from handpinch.viz.visuals import visual_model
-from hands_catalog import HANDS, needs_shared
+from hands_catalog import HANDS, SHARED, SHARED_MJCF, needs_shared
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 ABILITY = HANDS / "ability_hand_psyonic" / "mjcf" / "scene.xml"
@@ -90,20 +90,26 @@ def test_package_meshes_are_found_through_the_package_index(tmp_path):
     assert messages == [] and [g.name for g in geometry.geometryObjects] == ["l1_0"]
 
 
-@pytest.mark.parametrize("name", ["mjcf/mesh_tip.xml", "mini_hand.xml"])
-def test_mjcf_geoms_are_drawn_where_mujoco_puts_them(name):
+def _check_against_mujoco(path: Path, shared: bool = False) -> None:
+    """Every drawn geom of an MJCF hand at q0 and a random q is where MuJoCo puts it."""
     import mujoco
 
-    hand = load_hand(MODELS / name)
-    viewer = HandViewer(hand)
-    m = mujoco.MjModel.from_xml_path(str(MODELS / name))  # real meshes, read by MuJoCo itself
+    from handpinch.viz.visuals_mjcf import drawn_geoms
+
+    hand = load_hand(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        viewer = HandViewer(hand)
+    m = mujoco.MjModel.from_xml_path(str(path))  # real meshes, read by MuJoCo itself
     d = mujoco.MjData(m)
-    drawn = [g for g in range(m.ngeom) if m.geom_bodyid[g] > 0 and m.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE]
+    # The fixtures keep no separate visual geoms: every geom of a body is drawn.
+    drawn = drawn_geoms(m) if shared else [g for g in range(m.ngeom) if m.geom_bodyid[g] > 0
+                                           and m.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE]
     objects = viewer._hand_viz.visual_model.geometryObjects
     assert len(objects) == len(drawn) > 0
     rng = np.random.default_rng(3)
     lo, hi = hand.model.lowerPositionLimit, hand.model.upperPositionLimit
-    for q in (hand.q0, lo + rng.random(hand.model.nq) * (hi - lo)):
+    for q in (hand.q0, np.where(np.isfinite(hi - lo), lo + rng.random(hand.model.nq) * (hi - lo), hand.q0)):
         viewer.pose(q)
         placed = _drawn_transforms(viewer)
         for j in range(1, hand.model.njoints):  # the same configuration in MuJoCo's terms
@@ -121,6 +127,17 @@ def test_mjcf_geoms_are_drawn_where_mujoco_puts_them(name):
             theirs = verts @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
             np.testing.assert_allclose(ours.min(axis=0), theirs.min(axis=0), atol=1e-6)
             np.testing.assert_allclose(ours.max(axis=0), theirs.max(axis=0), atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["mjcf/mesh_tip.xml", "mini_hand.xml"])
+def test_mjcf_geoms_are_drawn_where_mujoco_puts_them(name):
+    _check_against_mujoco(MODELS / name)
+
+
+@needs_shared
+@pytest.mark.parametrize("name", SHARED_MJCF)
+def test_shared_mjcf_hands_are_drawn_where_mujoco_puts_them(name):
+    _check_against_mujoco(HANDS / SHARED[name][0], shared=True)
 
 
 @needs_shared
