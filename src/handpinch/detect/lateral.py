@@ -32,13 +32,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handpinch import paper
-from handpinch.detect._screen import _TARGET, _check_points, _check_spans, _max_norm, _SpanScreen
+from handpinch.detect._screen import _check_points, _check_spans, _max_norm, _SpanScreen
 from handpinch.detect.geometry import norm3, sample_parameters
 from handpinch.detect.geometry import spans as make_spans
 
 __all__ = ["LateralResult", "detect_lateral", "lateral_pairs"]
 
 _CHUNK = 4096  # thumb configurations per progress step
+_SLAB = 2048  # thumb points sharing one gather of candidate index points
+_ROWS = 32  # thumb points per screened block
+_COLS = 8192  # candidate points per screened tile: 32 x 8192 pairs keep the work arrays in cache
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,29 +97,46 @@ class _Segments:
     points: np.ndarray  # (U, n_s, 3), the reference's expression for p_lai
     x_lo: np.ndarray  # (U,)
     x_hi: np.ndarray
-    y_lo: np.ndarray  # lowest sample y, for a block's cheap y test
+    y_lo: np.ndarray  # lowest sample y, for a slab's cheap y test
     order: np.ndarray  # segments sorted by x_lo
-    lifted: np.ndarray  # (5, U, n_s), NaN where a point is not finite
+    lo_sorted: np.ndarray  # x_lo[order]
+    flat_y: np.ndarray  # (U * n_s,) sample y, NaN where a point is not finite
+    lifted: np.ndarray  # (5, U * n_s), NaN where a point is not finite
     inverse: np.ndarray  # (M,) configuration -> distinct segment
 
 
-def _segments(index_points: np.ndarray, k: int, s: np.ndarray) -> _Segments:
+def _segments(index_points: np.ndarray, k: int, s: np.ndarray, screen: _SpanScreen) -> _Segments:
     a_all, b_all = index_points[:, k], index_points[:, k + 1]
     first, inverse = _unique_rows(np.concatenate([a_all, b_all], axis=1))
     a, b = a_all[first], b_all[first]
     points = a[:, None, :] + s[None, :, None] * (b - a)[:, None, :]
-    return _Segments(points, np.minimum(a[:, 0], b[:, 0]), np.maximum(a[:, 0], b[:, 0]),
-                     np.nanmin(points[..., 1], axis=1, initial=np.inf), np.argsort(
-                         np.minimum(a[:, 0], b[:, 0]), kind="stable"), np.empty(0), inverse)
+    x_lo, x_hi = np.minimum(a[:, 0], b[:, 0]), np.maximum(a[:, 0], b[:, 0])
+    order = np.argsort(x_lo, kind="stable")
+    flat = points.reshape(-1, 3)
+    finite = np.isfinite(flat).all(axis=1)
+    lifted = screen.lift_q(np.where(finite[:, None], flat, 0.0))
+    lifted[:, ~finite] = np.nan  # a NaN column is never a candidate
+    return _Segments(points, x_lo, x_hi, np.nanmin(points[..., 1], axis=1, initial=np.inf),
+                     order, x_lo[order], np.where(finite, flat[:, 1], np.nan), lifted, inverse)
 
 
-def _lift(seg: _Segments, screen: _SpanScreen) -> _Segments:
-    flat = seg.points.reshape(-1, 3)
-    lifted = screen.lift_q(np.where(np.isfinite(flat), flat, 0.0))
-    lifted[:, ~np.isfinite(flat).all(axis=1)] = np.nan  # a NaN column is never a candidate
-    u, n_s = seg.points.shape[:2]
-    return _Segments(seg.points, seg.x_lo, seg.x_hi, seg.y_lo, seg.order,
-                     lifted.reshape(5, u, n_s), seg.inverse)
+def _slab_candidates(seg: _Segments, x0: float, x1: float, y1: float) -> tuple[np.ndarray, np.ndarray]:
+    """Flat point ids ``u * n_s + j`` that may pair with thumb points in ``[x0, x1]`` of y at most
+    ``y1``, sorted by their y, and those y.
+
+    A superset of the exact conditions: the segment's x range meets the slab, and the point is not
+    above the highest thumb point (``p_lat[1] >= p_lai[1]``). Points that are not finite are left
+    out, since their distance fails every comparison.
+    """
+    n_s = seg.points.shape[1]
+    head = seg.order[: np.searchsorted(seg.lo_sorted, x1, side="right")]
+    cand = head[(seg.x_hi[head] >= x0) & (seg.y_lo[head] <= y1)]
+    ids = (cand[:, None] * n_s + np.arange(n_s)).reshape(-1)
+    y = seg.flat_y[ids]
+    keep = y <= y1  # False for NaN
+    ids, y = ids[keep], y[keep]
+    order = np.argsort(y, kind="stable")
+    return ids[order], y[order]
 
 
 def _segment_hits(
@@ -127,34 +147,42 @@ def _segment_hits(
     spans: np.ndarray,
     eps: float,
 ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Yield ``(point_ids, segment_ids, span_ids)`` of the hits; ``p`` is sorted by x."""
+    """Yield ``(point_ids, segment_ids, span_ids)`` of the hits; ``p`` is sorted by x.
+
+    Thumb points go by slabs of ``_SLAB`` consecutive in x; a slab's candidate index points are
+    gathered once, sorted by y. Within the slab the thumb points go by y, ``_ROWS`` at a time, so
+    a block's candidates are the prefix of those not above its highest point, screened in tiles
+    of ``_COLS`` columns that stay in cache.
+    """
     n_s = seg.points.shape[1]
-    lo_sorted = seg.x_lo[seg.order]
-    pos, block = 0, 64
-    while pos < p.shape[0]:
-        rows = slice(pos, min(pos + block, p.shape[0]))
-        x0, x1 = p[rows.start, 0], p[rows.stop - 1, 0]
-        # Superset of the exact x-range test: segments whose x range meets the slab.
-        head = seg.order[: np.searchsorted(lo_sorted, x1, side="right")]
-        cand = head[(seg.x_hi[head] >= x0) & (seg.y_lo[head] <= p[rows, 1].max())]
-        pos = rows.stop
-        block = int(np.clip(_TARGET // max(cand.size * n_s, 1), 8, 512))
-        if cand.size == 0:
+    flat = seg.points.reshape(-1, 3)
+    for start in range(0, p.shape[0], _SLAB):
+        slab = np.arange(start, min(start + _SLAB, p.shape[0]))
+        by_y = slab[np.argsort(p[slab, 1], kind="stable")]
+        ids, cand_y = _slab_candidates(seg, p[slab[0], 0], p[slab[-1], 0], p[by_y[-1], 1])
+        if ids.size == 0:
             continue
-        pi, qi = screen.pairs(lifted_p[rows], seg.lifted[:, cand].reshape(5, -1))
-        if pi.size == 0:
-            continue
-        pid, u, j = rows.start + pi, cand[qi // n_s], qi % n_s
-        p_lat, p_lai = p[pid], seg.points[u, j]
-        # The contract's test, with the reference's expressions.
-        dist = norm3(p_lat - p_lai)
-        posture = (p_lat[:, 1] >= p_lai[:, 1]) & (
-            (seg.x_lo[u] <= p_lat[:, 0]) & (p_lat[:, 0] <= seg.x_hi[u])
-        )
-        for si, d in enumerate(spans):
-            hit = (np.abs(dist - d) < eps) & posture
-            if hit.any():
-                yield pid[hit], u[hit], np.full(int(hit.sum()), si)
+        lifted_q = seg.lifted[:, ids]
+        for r0 in range(0, by_y.size, _ROWS):
+            rows = by_y[r0 : r0 + _ROWS]
+            width = int(np.searchsorted(cand_y, p[rows[-1], 1], side="right"))
+            lp = lifted_p[rows]
+            for c0 in range(0, width, _COLS):
+                pi, qi = screen.pairs(lp, lifted_q[:, c0 : min(c0 + _COLS, width)])
+                if pi.size == 0:
+                    continue
+                pid, fid = rows[pi], ids[c0 + qi]
+                u = fid // n_s
+                p_lat, p_lai = p[pid], flat[fid]
+                # The contract's test, with the reference's expressions.
+                dist = norm3(p_lat - p_lai)
+                posture = (p_lat[:, 1] >= p_lai[:, 1]) & (
+                    (seg.x_lo[u] <= p_lat[:, 0]) & (p_lat[:, 0] <= seg.x_hi[u])
+                )
+                for si, d in enumerate(spans):
+                    hit = (np.abs(dist - d) < eps) & posture
+                    if hit.any():
+                        yield pid[hit], u[hit], np.full(int(hit.sum()), si)
 
 
 def _prepare(thumb_distal, thumb_tip, index_points, spans, eps, samples):
@@ -170,11 +198,11 @@ def _prepare(thumb_distal, thumb_tip, index_points, spans, eps, samples):
         )
     values = _check_spans(spans, make_spans(paper.LATERAL.span_max_hl, paper.LATERAL.span_step_hl), eps)
     s = sample_parameters(samples)
-    segments = [_segments(index_points, k, s) for k in range(index_points.shape[1] - 1)]
     thumb_pts = thumb_distal[:, None, :] + s[None, :, None] * (thumb_tip - thumb_distal)[:, None, :]
     radius = _max_norm(thumb_pts.reshape(-1, 3)) + _max_norm(index_points.reshape(-1, 3))
     screen = _SpanScreen(values, eps, radius)
-    return thumb_pts, [_lift(g, screen) for g in segments], screen, values
+    segments = [_segments(index_points, k, s, screen) for k in range(index_points.shape[1] - 1)]
+    return thumb_pts, segments, screen, values
 
 
 def _chunk_points(thumb_pts: np.ndarray, start: int, stop: int, screen: _SpanScreen):
