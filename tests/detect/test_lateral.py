@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from unittest import mock
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from handpinch.detect import lateral
 from handpinch.detect.geometry import spans
 from handpinch.detect.lateral import LateralResult, detect_lateral, lateral_pairs
 from reference.lateral import detect_lateral_reference
@@ -132,3 +135,55 @@ def test_progress_counts_thumb_configurations():
     calls: list[int] = []
     detect_lateral(distal, distal + 0.1, INDEX, progress=calls.append)
     assert calls == sorted(calls) and calls[-1] == n and len(calls) >= 2
+
+
+# Offsets whose length is exact in binary: 3-4-5 and 5-12-13 triangles in eighths, and axes.
+_EXACT = [(0.0, 0.375, 0.5), (0.0, 0.5, 0.375), (0.375, 0.0, 0.5), (0.0, 0.0, 0.625),
+          (0.0, 0.625, 1.5), (0.0, 0.0, 0.0), (0.5, 0.375, 0.0), (0.0, -0.375, 0.5)]
+eighths = st.integers(-6, 6).map(lambda k: k / 8)
+
+
+@st.composite
+def tie_case(draw):
+    """Thumb points an exact distance from index sample points, on x-range ends and equal y."""
+    m, p = draw(st.integers(1, 4)), draw(st.integers(2, 3))
+    index = np.array(draw(st.lists(st.lists(st.tuples(eighths, eighths, eighths), min_size=p,
+                                            max_size=p), min_size=m, max_size=m)))
+    n = draw(st.integers(1, 12))
+    distal = np.empty((n, 3))
+    for t in range(n):
+        mi, ki = draw(st.integers(0, m - 1)), draw(st.integers(0, p - 1))
+        offset = np.array(draw(st.sampled_from(_EXACT))) * draw(st.sampled_from([1.0, -1.0]))
+        distal[t] = index[mi, ki] + offset  # x exactly at a segment end when offset[0] == 0
+    tip = distal + np.array(draw(st.lists(st.tuples(eighths, eighths, eighths), min_size=n,
+                                          max_size=n)))
+    return distal, tip, index
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=tie_case(), samples=st.sampled_from([2, 3, 5]),
+       eps=st.sampled_from([0.0625, 0.125, 0.03125]),
+       grid=st.sampled_from([spans(1.0, 0.0625), spans(1.0, 0.125), np.array([0.5625, 0.6875])]),
+       tiles=st.sampled_from([(1, 1, 1), (3, 2, 5), (2048, 32, 8192)]))
+def test_pruning_keeps_ties_and_boundaries(case, samples, eps, grid, tiles):
+    # Distances exactly span +- eps (not hits: the test is strict), thumb x exactly at a
+    # segment's x_lo or x_hi and y equal to an index point's (hits), with slabs, blocks and
+    # tiles of every size, so each cut the pruning makes falls on such a point somewhere.
+    slab, rows, cols = tiles
+    with (mock.patch.object(lateral, "_SLAB", slab), mock.patch.object(lateral, "_ROWS", rows),
+          mock.patch.object(lateral, "_COLS", cols)):
+        fast = detect_lateral(*case, spans=grid, eps=eps, samples=samples)
+    assert_same(fast, detect_lateral_reference(*case, spans=grid, eps=eps, samples=samples))
+
+
+def test_tie_strategy_reaches_its_edges():
+    # The edges above do occur: a distance exactly span + eps, and a hit with equal y on an x end.
+    index = np.array([[[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]]])
+    distal = np.array([[0.0, 0.0, 0.625], [0.5, 0.0, 0.625]])
+    tip = distal + np.array([0.0, 0.0, 0.125])
+    strict = detect_lateral(distal, tip, index, spans=np.array([0.5625]), eps=0.0625, samples=2)
+    assert not strict.thumb.any()  # |0.625 - 0.5625| == eps exactly
+    assert_same(strict, detect_lateral_reference(distal, tip, index, spans=np.array([0.5625]),
+                                                 eps=0.0625, samples=2))
+    hit = detect_lateral(distal, tip, index, spans=np.array([0.625]), eps=0.0625, samples=2)
+    assert hit.thumb[0, 0].tolist() == [True, True]  # x = 0 and x = 0.5 are the range's ends

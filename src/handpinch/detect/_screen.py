@@ -22,17 +22,21 @@ _UNIT = 2.0**-53
 _TARGET = 1 << 17  # screened pairs per block: keeps the work arrays in cache
 _CAP = 1 << 18  # pairs screened at once (2 MB per work array)
 _BLAS_SINGLE = 1 << 18  # m * n * k below which OpenBLAS stays on the calling thread
+_TABLE = 1 << 21  # most bins of squared distance in the screen's table (2 MB)
+_FINEST = 10  # bins no narrower than 2**-10 in squared scaled distance
 
 
 class _SpanScreen:
     """Conservative screen for ``| |p - q| - d | < eps`` over blocks of point pairs.
 
     Squared distances come from one matrix product of lifted points,
-    ``[p/h, |p|^2/h^2 + b, 1] . [-2q/h, 1, |q|^2/h^2]``, which costs a fraction of a nanosecond
-    per pair. ``h`` is the span step, so a candidate is a scaled distance near an integer. The
-    product's rounding error is bounded by ``E = 64 u (R/h)^2`` (``R`` bounds ``|p| + |q|``); the
-    bias ``b = E`` keeps it non-negative and the tolerance absorbs ``sqrt(2E)`` plus the twin's
-    own rounding, so no pair that passes the exact test can be screened out.
+    ``c [p/h, |p|^2/h^2 + b, 1] . [-2q/h, 1, |q|^2/h^2]``, which costs a fraction of a nanosecond
+    per pair. ``h`` is the span step and ``c`` a power of two (so scaling by it is exact): the
+    product is a squared distance in bins of width ``1/c``, and a table says which bins lie near
+    a span. Its rounding error is bounded by ``E = 64 u (R/h)^2`` (``R`` bounds ``|p| + |q|``);
+    the bias ``b = E`` keeps it non-negative and the tolerance absorbs ``sqrt(2E)`` plus the
+    twin's own rounding, and every bin that meets a widened span's interval, with one bin to
+    spare on each side, is marked: no pair that passes the exact test can be screened out.
     """
 
     def __init__(self, spans: np.ndarray, eps: float, radius: float) -> None:
@@ -41,23 +45,30 @@ class _SpanScreen:
         gaps = gaps[gaps > 0]
         step = float(gaps.min()) if gaps.size else (float(values[0]) if values[0] > 0 else 1.0)
         scaled = values / step
-        deviation = float(np.max(np.abs(scaled - np.rint(scaled)))) if values.size else 0.0
         radius_s = max(float(radius), 1.0) / step
         self._bias = 64.0 * _UNIT * radius_s**2
         slack = np.sqrt(2.0 * self._bias) + 16.0 * _UNIT * (radius_s + scaled.max(initial=0) + 1)
-        self._tol = (eps / step * (1 + 8 * _UNIT) + slack) * 1.01 + 1e-12
-        self._grid = self._tol + deviation < 0.25
-        if self._grid:
-            self._tol += deviation
-        self._scaled = scaled
+        tol = (eps / step * (1 + 8 * _UNIT) + slack) * 1.01 + 1e-12
+        # Squared scaled distances reach at most about radius_s**2; bins that fine enough to
+        # keep the table within _TABLE entries, and no finer than 2**-_FINEST.
+        top = radius_s**2 * (1 + 1e-6) + 2.0 * self._bias + 1.0
+        self._scale = 2.0 ** min(_FINEST, int(np.floor(np.log2(_TABLE / top))))
+        table = np.zeros(int(np.ceil(top * self._scale)) + 2, dtype=bool)
+        for value in scaled:
+            lo = max(abs(value) - tol, 0.0) ** 2 * self._scale
+            hi = (abs(value) + tol) ** 2 * self._scale
+            table[max(int(np.floor(lo)) - 1, 0) : int(np.floor(hi)) + 2] = True
+        table[-1] = True  # anything past the bound, which only rounding far from it could give
+        self._table = table
         self._step = step
         self._buffer = np.empty(0)
-        self._scratch = np.empty(0)
+        self._bins = np.empty(0, dtype=np.intp)
+        self._keep = np.empty(0, dtype=bool)
 
     def lift_p(self, p: np.ndarray) -> np.ndarray:
-        """Rows ``[p/h, |p|^2/h^2 + b, 1]``, shape (n, 5)."""
+        """Rows ``c [p/h, |p|^2/h^2 + b, 1]``, shape (n, 5)."""
         ps = p / self._step
-        return np.column_stack([ps, dot3(ps, ps) + self._bias, np.ones(len(p))])
+        return np.column_stack([ps, dot3(ps, ps) + self._bias, np.ones(len(p))]) * self._scale
 
     def lift_q(self, q: np.ndarray) -> np.ndarray:
         """Columns ``[-2q/h, 1, |q|^2/h^2]``, shape (5, m)."""
@@ -81,26 +92,21 @@ class _SpanScreen:
             return empty, empty
         if self._buffer.size < n * m:
             self._buffer = np.empty(n * m)
-            self._scratch = np.empty(n * m)
+            self._bins = np.empty(n * m, dtype=np.intp)
+            self._keep = np.empty(n * m, dtype=bool)
         r = self._buffer[: n * m].reshape(n, m)
-        tmp = self._scratch[: n * m].reshape(n, m)
+        bins = self._bins[: n * m].reshape(n, m)
+        keep = self._keep[: n * m].reshape(n, m)
         # Small products run on one BLAS thread; threaded ones spin and starve numpy's own
         # loops on a busy machine (ten times slower on two cores), so split by rows.
         rows = max(1, _BLAS_SINGLE // (5 * m))
         for i in range(0, n, rows):
             np.matmul(lp[i : i + rows], lq, out=r[i : i + rows])
-        np.sqrt(r, out=r)
-        if self._grid:
-            np.rint(r, out=tmp)
-            np.subtract(r, tmp, out=tmp)
-            np.abs(tmp, out=tmp)
-            keep = tmp <= self._tol
-        else:
-            keep = np.zeros((n, m), dtype=bool)
-            for value in self._scaled:
-                np.subtract(r, value, out=tmp)
-                np.abs(tmp, out=tmp)
-                keep |= tmp <= self._tol
+        # Truncation is the floor of a non-negative product; NaN and values past int64 become
+        # INT64_MIN, which clips to bin 0: their distance fails every exact test anyway.
+        with np.errstate(invalid="ignore"):
+            np.copyto(bins, r, casting="unsafe")
+        np.take(self._table, bins, mode="clip", out=keep)
         flat = np.flatnonzero(keep)
         return flat // m, flat % m
 
