@@ -33,9 +33,10 @@ class _SpanScreen:
     ``c [p/h, |p|^2/h^2 + b, 1] . [-2q/h, 1, |q|^2/h^2]``, which costs a fraction of a nanosecond
     per pair. ``h`` is the span step and ``c`` a power of two (so scaling by it is exact): the
     product is a squared distance in bins of width ``1/c``, and a table says which bins lie near
-    a span. Its rounding error is bounded by ``E = 64 u (R/h)^2`` (``R`` bounds ``|p| + |q|``);
-    the bias ``b = E`` keeps it non-negative and the tolerance absorbs ``sqrt(2E)`` plus the
-    twin's own rounding, and every bin that meets a widened span's interval, with one bin to
+    a span. The product runs in single precision; its rounding error is bounded by
+    ``E = 64 u (R/h)^2`` (``u = 2^-24``; ``R`` bounds ``|p| + |q|``), and the bias ``b = E``
+    puts a computed square in ``[true, true + 2E]``. Every bin that meets a span's interval of
+    squares, widened by the twin's own rounding below and by ``2E`` above, with one bin to
     spare on each side, is marked: no pair that passes the exact test can be screened out.
     """
 
@@ -46,9 +47,15 @@ class _SpanScreen:
         step = float(gaps.min()) if gaps.size else (float(values[0]) if values[0] > 0 else 1.0)
         scaled = values / step
         radius_s = max(float(radius), 1.0) / step
-        self._bias = 64.0 * _UNIT * radius_s**2
-        slack = np.sqrt(2.0 * self._bias) + 16.0 * _UNIT * (radius_s + scaled.max(initial=0) + 1)
-        tol = (eps / step * (1 + 8 * _UNIT) + slack) * 1.01 + 1e-12
+        # Single precision halves the traffic of every pass; its wider rounding only widens
+        # the bins marked. Double precision where squares could overflow it.
+        self._dtype = np.float32 if radius_s < 1e15 else np.float64
+        unit = 2.0**-24 if self._dtype is np.float32 else _UNIT
+        self._bias = 64.0 * unit * radius_s**2
+        # The exact test's own rounding, in scaled distance; the product's, in squared distance:
+        # a computed square lies in [true, true + 2 b].
+        tol = (eps / step * (1 + 8 * _UNIT) + 16.0 * _UNIT * (radius_s + scaled.max(initial=0) + 1)
+               ) * 1.01 + 1e-12
         # Squared scaled distances reach at most about radius_s**2; bins that fine enough to
         # keep the table within _TABLE entries, and no finer than 2**-_FINEST.
         top = radius_s**2 * (1 + 1e-6) + 2.0 * self._bias + 1.0
@@ -56,24 +63,25 @@ class _SpanScreen:
         table = np.zeros(int(np.ceil(top * self._scale)) + 2, dtype=bool)
         for value in scaled:
             lo = max(abs(value) - tol, 0.0) ** 2 * self._scale
-            hi = (abs(value) + tol) ** 2 * self._scale
+            hi = ((abs(value) + tol) ** 2 + 2.0 * self._bias) * self._scale
             table[max(int(np.floor(lo)) - 1, 0) : int(np.floor(hi)) + 2] = True
         table[-1] = True  # anything past the bound, which only rounding far from it could give
         self._table = table
         self._step = step
         self._buffer = np.empty(0)
-        self._bins = np.empty(0, dtype=np.intp)
+        self._bins = np.empty(0, dtype=np.int32)
         self._keep = np.empty(0, dtype=bool)
 
     def lift_p(self, p: np.ndarray) -> np.ndarray:
         """Rows ``c [p/h, |p|^2/h^2 + b, 1]``, shape (n, 5)."""
         ps = p / self._step
-        return np.column_stack([ps, dot3(ps, ps) + self._bias, np.ones(len(p))]) * self._scale
+        lifted = np.column_stack([ps, dot3(ps, ps) + self._bias, np.ones(len(p))]) * self._scale
+        return lifted.astype(self._dtype)
 
     def lift_q(self, q: np.ndarray) -> np.ndarray:
         """Columns ``[-2q/h, 1, |q|^2/h^2]``, shape (5, m)."""
         qs = q / self._step
-        return np.column_stack([-2.0 * qs, np.ones(len(q)), dot3(qs, qs)]).T.copy()
+        return np.column_stack([-2.0 * qs, np.ones(len(q)), dot3(qs, qs)]).T.astype(self._dtype)
 
     def pairs(self, lp: np.ndarray, lq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Row and column indices of the pairs that may be a span apart."""
@@ -91,8 +99,8 @@ class _SpanScreen:
             empty = np.zeros(0, dtype=np.intp)
             return empty, empty
         if self._buffer.size < n * m:
-            self._buffer = np.empty(n * m)
-            self._bins = np.empty(n * m, dtype=np.intp)
+            self._buffer = np.empty(n * m, dtype=self._dtype)
+            self._bins = np.empty(n * m, dtype=np.int32)
             self._keep = np.empty(n * m, dtype=bool)
         r = self._buffer[: n * m].reshape(n, m)
         bins = self._bins[: n * m].reshape(n, m)
@@ -102,8 +110,8 @@ class _SpanScreen:
         rows = max(1, _BLAS_SINGLE // (5 * m))
         for i in range(0, n, rows):
             np.matmul(lp[i : i + rows], lq, out=r[i : i + rows])
-        # Truncation is the floor of a non-negative product; NaN and values past int64 become
-        # INT64_MIN, which clips to bin 0: their distance fails every exact test anyway.
+        # Truncation is the floor of a non-negative product; NaN and values past int32 become
+        # INT32_MIN, which clips to bin 0: their distance fails every exact test anyway.
         with np.errstate(invalid="ignore"):
             np.copyto(bins, r, casting="unsafe")
         np.take(self._table, bins, mode="clip", out=keep)
