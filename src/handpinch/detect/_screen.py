@@ -69,7 +69,7 @@ class _SpanScreen:
         self._table = table
         self._step = step
         self._buffer = np.empty(0)
-        self._bins = np.empty(0, dtype=np.int32)
+        self._bins = np.empty(0, dtype=np.intp)
         self._keep = np.empty(0, dtype=bool)
 
     def lift_p(self, p: np.ndarray) -> np.ndarray:
@@ -100,7 +100,7 @@ class _SpanScreen:
             return empty, empty
         if self._buffer.size < n * m:
             self._buffer = np.empty(n * m, dtype=self._dtype)
-            self._bins = np.empty(n * m, dtype=np.int32)
+            self._bins = np.empty(n * m, dtype=np.intp)
             self._keep = np.empty(n * m, dtype=bool)
         r = self._buffer[: n * m].reshape(n, m)
         bins = self._bins[: n * m].reshape(n, m)
@@ -110,8 +110,8 @@ class _SpanScreen:
         rows = max(1, _BLAS_SINGLE // (5 * m))
         for i in range(0, n, rows):
             np.matmul(lp[i : i + rows], lq, out=r[i : i + rows])
-        # Truncation is the floor of a non-negative product; NaN and values past int32 become
-        # INT32_MIN, which clips to bin 0: their distance fails every exact test anyway.
+        # Truncation is the floor of a non-negative product; NaN and values past int64 become
+        # INT64_MIN, which clips to bin 0: their distance fails every exact test anyway.
         with np.errstate(invalid="ignore"):
             np.copyto(bins, r, casting="unsafe")
         np.take(self._table, bins, mode="clip", out=keep)

@@ -150,7 +150,8 @@ def _segment_hits(
     """Yield ``(point_ids, segment_ids, span_ids)`` of the hits; ``p`` is sorted by x.
 
     Thumb points go by slabs of ``_SLAB`` consecutive in x; a slab's candidate index points are
-    gathered once, sorted by y. Within the slab the thumb points go by y, ``_ROWS`` at a time, so
+    gathered once, sorted by y. Within the slab the thumb points go by y, ``_ROWS`` at a time (more
+    when the candidates are few), so
     a block's candidates are the prefix of those not above its highest point, screened in tiles
     of ``_COLS`` columns that stay in cache.
     """
@@ -163,8 +164,10 @@ def _segment_hits(
         if ids.size == 0:
             continue
         lifted_q = seg.lifted[:, ids]
-        for r0 in range(0, by_y.size, _ROWS):
-            rows = by_y[r0 : r0 + _ROWS]
+        # Few candidates: more thumb points per block, so each screen call has work enough.
+        step = int(np.clip(_ROWS * _COLS // ids.size, _ROWS, _SLAB))
+        for r0 in range(0, by_y.size, step):
+            rows = by_y[r0 : r0 + step]
             width = int(np.searchsorted(cand_y, p[rows[-1], 1], side="right"))
             lp = lifted_p[rows]
             for c0 in range(0, width, _COLS):
