@@ -5,9 +5,10 @@ Run: ``python benchmarks/bench_lateral_hands.py [--hands leap,shadow,case4]``.
 Each hand runs in a fresh spawned process: its thumb (distal joint, tip) and index phalanx
 points are sampled over the Res 1 grid (``handpinch.kinematics.sample_digit``), then
 ``detect_lateral`` runs with the spans and tolerance of ``handpinch evaluate`` (the paper's, in
-hand lengths, converted by ``hand.span_m``). The time printed is the detection's, wall clock and
-CPU; "peak" is the process's peak resident set size (``ru_maxrss``), interpreter and inputs
-included. Shared hands (``../shared/hands`` beside the repository, or ``$HANDPINCH_SHARED``)
+hand lengths, converted by ``hand.span_m``). The time printed first is the detection's CPU time,
+which a machine shared with other jobs does not inflate as it does the wall clock (printed
+below it); "peak" is the process's peak resident set size (``ru_maxrss``), interpreter and
+inputs included. Shared hands (``../shared/hands`` beside the repository, or ``$HANDPINCH_SHARED``)
 are skipped when absent.
 
 ``was`` is the time of the detector that screened every candidate pair in double precision
@@ -85,10 +86,10 @@ def main(argv: list[str] | None = None) -> int:
             continue
         out = _child(run, name, source)
         was = WAS_CPU[name]
-        print(f"lateral: {name} res1: {out['wall']:.1f} s (was {was:.0f} s, "
+        print(f"lateral: {name} res1: {out['cpu']:.1f} s (was {was:.0f} s, "
               f"{was / max(out['cpu'], 1e-9):.1f} x), peak {out['peak']:.0f} MB", flush=True)
-        print(f"  {out['sizes'][0]:,} thumb x {out['sizes'][1]:,} index configurations; CPU "
-              f"{out['cpu']:.1f} s; detected thumb {out['thumb']:.2f} %, index "
+        print(f"  {out['sizes'][0]:,} thumb x {out['sizes'][1]:,} index configurations; wall "
+              f"{out['wall']:.1f} s; detected thumb {out['thumb']:.2f} %, index "
               f"{out['index']:.2f} %", flush=True)
     return 0
 

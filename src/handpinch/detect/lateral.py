@@ -11,16 +11,24 @@ hit at span ``d`` when
 
 A thumb (index) configuration is detected at ``(d, k)`` when any of its points has a hit.
 
-Three facts keep this fast while the masks stay those of the plain loops
+Four facts keep this fast while the masks stay those of the plain loops
 (``tests/reference/lateral.py``), bit for bit:
 
 * a phalanx depends only on the joints before it, so the index grid has few distinct proximal
   segments (66 and 594 of 5,346 at Res 1); identical segments, and identical thumb points, are
   evaluated once;
-* thumb points are sorted by x, so a block of them is a thin slab and the x-range condition
-  leaves about a tenth of the segments as candidates;
-* a matrix product screens every remaining pair for a distance near a span (see
-  ``handpinch.detect._screen._SpanScreen``); the exact test runs on the few survivors only.
+* thumb points are sorted by x and go by slabs, so the x-range condition leaves about a fifth
+  of the segments as a slab's candidates, whose points are gathered once, sorted by y;
+* within a slab the thumb points go by y, so a block's candidates are the prefix not above its
+  highest point (``p_lat[1] >= p_lai[1]``): half of them on LEAP's distal phalanx;
+* a single-precision matrix product and a table of squared distances screen every remaining
+  pair for a distance near a span (see ``handpinch.detect._screen._SpanScreen``); the exact
+  test, in double precision with the reference's expressions, runs on the few survivors only.
+
+Every pruning step keeps a superset of the pairs that pass the exact test, ties included.
+A spatial index does not help further: at Res 1 the sample points lie a millimetre or more
+apart, against spans two centimetres apart, so cells small enough to separate the spans'
+shells hold about one point each.
 """
 
 from __future__ import annotations
