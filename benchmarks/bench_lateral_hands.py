@@ -35,7 +35,7 @@ HANDS = {
     "case4": None,
 }
 #: CPU seconds of the earlier detector, see the module docstring.
-WAS_CPU = {"leap": 0.0, "shadow": 0.0, "case4": 0.0}
+WAS_CPU = {"leap": 1694.0, "shadow": 5.4, "case4": 19.2}
 
 
 def run(name: str, source: str) -> dict:
