@@ -190,10 +190,9 @@ def _segment_hits(
                 posture = (p_lat[:, 1] >= p_lai[:, 1]) & (
                     (seg.x_lo[u] <= p_lat[:, 0]) & (p_lat[:, 0] <= seg.x_hi[u])
                 )
-                for si, d in enumerate(spans):
-                    hit = (np.abs(dist - d) < eps) & posture
-                    if hit.any():
-                        yield pid[hit], u[hit], np.full(int(hit.sum()), si)
+                hit, si = np.nonzero((np.abs(dist[:, None] - spans) < eps) & posture[:, None])
+                if hit.size:
+                    yield pid[hit], u[hit], si
 
 
 def _prepare(thumb_distal, thumb_tip, index_points, spans, eps, samples):
