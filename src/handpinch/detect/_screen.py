@@ -46,7 +46,7 @@ class _SpanScreen:
         gaps = gaps[gaps > 0]
         step = float(gaps.min()) if gaps.size else (float(values[0]) if values[0] > 0 else 1.0)
         scaled = values / step
-        radius_s = max(float(radius), 1.0) / step
+        radius_s = max(float(radius) / step, 1.0)  # in spans: the bound is relative to them
         # Single precision halves the traffic of every pass; its wider rounding only widens
         # the bins marked. Double precision where squares could overflow it.
         self._dtype = np.float32 if radius_s < 1e15 else np.float64
