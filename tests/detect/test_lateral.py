@@ -187,3 +187,13 @@ def test_tie_strategy_reaches_its_edges():
                                                  eps=0.0625, samples=2))
     hit = detect_lateral(distal, tip, index, spans=np.array([0.625]), eps=0.0625, samples=2)
     assert hit.thumb[0, 0].tolist() == [True, True]  # x = 0 and x = 0.5 are the range's ends
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=lateral_case(), offset=st.sampled_from([1e3, -3e4]))
+def test_fast_equals_twin_far_from_the_origin(case, offset):
+    # Far from the origin the single-precision screen's rounding bound is wide; it must stay a
+    # bound, so the masks still equal the twin's.
+    distal, tip, index = (a + offset for a in case)
+    fast = detect_lateral(distal, tip, index, eps=1e-3)
+    assert_same(fast, detect_lateral_reference(distal, tip, index, eps=1e-3))
