@@ -12,9 +12,10 @@ inputs included. Shared hands (``../shared/hands`` beside the repository, or ``$
 are skipped when absent.
 
 ``was`` is the time of the detector that screened every candidate pair in double precision
-with slabs by x alone, measured in a fresh process on this 2-core machine under the same
-kind of load (CPU seconds, since six jobs shared the cores): LEAP from every 8th thumb
-configuration scaled by 8, Shadow and Case 4 in full.
+with slabs by x alone, on this 2-core machine: for LEAP the wall time of a full ``handpinch
+evaluate`` on a quiet machine (an upper bound on its CPU time; every 8th thumb configuration,
+timed in CPU seconds under load and scaled by 8, gave 1,694 s), for Shadow and Case 4 the CPU
+seconds of ``detect_lateral`` in a fresh process.
 """
 
 from __future__ import annotations
@@ -34,8 +35,8 @@ HANDS = {
     "shadow": "shadow_hand_dexurdf/shadow_hand_right.urdf",
     "case4": None,
 }
-#: CPU seconds of the earlier detector, see the module docstring.
-WAS_CPU = {"leap": 1694.0, "shadow": 5.4, "case4": 19.2}
+#: Seconds of the earlier detector, see the module docstring.
+WAS_CPU = {"leap": 1045.0, "shadow": 5.4, "case4": 19.2}
 
 
 def run(name: str, source: str) -> dict:
