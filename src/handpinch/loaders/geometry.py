@@ -17,7 +17,6 @@ with a one-line warning: it only refines a tip estimate.
 
 from __future__ import annotations
 
-import io
 import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -26,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
-from .meshes import resolve_mesh
+from .meshes import read_mesh, resolve_mesh
 from .modelfile import ModelFile
 from .xmlsafe import numbers
 
@@ -34,7 +33,6 @@ from .xmlsafe import numbers
 # direction moves by much less than a millimetre on a dense fingertip surface.
 _MAX_VERTICES = 20000
 # Mesh files larger than this are not read (hand meshes are a few MB).
-_MAX_MESH_BYTES = 256 * 2**20
 _URDF_SHAPES = ("box", "cylinder", "sphere", "mesh")
 
 
@@ -202,15 +200,7 @@ def mesh_vertices(mf: ModelFile, filename: str, base: Path | None = None) -> np.
         warnings.warn(f"{mf.path}: mesh '{filename}' not found; tip estimated without it", stacklevel=3)
         return None
     try:
-        if path.stat().st_size > _MAX_MESH_BYTES:
-            raise ValueError(f"larger than {_MAX_MESH_BYTES // 2**20} MB")
-        import trimesh
-
-        mesh = trimesh.load(io.BytesIO(path.read_bytes()), file_type=path.suffix.lstrip(".").lower(),
-                            force="mesh", process=False)
-        if not isinstance(mesh, trimesh.Trimesh) or not len(mesh.vertices):
-            raise ValueError("not a triangle mesh")
-        vertices = np.asarray(mesh.vertices, dtype=np.float64)
+        vertices, _ = read_mesh(path)
     except Exception as exc:  # trimesh raises many kinds for unreadable meshes
         warnings.warn(f"{mf.path}: mesh '{filename}' unreadable ({exc}); ignored", stacklevel=3)
         return None

@@ -1,13 +1,20 @@
-"""Where mesh references point, refused when they leave the folders the user allowed."""
+"""Where mesh references point, refused when they leave the folders the user allowed, and
+reading the mesh files they name (tips from geometry, the viewer's visuals)."""
 
 from __future__ import annotations
 
+import io
 import os
 from pathlib import Path
+
+import numpy as np
 
 from ..errors import ModelError
 from .modelfile import ModelFile
 from .packages import package_candidates
+
+# Mesh files larger than this are not read (hand meshes are a few MB).
+MAX_MESH_BYTES = 256 * 2**20
 
 
 def mesh_candidates(mf: ModelFile, filename: str, base: Path) -> tuple[list[Path], tuple[Path, ...]]:
@@ -49,3 +56,23 @@ def resolve_mesh(mf: ModelFile, filename: str, base: Path) -> Path | None:
         if real.is_file():
             return real
     return None
+
+
+def read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (n, 3) and triangles (m, 3) of a mesh file, read by trimesh from its bytes,
+    so no other file (an ``.obj``'s material library) is read.
+
+    Raises
+    ------
+    ValueError
+        The file is too large, or is not a triangle mesh; trimesh's own errors pass through.
+    """
+    if path.stat().st_size > MAX_MESH_BYTES:
+        raise ValueError(f"larger than {MAX_MESH_BYTES // 2**20} MB")
+    import trimesh
+
+    mesh = trimesh.load(io.BytesIO(path.read_bytes()), file_type=path.suffix.lstrip(".").lower(),
+                        force="mesh", process=False)
+    if not isinstance(mesh, trimesh.Trimesh) or not len(mesh.faces):
+        raise ValueError("not a triangle mesh")
+    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib
-import io
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,8 +10,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-# Mesh files larger than this are not read (hand meshes are a few MB).
-MAX_MESH_BYTES = 256 * 2**20
 #: Colour of a visual without one (Pinocchio's default).
 DEFAULT_RGBA = np.array([0.9, 0.9, 0.9, 1.0])
 
@@ -51,26 +48,6 @@ class Visual:
     placement: pin.SE3
     shape: object
     rgba: np.ndarray
-
-
-def read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (n, 3) and triangles (m, 3) of a mesh file, read by trimesh from its bytes,
-    so no other file (an ``.obj``'s material library) is read.
-
-    Raises
-    ------
-    ValueError
-        The file is too large, or is not a triangle mesh; trimesh's own errors pass through.
-    """
-    if path.stat().st_size > MAX_MESH_BYTES:
-        raise ValueError(f"larger than {MAX_MESH_BYTES // 2**20} MB")
-    import trimesh
-
-    mesh = trimesh.load(io.BytesIO(path.read_bytes()), file_type=path.suffix.lstrip(".").lower(),
-                        force="mesh", process=False)
-    if not isinstance(mesh, trimesh.Trimesh) or not len(mesh.faces):
-        raise ValueError("not a triangle mesh")
-    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
 
 
 def coal_module():

@@ -21,9 +21,9 @@ import pinocchio as pin
 from ..loaders import compiled_geometry as cg
 from ..loaders import mujoco as compiled
 from ..loaders.geometry import _mesh_dir, _mesh_file, _mjcf_defaults, _vector
-from ..loaders.meshes import resolve_mesh
+from ..loaders.meshes import read_mesh, resolve_mesh
 from ..loaders.modelfile import ModelFile
-from .visual_shapes import Skipped, Visual, bvh, coal_module, read_mesh
+from .visual_shapes import Skipped, Visual, bvh, coal_module
 
 
 def mjcf_visuals(mf: ModelFile, skipped: Skipped) -> list[Visual]:

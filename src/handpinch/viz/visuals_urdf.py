@@ -8,9 +8,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
-from ..loaders.meshes import resolve_mesh
+from ..loaders.meshes import read_mesh, resolve_mesh
 from ..loaders.modelfile import ModelFile
-from .visual_shapes import DEFAULT_RGBA, Skipped, Visual, bvh, coal_module, read_mesh
+from .visual_shapes import DEFAULT_RGBA, Skipped, Visual, bvh, coal_module
 
 
 def urdf_visuals(mf: ModelFile, skipped: Skipped) -> list[Visual]:
