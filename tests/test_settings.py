@@ -116,6 +116,14 @@ def _code_tokens(path: Path):
     return [t for t in tokenize.generate_tokens(io.StringIO(path.read_text()).readline) if t.type not in skip]
 
 
+def _value(literal: str) -> float:
+    """The value of a Python number literal (decimal, float, or 0x / 0o / 0b integer)."""
+    text = literal.replace("_", "").lower()
+    if text.endswith("j"):
+        return float("nan")  # an imaginary literal is never a default of ours
+    return float(int(text, 0)) if text[:2] in ("0x", "0o", "0b") else float(text)
+
+
 def _spelled_defaults(path: Path) -> list[str]:
     """Where the code of ``path`` spells a default: the paper's tolerance, a span range or a
     sample count given as a number (``1e-5``, ``spans(1.0, 0.1)``, ``samples: int = 11``)."""
@@ -123,7 +131,7 @@ def _spelled_defaults(path: Path) -> list[str]:
     found = []
     for k, t in enumerate(tokens):
         after = tokens[k + 1:k + 5]
-        if t.type == tokenize.NUMBER and float(t.string.replace("_", "")) == paper.EPS:
+        if t.type == tokenize.NUMBER and _value(t.string) == paper.EPS:
             found.append(f"{t.start[0]}: {t.string}")
         elif t.type == tokenize.NAME and t.string in ("spans", "make_spans", "span_values") and \
                 len(after) > 1 and after[0].string == "(" and after[1].type == tokenize.NUMBER:

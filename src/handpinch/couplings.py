@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .errors import HandpinchError, ModelError, SpecError
+from .errors import ModelError, SpecError
 from .grid import JointGrid
 
 #: ``follower -> (driver, multiplier, offset)``.
@@ -180,8 +180,8 @@ def value_slices(ref: JointGrid, partner: JointGrid, joints: Sequence[str]):
     ra, pa = [ref.joints.index(j) for j in joints], [partner.joints.index(j) for j in joints]
     for j, a, b in zip(joints, ra, pa, strict=True):
         if not np.array_equal(ref.values[a], partner.values[b]):
-            raise HandpinchError(f"joint '{j}' moves two paired digits but their grids sample it "
-                                 "differently; give it one range for both")
+            raise SpecError(None, f"ranges.{j}", "this joint moves two paired digits but their grids "
+                            "sample it differently; give it one range for both")
     for combo in np.ndindex(*(ref.shape[a] for a in ra)):
         yield rows(ref.shape, dict(zip(ra, combo, strict=True))), rows(partner.shape, dict(zip(pa, combo, strict=True)))
 

@@ -113,14 +113,13 @@ def _complete_spec(model: pin.Model, mf: ModelFile, given: HandSpec | None, wher
         if not model.existJointName(joint):
             raise NotFoundError("joint", joint, joint_names, where=f"{where} (ranges)")
     rotation, origin = given.hand_rotation, given.hand_origin
-    handedness = found.handedness if found is not None else given.handedness
     if given.hand_frame is None and rotation is None and found is not None:
         rotation = tuple(tuple(float(v) for v in row) for row in found.rotation)
         if origin is None:
             x, y, z = (float(v) for v in found.origin)
             origin = (x, y, z)
     return replace(given, digits=digits, hand_rotation=rotation, hand_origin=origin,
-                   digits_given=True, handedness=handedness)
+                   digits_given=True)
 
 
 def _complete_digits(given: HandSpec, found: Detection | None, where: str) -> dict[str, DigitSpec]:

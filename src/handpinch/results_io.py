@@ -73,8 +73,9 @@ def save_results(evaluation: Evaluation, path: str | os.PathLike) -> Path:
     arrays["meta"] = np.array(json.dumps(_plain(meta)))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # Naming the keyword keeps an array key from ever standing for it, and refuses object arrays.
-    np.savez_compressed(path, allow_pickle=False, **arrays)
+    # Every array is bool, float or a JSON string built above, so nothing here needs pickling.
+    # (``allow_pickle`` is not passed: numpy before 2.2 would store it as an array.)
+    np.savez_compressed(path, **arrays)  # type: ignore[arg-type]  # the stub types **kwds as that flag
     return path
 
 

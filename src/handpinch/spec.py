@@ -73,8 +73,9 @@ class HandSpec:
     couplings : ``joint -> (follows, multiplier, offset)``: ``q_joint = multiplier * q_follows
         + offset``, for couplings the model does not express (MJCF tendons, linkages).
     digits_given : True when the spec lists digits (detection does not add or drop any).
-    handedness : ``right`` or ``left`` as detected (thumb on +y_o or -y_o of the detected,
-        right-handed frame); None when detection did not run.
+    handedness : ``right`` or ``left``, measured when the hand is built (the thumb's side in
+        the hand frame, times the frame's orientation) and recorded in ``hand.spec``; not a key
+        of the spec file (``mirror`` is).
     mirror : False to evaluate a hand in its frame as given even when the thumb is on -y_o;
         None or True reflect such a frame so a left hand is evaluated as its mirror right hand.
     """

@@ -28,8 +28,8 @@ else:
     manim = require("meshcat.animation", "viz")
     mg = require("meshcat.geometry", "viz")
 
-_HIGHLIGHT = int("ffc400", 16)  # contacting phalanges (translucent amber)
-_CONTACT = int("d6007a", 16)    # contact points (magenta)
+_HIGHLIGHT = 0xFFC400  # contacting phalanges (translucent amber)
+_CONTACT = 0xD6007A    # contact points (magenta)
 # three.js's InterpolateDiscrete: each key holds until the next one.
 _DISCRETE = 2300
 
@@ -126,7 +126,7 @@ def _draw_overlay(vis, path: str, hand, p: Posture, scale: float) -> None:
         node.set_object(mg.Sphere(0.038 * scale), mg.MeshLambertMaterial(color=_CONTACT))
         node.set_transform(_translation(point))
     if np.linalg.norm(contact[1] - contact[0]) > 1e-9 * scale:
-        _bar(vis[f"{path}/span"], contact[0], contact[1], 0.006 * scale, mg.MeshLambertMaterial(color=int("202020", 16)))
+        _bar(vis[f"{path}/span"], contact[0], contact[1], 0.006 * scale, mg.MeshLambertMaterial(color=0x202020))
 
 
 def _bar(node, a: np.ndarray, b: np.ndarray, radius: float, material) -> None:
