@@ -143,7 +143,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("loading", ("handpinch.loaders", "handpinch.autodetect", "handpinch.build", "handpinch.load")),
     ("kinematics", ("handpinch._composition", "handpinch.kinematics")),
     ("evaluation", ("handpinch.settings", "handpinch.results", "handpinch.results_io",
-                    "handpinch.evaluate")),
+                    "handpinch.measure", "handpinch.evaluate")),
     ("edges", ("handpinch.report", "handpinch.viz", "handpinch.sweep")),
     ("command line", ("handpinch.cli",)),
     ("package root", ("handpinch",)),

@@ -1,0 +1,178 @@
+"""A digit as a function of its joint values: batched positions, analytic Jacobians, Lipschitz bounds.
+
+The converged measure searches a partner digit's *continuous* joint box, so it needs the
+digit's frame positions at arbitrary joint values, their derivatives for Gauss-Newton steps,
+and bounds on how fast a direction or a point can move per radian, which turn "no grid node
+is close" into "no configuration of the box can be close". All three are read from the same
+chain of Pinocchio joint placements, axes and mimic relations that ``handpinch.kinematics``
+composes over grids (``handpinch._composition.chain``), so a position here equals
+``kinematics.frame_positions`` and the tests compare the Jacobians with Pinocchio's.
+
+For a revolute joint with world axis ``a`` through ``o``, a point ``p`` moves as
+``dp/dq = a x (p - o)``; a prismatic joint moves it along ``a``. A left hand's hand frame is a
+mirror image (det -1), under which a cross product changes sign, hence ``_handedness``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._composition import Link, attach, chain, placements
+from ..errors import OptionError
+from ..hand import Hand
+
+
+@dataclass(frozen=True)
+class ChainModel:
+    """One digit of a hand as a batched function of its grid joints.
+
+    Attributes
+    ----------
+    digit : digit name.
+    joints : the digit's independent joints (``Digit.joints``), k of them.
+    lower, upper : (k,) the joint box, radians (metres for a prismatic joint).
+    distal, tip, points : frame names of the distal joint, the tip and the phalanx points.
+    """
+
+    digit: str
+    joints: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    distal: str
+    tip: str
+    points: tuple[str, ...]
+    _base: np.ndarray = field(repr=False)
+    _links: tuple[Link, ...] = field(repr=False)
+    _frames: dict[str, tuple[int, np.ndarray]] = field(repr=False)
+    _handedness: float = field(repr=False)
+
+    @property
+    def dof(self) -> int:
+        """Number of joints."""
+        return len(self.joints)
+
+    def _q(self, q: np.ndarray) -> np.ndarray:
+        a = np.atleast_2d(np.asarray(q, dtype=float))
+        if a.ndim != 2 or a.shape[1] != self.dof:
+            raise OptionError("angles", f"digit {self.digit} has {self.dof} joints, got angles of shape {a.shape}")
+        return a
+
+    def positions(self, q: np.ndarray, frames: Sequence[str]) -> dict[str, np.ndarray]:
+        """Frame positions (hand frame), ``q`` of shape (n, k) -> ``frame -> (n, 3)``."""
+        return self._walk(self._q(q), frames, jacobians=False)[0]
+
+    def jacobians(self, q: np.ndarray, frames: Sequence[str]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Frame positions ``(n, 3)`` and their Jacobians ``d p / d q`` of shape (n, 3, k)."""
+        return self._walk(self._q(q), frames, jacobians=True)
+
+    def direction(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """The distal direction ``v = unit(tip - distal)`` (n, 3), its Jacobian (n, 3, k), and the
+        distal and tip positions it was computed from."""
+        pos, jac = self.jacobians(q, (self.distal, self.tip))
+        d = pos[self.tip] - pos[self.distal]
+        length = np.linalg.norm(d, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            v = d / length[:, None]
+            proj = (np.eye(3) - v[:, :, None] * v[:, None, :]) / length[:, None, None]
+        jv = proj @ (jac[self.tip] - jac[self.distal])
+        return v, jv, pos
+
+    def direction_lipschitz(self) -> np.ndarray:
+        """(k,) bounds on ``|d v / d q_j|`` anywhere in the box.
+
+        The distal segment is rigid when the distal and tip frames hang from one joint, and a
+        rigid direction turns at most ``|scaling|`` per radian of each revolute joint above it.
+        A segment that stretches has no such bound here: ``inf`` (nothing can be excluded).
+        """
+        (kd, _), (kt, _) = self._frames[self.distal], self._frames[self.tip]
+        if kd != kt:
+            return np.full(self.dof, np.inf)
+        out = np.zeros(self.dof)
+        for link in self._links[: kt + 1]:
+            if link.grid_axis is not None and not link.prismatic:
+                out[link.grid_axis] += abs(link.scaling)
+        return out
+
+    def point_lipschitz(self, frame: str) -> np.ndarray:
+        """(k,) bounds on ``|d p / d q_j|`` anywhere in the box for the point of ``frame``.
+
+        Each revolute joint contributes ``|scaling|`` times the longest its lever to the point can
+        be: the norms of the placements after it, the prismatic travel after it and the point's
+        own offset (triangle inequality); a prismatic joint contributes ``|scaling|``.
+        """
+        k, point = self._frame(frame)
+        travel = [self._travel(link) for link in self._links]
+        out = np.zeros(self.dof)
+        for i, link in enumerate(self._links[: k + 1]):
+            if link.grid_axis is None or link.scaling == 0.0:
+                continue
+            if link.prismatic:
+                out[link.grid_axis] += abs(link.scaling)
+                continue
+            lever = float(np.linalg.norm(point[:3, 0]))
+            for j in range(i + 1, k + 1):
+                lever += float(np.linalg.norm(self._links[j].translation)) + travel[j]
+            out[link.grid_axis] += abs(link.scaling) * lever
+        return out
+
+    def _travel(self, link: Link) -> float:
+        """Largest joint displacement of a prismatic link over the box (0 for a revolute one)."""
+        if not link.prismatic:
+            return 0.0
+        if link.grid_axis is None:
+            return abs(link.offset)
+        lo, hi = self.lower[link.grid_axis], self.upper[link.grid_axis]
+        return max(abs(link.scaling * lo + link.offset), abs(link.scaling * hi + link.offset))
+
+    def _frame(self, name: str) -> tuple[int, np.ndarray]:
+        try:
+            return self._frames[name]
+        except KeyError:
+            raise OptionError("frames", f"digit {self.digit} has no frame '{name}' on its chain; "
+                                        f"known: {', '.join(self._frames)}") from None
+
+    def _walk(self, q: np.ndarray, frames: Sequence[str], jacobians: bool
+              ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Compose the chain once; positions of ``frames`` and, if asked, their Jacobians."""
+        wanted = {name: self._frame(name) for name in dict.fromkeys(frames)}
+        n = q.shape[0]
+        last = max((k for k, _ in wanted.values()), default=-1)
+        state = np.broadcast_to(self._base, (n, 3, 4))
+        motions: list[tuple[int, float, bool, np.ndarray, np.ndarray]] = []  # axis, scaling, prismatic, a, o
+        pos: dict[str, np.ndarray] = {}
+        jac: dict[str, np.ndarray] = {}
+        for k, link in enumerate(self._links[: last + 1]):
+            x = q[:, link.grid_axis] if link.grid_axis is not None else np.zeros(n)
+            state = np.matmul(state, placements(link, link.scaling * x + link.offset))
+            if jacobians and link.grid_axis is not None and link.scaling != 0.0:
+                a = state[:, :, :3] @ link.axis
+                motions.append((link.grid_axis, link.scaling, link.prismatic, a, state[:, :, 3].copy()))
+            for name, (kk, point) in wanted.items():
+                if kk != k:
+                    continue
+                p = np.matmul(state, point)[..., 0]
+                pos[name] = p
+                if jacobians:
+                    jac[name] = self._point_jacobian(p, motions)
+        return pos, jac
+
+    def _point_jacobian(self, p: np.ndarray, motions: list) -> np.ndarray:
+        j = np.zeros(p.shape + (self.dof,))
+        for axis, scaling, prismatic, a, o in motions:
+            j[:, :, axis] += scaling * (a if prismatic else self._handedness * np.cross(a, p - o))
+        return j
+
+
+def chain_model(hand: Hand, digit: str) -> ChainModel:
+    """The digit ``digit`` of ``hand`` as a :class:`ChainModel`."""
+    d = hand.digit(digit)
+    base, links = chain(hand, d, d.joints)
+    names = list(dict.fromkeys((d.distal, d.tip, *d.points)))
+    frames = {name: attach(hand, links, name) for name in names}
+    handedness = float(np.sign(np.linalg.det(base[:, :3])))
+    return ChainModel(d.name, tuple(d.joints), np.asarray(d.lower, dtype=float).copy(),
+                      np.asarray(d.upper, dtype=float).copy(), d.distal, d.tip, tuple(d.points),
+                      base, tuple(links), frames, handedness)
