@@ -72,12 +72,7 @@ class ChainModel:
         """The distal direction ``v = unit(tip - distal)`` (n, 3), its Jacobian (n, 3, k), and the
         distal and tip positions it was computed from."""
         pos, jac = self.jacobians(q, (self.distal, self.tip))
-        d = pos[self.tip] - pos[self.distal]
-        length = np.linalg.norm(d, axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            v = d / length[:, None]
-            proj = (np.eye(3) - v[:, :, None] * v[:, None, :]) / length[:, None, None]
-        jv = proj @ (jac[self.tip] - jac[self.distal])
+        v, jv = unit_direction(pos[self.distal], pos[self.tip], jac[self.distal], jac[self.tip])
         return v, jv, pos
 
     def direction_lipschitz(self) -> np.ndarray:
@@ -164,6 +159,20 @@ class ChainModel:
         for axis, scaling, prismatic, a, o in motions:
             j[:, :, axis] += scaling * (a if prismatic else self._handedness * np.cross(a, p - o))
         return j
+
+
+def unit_direction(start: np.ndarray, end: np.ndarray, j_start: np.ndarray, j_end: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """``v = unit(end - start)`` (n, 3) and its Jacobian (n, 3, k) from the points' Jacobians.
+
+    A zero-length segment gives NaN, which no search accepts.
+    """
+    d = end - start
+    length = np.linalg.norm(d, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = d / length[:, None]
+        proj = (np.eye(3) - v[:, :, None] * v[:, None, :]) / length[:, None, None]
+    return v, proj @ (j_end - j_start)
 
 
 def chain_model(hand: Hand, digit: str) -> ChainModel:
