@@ -1,4 +1,4 @@
-"""Results files: the .npz codec round trip, files of format 1 still read, bad files refused."""
+"""Results files: the .npz codec round trip, files of formats 1 and 2 still read, bad files refused."""
 
 from __future__ import annotations
 
@@ -57,7 +57,7 @@ def assert_same(a: Evaluation, b: Evaluation, *, seconds: bool = True, added: tu
     for name, p in a.pinches.items():
         q = b.pinches[name]
         assert type(p.settings) is type(q.settings) and p.settings == q.settings, name
-        assert p.not_applicable == q.not_applicable
+        assert p.not_applicable == q.not_applicable and p.measure == q.measure
         assert (p.spans is None) == (q.spans is None)
         if p.spans is not None:
             assert np.array_equal(p.spans, q.spans)
@@ -71,9 +71,13 @@ def assert_same(a: Evaluation, b: Evaluation, *, seconds: bool = True, added: tu
             assert r.mask.dtype == s.mask.dtype == bool and np.array_equal(r.mask, s.mask), (name, d)
             assert list(r.by_partner) == list(s.by_partner)
             assert all(np.array_equal(r.by_partner[k], s.by_partner[k]) for k in r.by_partner)
-            for attr in ("by_span", "by_segment"):
+            for attr in ("by_span", "by_segment", "samples", "replicate", "possible", "possible_by_span",
+                         "possible_by_segment"):
                 u, v = getattr(r, attr), getattr(s, attr)
                 assert (u is None) == (v is None) and (u is None or np.array_equal(u, v)), (name, d, attr)
+                assert u is None or u.dtype == v.dtype, (name, d, attr)
+            assert list(r.partner_q) == list(s.partner_q)
+            assert all(np.array_equal(r.partner_q[k], s.partner_q[k], equal_nan=True) for k in r.partner_q)
 
 
 # --------------------------------------------------------------------------- round trip
@@ -85,7 +89,7 @@ def test_round_trip_keeps_everything(coarse, tmp_path):
     assert_same(coarse, back)
     assert back.timing_s == coarse.timing_s and back.source == path
     assert back.to_dict() == coarse.to_dict()
-    assert _meta(path)["format"] == FORMAT == "handpinch-evaluation-2"
+    assert _meta(path)["format"] == FORMAT == "handpinch-evaluation-3"
 
 
 def test_round_trip_of_options_and_not_applicable_pinches(case1, tmp_path):
@@ -123,7 +127,9 @@ def test_format1_files_load_and_match_a_fresh_evaluation(paper_hands, stem):
     # The JSON written alongside, by the same version, gives the same counts and ratios.
     written = json.loads((DATA / f"{stem}.json").read_text())
     now = old.to_dict()
-    assert set(now) == set(written) and now["format"] == FORMAT and written["format"] == "handpinch-evaluation-1"
+    # What format 3 added: the measure, said once at the top (the paper's for every older file).
+    assert set(now) == set(written) | {"measure"} and now["measure"] == {"kind": "paper"}
+    assert now["format"] == FORMAT and written["format"] == "handpinch-evaluation-1"
     assert now["results"] == written["results"] and now["settings"] == written["settings"]
     assert now["hand"] == written["hand"] and now["spans_hl"] == written["spans_hl"]
 
@@ -139,15 +145,28 @@ def test_format1_settings_become_typed(paper_hands):
     assert old.to_dict()["format"] == FORMAT
 
 
-def test_format1_file_saved_again_reads_as_format2(tmp_path):
+def test_format1_file_saved_again_reads_as_the_current_format(tmp_path):
     old = load_results(DATA / "results_format1.npz")
     path = save_results(old, tmp_path / "again.npz")
     assert _meta(path)["format"] == FORMAT
     assert_same(old, load_results(path))
 
 
+# --------------------------------------------------------------------------- format 2
+
+
+def test_format2_file_loads_and_matches_a_fresh_evaluation(case1):
+    path = DATA / "results_format2.npz"
+    assert _meta(path)["format"] == "handpinch-evaluation-2"
+    old = load_results(path)
+    fresh = evaluate(case1, pinches=("alignment", "tip"), resolution="res1")
+    assert_same(old, fresh, seconds=False)
+    assert all(p.measure == "paper" for p in old.pinches.values())
+    assert old.to_dict()["results"] == fresh.to_dict()["results"]
+
+
 def test_every_reader_is_tested():
-    assert set(READERS) == {"handpinch-evaluation-1", FORMAT}
+    assert set(READERS) == {"handpinch-evaluation-1", "handpinch-evaluation-2", FORMAT}
 
 
 # --------------------------------------------------------------------------- bad files
@@ -161,7 +180,7 @@ def test_unknown_format_names_the_version(coarse, tmp_path):
             load_results(path)
         message = str(info.value)
         assert message.startswith(f"{path}: results format {fmt!r} is not one this handpinch reads"), message
-        assert "handpinch-evaluation-1, handpinch-evaluation-2" in message
+        assert "handpinch-evaluation-1, handpinch-evaluation-2, handpinch-evaluation-3" in message
         assert info.value.path == str(path)
 
 

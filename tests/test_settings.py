@@ -24,6 +24,7 @@ from handpinch.settings import (
     AlignmentSettings,
     GridSettings,
     LateralSettings,
+    MeasureSettings,
     NoThumbSettings,
     Settings,
     TipSettings,
@@ -44,6 +45,10 @@ def test_defaults_are_the_papers():
     assert s.tip.spans_hl == paper.TIP.spans_hl and s.tip.eps_hl == paper.TIP.eps_hl
     assert s.tip.finger_ranges == {} and s.tip.full_denominator is paper.TIP_FULL_DENOMINATOR
     assert s.for_pinch("no_thumb").reference == paper.NO_THUMB_REFERENCE
+    assert s.measure == MeasureSettings(paper.MEASURE, None, paper.CONVERGED_SEED, paper.CONVERGED_REPLICATES,
+                                        paper.CONVERGED_ANGLE_TOL, paper.CONVERGED_CONTACT_TOL_HL,
+                                        paper.CONVERGED_SEEDS)
+    assert s.measure.kind == "paper" and paper.MEASURES == ("paper", "converged")
     # Spans are k * step, as the detectors and the paper's loops compute them.
     assert paper.TIP.spans_hl[-1] == 12 * 0.1 and len(paper.LATERAL.spans_hl) == 11
 
@@ -64,6 +69,12 @@ paper.LATERAL = paper.SpanSweep("res2", eps_hl=7e-4, span_max_hl=0.4, span_step_
 paper.LATERAL_SAMPLES = 5
 paper.TIP = paper.SpanSweep("res2", eps_hl=9e-4, span_max_hl=0.5, span_step_hl=0.25)
 paper.TIP_FULL_DENOMINATOR = False
+paper.MEASURE = "converged"
+paper.CONVERGED_SEED = 5
+paper.CONVERGED_REPLICATES = 8
+paper.CONVERGED_ANGLE_TOL = 2e-6
+paper.CONVERGED_CONTACT_TOL_HL = 3e-9
+paper.CONVERGED_SEEDS = 2
 
 import inspect, json
 import numpy as np
@@ -101,6 +112,8 @@ def test_each_default_is_defined_once_in_paper():
         "resolution": "res2", "step_deg": None, "eps": 3e-4, "overlap": "closed",
         "lateral": {"eps_hl": 7e-4, "spans_hl": [0.0, 0.2, 0.4], "samples": 5},
         "tip": {"eps_hl": 9e-4, "spans_hl": [0.0, 0.25, 0.5], "finger_ranges": {}, "full_denominator": False},
+        "measure": {"kind": "converged", "samples": None, "seed": 5, "replicates": 8, "angle_tol": 2e-6,
+                    "contact_tol_hl": 3e-9, "seeds": 2},
     }
     assert got["no_thumb"]["reference"] == "middle"
     assert got["alignment_eps"] == [3e-4, 3e-4] and got["alignment_overlap"] == ["closed", "closed"]
@@ -191,6 +204,24 @@ def test_the_check_finds_what_it_looks_for(tmp_path):
     (lambda: TipSettings(finger_ranges={"mcp_fe": (0.5, 0.1)}), "tip.finger_ranges", "lower <= upper"),
     (lambda: TipSettings(finger_ranges={"mcp_fe": (0.0,)}), "tip.finger_ranges", "(lower, upper)"),
     (lambda: TipSettings(finger_ranges=[("mcp_fe", (0, 1))]), "tip.finger_ranges", "must map"),
+    (lambda: MeasureSettings(kind="exact"), "measure.kind", "paper, converged"),
+    (lambda: MeasureSettings(samples=15), "measure.samples", ">= 16"),
+    (lambda: MeasureSettings(samples=64.5), "measure.samples", "whole number"),
+    (lambda: MeasureSettings(samples=True), "measure.samples", "whole number"),
+    (lambda: MeasureSettings(seed=-1), "measure.seed", ">= 0"),
+    (lambda: MeasureSettings(replicates=1), "measure.replicates", ">= 2"),
+    (lambda: MeasureSettings(samples=32, replicates=33), "measure.replicates", "at most samples (32)"),
+    (lambda: MeasureSettings(angle_tol=0.0), "measure.angle_tol", "positive finite"),
+    (lambda: MeasureSettings(angle_tol=0.1), "measure.angle_tol", "below 0.1"),
+    (lambda: MeasureSettings(angle_tol=math.inf), "measure.angle_tol", "positive finite"),
+    (lambda: MeasureSettings(contact_tol_hl=-1e-9), "measure.contact_tol_hl", "positive finite"),
+    (lambda: MeasureSettings(seeds=0), "measure.seeds", ">= 1"),
+    (lambda: Settings(measure="exact"), "measure", "paper, converged"),
+    (lambda: Settings(samples=8), "samples", ">= 16"),
+    (lambda: Settings(samples=20, replicates=32), "replicates", "at most samples"),
+    (lambda: Settings(contact_tol=0), "contact_tol", "positive finite"),
+    (lambda: Settings(measure=GridSettings()), "measure", "must be a MeasureSettings"),
+    (lambda: Settings.from_dict({"measure": {"kind": "converged", "samples": 3}}), "measure.samples", ">= 16"),
     (lambda: Settings(tip=LateralSettings()), "tip", "must be a TipSettings"),
     (lambda: Settings(colour="red"), "colour", "unknown option"),
     (lambda: Settings(lateral_eps=0), "lateral_eps", "positive finite"),
@@ -223,9 +254,24 @@ def test_flat_options_map_onto_the_families():
     assert s.lateral == LateralSettings(3e-5, (0.5,), 4)
     assert s.tip == TipSettings(4e-5, (0.1, 0.3), ranges, False)
     assert set(OPTIONS) == {"resolution", "step_deg", "eps", "overlap", "lateral_eps", "lateral_spans",
-                            "lateral_samples", "tip_eps", "tip_spans", "tip_ranges", "tip_full_denominator"}
+                            "lateral_samples", "tip_eps", "tip_spans", "tip_ranges", "tip_full_denominator",
+                            "measure", "samples", "seed", "replicates", "angle_tol", "contact_tol"}
     for family, name in OPTIONS.values():
         assert name in {f.name for f in fields(getattr(s, family))}
+
+
+def test_measure_options():
+    s = Settings().with_options(measure="converged", samples=256, seed=2, replicates=8, angle_tol=1e-5,
+                                contact_tol=1e-8)
+    assert s.measure == MeasureSettings("converged", 256, 2, 8, 1e-5, 1e-8, paper.CONVERGED_SEEDS)
+    # ``measure`` names both the family and the flat option of its kind: the kind alone changes.
+    assert s.with_options(measure="paper").measure == replace(s.measure, kind="paper")
+    assert Settings(measure="converged") == Settings(measure=MeasureSettings(kind="converged"))
+    assert Settings(measure=MeasureSettings(samples=64), seed=9).measure == MeasureSettings(samples=64, seed=9)
+    assert isinstance(s.measure.samples, int) and isinstance(s.measure.angle_tol, float)
+    assert MeasureSettings(samples=64.0).samples == 64 and MeasureSettings(replicates=40).replicates == 40
+    # The measure is no pinch's: the pinches' settings do not change with it.
+    assert all(s.for_pinch(p) == Settings().for_pinch(p) for p in PINCH_SETTINGS)
 
 
 def test_settings_are_frozen():
@@ -249,8 +295,9 @@ def test_for_pinch_gives_each_pinch_its_type():
 
 def test_dict_form_is_the_json_contract():
     d = Settings().to_dict()
-    assert set(d) == {"resolution", "step_deg", "eps", "overlap", "lateral", "tip"}
+    assert set(d) == {"resolution", "step_deg", "eps", "overlap", "lateral", "tip", "measure"}
     assert set(d["lateral"]) == {"eps_hl", "spans_hl", "samples"}
+    assert set(d["measure"]) == {"kind", "samples", "seed", "replicates", "angle_tol", "contact_tol_hl", "seeds"}
     assert set(d["tip"]) == {"eps_hl", "spans_hl", "finger_ranges", "full_denominator"}
     assert json.loads(json.dumps(d)) == d
 
@@ -258,6 +305,10 @@ def test_dict_form_is_the_json_contract():
 def test_missing_families_take_defaults():
     assert Settings.from_dict({}) == Settings()
     assert Settings.from_dict({"eps": 1e-3, "tip": {"eps_hl": 2e-3}}) == Settings(eps=1e-3, tip_eps=2e-3)
+    # Settings written before the measure existed read as the paper's measure.
+    old = {k: v for k, v in Settings(eps=1e-3).to_dict().items() if k != "measure"}
+    assert Settings.from_dict(old) == Settings(eps=1e-3) and Settings.from_dict(old).measure.kind == "paper"
+    assert Settings.from_dict({"measure": {"kind": "converged"}}).measure == MeasureSettings("converged")
 
 
 _spans = st.lists(st.floats(0, 5, allow_nan=False), min_size=1, max_size=5)
@@ -275,6 +326,10 @@ def settings(draw):
         tip=TipSettings(draw(_eps), tuple(draw(_spans)),
                         draw(st.dictionaries(st.sampled_from(["mcp_fe", "pip_fe", "mcp_aa"]), _range)),
                         draw(st.booleans())),
+        measure=MeasureSettings(draw(st.sampled_from(["paper", "converged"])),
+                                draw(st.none() | st.integers(64, 1 << 20)), draw(st.integers(0, 2**31)),
+                                draw(st.integers(2, 64)), draw(st.floats(1e-12, 0.099)), draw(_eps),
+                                draw(st.integers(1, 16))),
     )
 
 

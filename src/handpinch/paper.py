@@ -101,6 +101,28 @@ TIP_FINGER_RANGE = {"mcp_fe": (-math.pi / 2, 0.0)}
 #: With a tip finger range, divide by the full grid's size (the reading that reproduces Table 15).
 TIP_FULL_DENOMINATOR = True
 
+# ---------------------------------------------------------------- converged measure (beyond the paper)
+# Not the paper's: a second measure of the same pinches, the fraction of a digit's continuous
+# joint box from which the pinch can be formed with some configuration of the partner in its
+# continuous box (lower bound proven by a found configuration, upper bound by exclusion).
+
+#: The measures handpinch computes, and the one the Python API uses by default (the paper's).
+MEASURES = ("paper", "converged")
+MEASURE = "paper"
+#: Scrambled-Sobol samples of a digit's joint box when a sample count is asked for without a
+#: value: with 16 replicates it puts the standard error of a ratio at about 0.3 points.
+CONVERGED_SAMPLES = 16384
+#: Independent scrambles the samples are split into (the standard error is taken over them).
+CONVERGED_REPLICATES = 16
+#: Seed of the scrambles.
+CONVERGED_SEED = 0
+#: Parallel tolerance of the solver on the distal directions, radians.
+CONVERGED_ANGLE_TOL = 1e-6
+#: Contact tolerance of the solver on distances, hand lengths.
+CONVERGED_CONTACT_TOL_HL = 1e-9
+#: Partner starting configurations searched from per sample.
+CONVERGED_SEEDS = 4
+
 
 def get_case(name: str) -> PaperCase:
     """Return the paper case called ``name`` (``case1`` .. ``case4``)."""

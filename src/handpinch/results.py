@@ -1,4 +1,11 @@
-"""Evaluation results as dataclasses, with JSON export; ``results_io`` reads and writes ``.npz``."""
+"""Evaluation results as dataclasses, with JSON export; ``results_io`` reads and writes ``.npz``.
+
+Results of the paper's measure count configurations of each digit's joint grid. Results of the
+converged measure (``PinchResult.measure == "converged"``) count the digit's sample set (its
+grid, or scrambled-Sobol samples of its joint box) and carry two bounds: ``mask`` holds the
+samples for which a partner configuration was found (the lower bound, a proof) and
+``possible`` those no bound excluded (the upper bound); ``stderr`` is over the replicates.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import paper
 from .errors import NotFoundError, ResultsError
 from .grid import JointGrid
 from .settings import PINCH_SETTINGS, PinchSettings, Settings
@@ -27,7 +35,7 @@ PINCH_TITLES = {
 }
 #: Version of the results format, the same for JSON and ``.npz``. ``results_io`` writes this one
 #: and reads it and every older one; bump it when what is written changes.
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 FORMAT = f"handpinch-evaluation-{FORMAT_VERSION}"
 
 
@@ -44,6 +52,15 @@ class DigitResult:
     by_partner : partner digit -> (N,) bool, configurations detected with that partner.
     by_span : (S, N) bool, configurations detected at each span (lateral and tip pinch).
     by_segment : (K, N) bool, configurations detected on each index phalanx (lateral pinch).
+    samples : (N, k) joint values of the sample set when it is not the grid (the converged
+        measure's Sobol samples); then the masks index its rows, ``evaluated == N`` and ``grid``
+        is the digit's seed grid. None: the masks index the grid.
+    replicate : (N,) int16, the independent scramble each sample belongs to (None for a grid).
+    possible : (N,) bool, samples not excluded (the upper bound; ``mask`` is the lower bound).
+    possible_by_span : (S, N) bool; possible_by_segment : (K, N) bool, the same per span and
+        per index phalanx.
+    partner_q : partner digit -> the partner configuration found, NaN where none was: (N, k_p)
+        for alignment and no-thumb pinch, (S, N, k_p) for lateral and tip pinch.
     """
 
     digit: str
@@ -53,6 +70,12 @@ class DigitResult:
     by_partner: dict[str, np.ndarray] = field(default_factory=dict)
     by_span: np.ndarray | None = None
     by_segment: np.ndarray | None = None
+    samples: np.ndarray | None = None
+    replicate: np.ndarray | None = None
+    possible: np.ndarray | None = None
+    possible_by_span: np.ndarray | None = None
+    possible_by_segment: np.ndarray | None = None
+    partner_q: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def detected(self) -> int:
@@ -64,8 +87,34 @@ class DigitResult:
         """Detected / evaluated."""
         return self.detected / self.evaluated if self.evaluated else float("nan")
 
+    @property
+    def ratio_low(self) -> float:
+        """The lower bound of the ratio: ``ratio`` (configurations proven)."""
+        return self.ratio
+
+    @property
+    def ratio_high(self) -> float:
+        """The upper bound of the ratio: samples not excluded / evaluated (``ratio`` without bounds)."""
+        if self.possible is None:
+            return self.ratio
+        return int(np.count_nonzero(self.possible)) / self.evaluated if self.evaluated else float("nan")
+
+    @property
+    def stderr(self) -> float:
+        """Standard error of ``ratio`` over the replicates (NaN without replicates)."""
+        return float(replicate_stderr(self.mask, self.replicate))
+
+    @property
+    def _bounded(self) -> bool:
+        """Whether this is a result of the converged measure: a sample set of its own or bounds."""
+        return self.samples is not None or self.possible is not None
+
+    def angles(self, index: int | np.ndarray) -> np.ndarray:
+        """Joint values of the configurations the masks index (sample rows, or grid indices)."""
+        return self.samples[index] if self.samples is not None else self.grid.angles(index)
+
     def tally(self) -> dict[str, Any]:
-        """Counts as plain data."""
+        """Counts as plain data (with bounds, standard errors and the sample set when bounded)."""
         out: dict[str, Any] = {"evaluated": self.evaluated, "detected": self.detected, "ratio": self.ratio}
         if self.by_partner:
             out["by_partner"] = {k: int(np.count_nonzero(v)) for k, v in self.by_partner.items()}
@@ -73,7 +122,43 @@ class DigitResult:
             out["by_span"] = [int(c) for c in np.count_nonzero(self.by_span, axis=1)]
         if self.by_segment is not None:
             out["by_segment"] = [int(c) for c in np.count_nonzero(self.by_segment, axis=1)]
+        if self._bounded:
+            out.update(ratio_low=self.ratio_low, ratio_high=self.ratio_high, stderr=self.stderr,
+                       sample_set="sobol" if self.samples is not None else "grid")
+            if self.possible_by_span is not None:
+                out["by_span_possible"] = [int(c) for c in np.count_nonzero(self.possible_by_span, axis=1)]
+            if self.by_span is not None:
+                out["by_span_stderr"] = [float(e) for e in replicate_stderr(self.by_span, self.replicate)]
         return out
+
+
+def replicate_stderr(mask: np.ndarray, replicate: np.ndarray | None) -> Any:
+    """Standard error of the ratio of ``mask`` from randomised-QMC replicates.
+
+    Parameters
+    ----------
+    mask : (..., N) bool, over the samples on the last axis (so (S, N) span masks give (S,)).
+    replicate : (N,) int, the replicate of each sample; None (a grid) gives NaN.
+
+    Returns
+    -------
+    float or ndarray
+        The standard deviation (ddof=1) of the replicates' ratios over sqrt(R), R the number of
+        replicates: a float for a 1-D mask, shape ``mask.shape[:-1]`` otherwise. NaN with fewer
+        than two replicates.
+    """
+    mask = np.asarray(mask, dtype=bool)
+    if replicate is None:
+        out = np.full(mask.shape[:-1], np.nan)
+    else:
+        ids, inverse = np.unique(np.asarray(replicate), return_inverse=True)
+        if ids.size < 2:
+            out = np.full(mask.shape[:-1], np.nan)
+        else:
+            # One replicate at a time: a one-hot (N, R) matrix would cost R times the mask.
+            ratios = np.stack([mask[..., inverse.ravel() == r].mean(axis=-1) for r in range(ids.size)], axis=-1)
+            out = ratios.std(axis=-1, ddof=1) / np.sqrt(ids.size)
+    return float(out) if out.ndim == 0 else out
 
 
 @dataclass(frozen=True)
@@ -84,7 +169,8 @@ class PinchResult:
     (``Settings.for_pinch``); a mapping in their dict form is converted, spans taken from
     ``spans`` when it has none. ``spans`` are in hand lengths (lateral and tip pinch);
     ``not_applicable`` gives the reason when the hand cannot form this pinch (e.g. it has no
-    index finger), with ``digits`` empty.
+    index finger), with ``digits`` empty. ``measure`` is ``paper`` or ``converged``
+    (``settings.MeasureSettings.kind``).
     """
 
     pinch: str
@@ -93,8 +179,11 @@ class PinchResult:
     spans: np.ndarray | None = None
     seconds: float = 0.0
     not_applicable: str | None = None
+    measure: str = paper.MEASURE
 
     def __post_init__(self) -> None:
+        if self.measure not in paper.MEASURES:
+            raise NotFoundError("measure", self.measure, paper.MEASURES)
         if isinstance(self.settings, Mapping):
             if self.pinch not in PINCH_SETTINGS:
                 raise NotFoundError("pinch type", self.pinch, PINCH_SETTINGS)
@@ -143,12 +232,24 @@ class Evaluation:
         return result.digits[digit].ratio
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON shape of ``handpinch evaluate --json``."""
+        """The JSON shape of ``handpinch evaluate --json``.
+
+        ``measure`` is ``{"kind": "paper"}`` for the paper's measure; for the converged measure,
+        its settings and ``"ratio_is": "lower"`` (each digit's ``ratio`` is the lower bound,
+        between ``ratio_low`` and ``ratio_high`` in its tally).
+        """
         results = {name: p.tally() for name, p in self.pinches.items()}
+        settings = self.settings.to_dict()
+        measure = settings.pop("measure")  # said once, at the top level
+        if self.settings.measure.kind == "converged":
+            measure["ratio_is"] = "lower"
+        else:
+            measure = {"kind": self.settings.measure.kind}
         return {
             "format": FORMAT,
             "hand": {"name": self.hand, **self.hand_info},
-            "settings": self.settings.to_dict(),
+            "measure": measure,
+            "settings": settings,
             "results": results,
             "spans_hl": {
                 name: p.spans.tolist() for name, p in self.pinches.items() if p.spans is not None
@@ -164,7 +265,8 @@ class Evaluation:
         """Check that these results were computed for ``hand`` (e.g. before showing them on it).
 
         The hand must have every digit of the results with the same joints, each joint's grid
-        within the digit's range (tolerance 1e-9), and the same hand length (relative 1e-9).
+        (and sample set, if the digit has one) within the digit's range (tolerance 1e-9), and the
+        same hand length (relative 1e-9).
 
         Raises
         ------
@@ -206,12 +308,19 @@ class Evaluation:
                 if tuple(digit.joints) != tuple(r.grid.joints):
                     fail(f"digit '{name}' has joints ({', '.join(digit.joints)}), the {pname} "
                          f"results ({', '.join(r.grid.joints)})")
-                for joint, v, lo, hi in zip(digit.joints, r.grid.values, digit.lower, digit.upper,
-                                            strict=True):
-                    first, last = float(v[0]), float(v[-1])
-                    if not (lo - tol <= first <= hi + tol and lo - tol <= last <= hi + tol):
-                        fail(f"{pname} grid of joint '{joint}' ({name}) spans [{first:g}, {last:g}], "
-                             f"outside the hand's range [{float(lo):g}, {float(hi):g}]")
+                samples = None if r.samples is None else np.asarray(r.samples, dtype=float)
+                if samples is not None and (samples.ndim != 2 or samples.shape[1] != len(digit.joints)):
+                    fail(f"the {pname} samples of digit '{name}' have shape {samples.shape}, "
+                         f"not (N, {len(digit.joints)})")
+                for k, (joint, lo, hi) in enumerate(zip(digit.joints, digit.lower, digit.upper, strict=True)):
+                    values = {"grid": r.grid.values[k]}
+                    if samples is not None and len(samples):
+                        values["samples"] = samples[:, k]  # a sample set of its own: every sample
+                    for what, v in values.items():
+                        first, last = float(np.min(v)), float(np.max(v))
+                        if not (lo - tol <= first and last <= hi + tol):
+                            fail(f"{pname} {what} of joint '{joint}' ({name}) spans [{first:g}, {last:g}], "
+                                 f"outside the hand's range [{float(lo):g}, {float(hi):g}]")
 
 
 def _plain(obj: Any) -> Any:

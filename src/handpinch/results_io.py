@@ -2,22 +2,35 @@
 
 A file holds one JSON string, ``meta``, and named arrays (``PINCH``, ``DIGIT`` as evaluated)::
 
-    meta                        {"format", "hand", "hand_info", "settings", "timing_s",
-                                 "pinches": {PINCH: {"settings", "seconds", "not_applicable",
-                                                     "digits": {DIGIT: {"joints", "evaluated",
-                                                                        "partners"}}}}}
-    PINCH/spans                 (S,) float, hand lengths (lateral and tip pinch)
-    PINCH/DIGIT/mask            (N,) bool
-    PINCH/DIGIT/grid/K          1-D float, the samples of joint K
-    PINCH/DIGIT/partner/OTHER   (N,) bool
-    PINCH/DIGIT/by_span         (S, N) bool
-    PINCH/DIGIT/by_segment      (K, N) bool
+    meta                          {"format", "hand", "hand_info", "settings", "timing_s",
+                                   "pinches": {PINCH: {"settings", "seconds", "not_applicable", "measure",
+                                                       "digits": {DIGIT: {"joints", "evaluated",
+                                                                          "partners", "partner_q"}}}}}
+    PINCH/spans                   (S,) float, hand lengths (lateral and tip pinch)
+    PINCH/DIGIT/mask              (N,) bool
+    PINCH/DIGIT/grid/K            1-D float, the samples of joint K
+    PINCH/DIGIT/partner/OTHER     (N,) bool
+    PINCH/DIGIT/by_span           (S, N) bool
+    PINCH/DIGIT/by_segment        (K, N) bool
+
+and, for the converged measure, where the digit has them (``DigitResult``'s fields)::
+
+    PINCH/DIGIT/samples           (N, k) float, the sample set when it is not the grid
+    PINCH/DIGIT/replicate         (N,) int16
+    PINCH/DIGIT/possible          (N,) bool
+    PINCH/DIGIT/possible_by_span  (S, N) bool
+    PINCH/DIGIT/possible_by_segment  (K, N) bool
+    PINCH/DIGIT/partner_q/OTHER   (N, k_p) or (S, N, k_p) float, NaN where no configuration was found
+
+``N`` is the number of rows of ``samples`` when the digit has them, else the grid's size.
 
 Formats, each read by this module:
 
 - ``handpinch-evaluation-1``: a pinch's ``settings`` are a partial dict (no spans, which are
   the evaluation's; lateral pinch also names its index digit).
 - ``handpinch-evaluation-2``: a pinch's ``settings`` are its typed settings' ``to_dict``.
+- ``handpinch-evaluation-3``: as 2, with each pinch's ``measure`` and the converged measure's
+  arrays. A file of an older format holds the paper's measure.
 """
 
 from __future__ import annotations
@@ -33,6 +46,7 @@ import numpy as np
 
 from .errors import HandpinchError, ResultsError
 from .grid import JointGrid
+from .paper import MEASURES
 from .results import FORMAT, DigitResult, Evaluation, PinchResult, _plain
 from .settings import PINCH_SETTINGS, PinchSettings, Settings
 
@@ -53,7 +67,7 @@ def save_results(evaluation: Evaluation, path: str | os.PathLike) -> Path:
                             "pinches": {}}
     for pname, p in evaluation.pinches.items():
         pm: dict[str, Any] = {"settings": p.settings.to_dict(), "seconds": p.seconds,
-                              "not_applicable": p.not_applicable, "digits": {}}
+                              "not_applicable": p.not_applicable, "measure": p.measure, "digits": {}}
         if p.spans is not None:
             arrays[f"{pname}/spans"] = p.spans
         for dname, r in p.digits.items():
@@ -63,17 +77,18 @@ def save_results(evaluation: Evaluation, path: str | os.PathLike) -> Path:
                 arrays[f"{key}/grid/{k}"] = v
             for partner, m in r.by_partner.items():
                 arrays[f"{key}/partner/{partner}"] = m
-            if r.by_span is not None:
-                arrays[f"{key}/by_span"] = r.by_span
-            if r.by_segment is not None:
-                arrays[f"{key}/by_segment"] = r.by_segment
+            for name in _OPTIONAL:
+                if getattr(r, name) is not None:
+                    arrays[f"{key}/{name}"] = np.asarray(getattr(r, name))
+            for partner, q in r.partner_q.items():
+                arrays[f"{key}/partner_q/{partner}"] = np.asarray(q, dtype=float)
             pm["digits"][dname] = {"joints": list(r.grid.joints), "evaluated": r.evaluated,
-                                   "partners": list(r.by_partner)}
+                                   "partners": list(r.by_partner), "partner_q": list(r.partner_q)}
         meta["pinches"][pname] = pm
     arrays["meta"] = np.array(json.dumps(_plain(meta)))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # Every array is bool, float or a JSON string built above, so nothing here needs pickling.
+    # Every array is bool, float, int16 or a JSON string built above: nothing needs pickling.
     # (``allow_pickle`` is not passed: numpy before 2.2 would store it as an array.)
     np.savez_compressed(path, **arrays)  # type: ignore[arg-type]  # the stub types **kwds as that flag
     return path
@@ -136,8 +151,12 @@ def _pinch_settings_2(pinch: str, raw: dict, settings: Settings, spans: np.ndarr
 #: The formats ``load_results`` reads, each with how it records a pinch's settings.
 READERS: dict[str, SettingsReader] = {
     "handpinch-evaluation-1": _pinch_settings_1,
+    "handpinch-evaluation-2": _pinch_settings_2,
     FORMAT: _pinch_settings_2,
 }
+#: The optional arrays of a digit, as ``DigitResult`` names them (format 3 and later).
+_OPTIONAL = ("by_span", "by_segment", "samples", "replicate", "possible", "possible_by_span",
+             "possible_by_segment")
 
 
 # --------------------------------------------------------------------------- decoding
@@ -183,13 +202,16 @@ def _pinch(pname: str, pm: Any, store: _Arrays, settings: Settings, reader: Sett
     for key, kind in (("settings", dict), ("seconds", (int, float)), ("digits", dict)):
         _need(pm.get(key, _MISSING), kind, f"{where}.{key}")
     not_applicable = _need(pm.get("not_applicable"), (str, type(None)), f"{where}.not_applicable")
+    measure = _need(pm.get("measure", "paper"), str, f"{where}.measure")  # older formats: the paper's
+    if measure not in MEASURES:
+        raise _Malformed(f"'{where}.measure' must be one of {', '.join(MEASURES)}, got {measure!r}")
     spans = store.get(f"{pname}/spans", required=False)
     if spans is not None and (spans.ndim != 1 or spans.dtype.kind != "f"):
         raise _Malformed(f"array '{pname}/spans' must be a 1-D float array")
     typed = _settings(lambda: reader(pname, pm["settings"], settings, spans), f"{where}.settings")
     digits = {dname: _digit(f"{where}.digits.{dname}", f"{pname}/{dname}", dname, dm, store)
               for dname, dm in pm["digits"].items()}
-    return PinchResult(pname, typed, digits, spans, float(pm["seconds"]), not_applicable)
+    return PinchResult(pname, typed, digits, spans, float(pm["seconds"]), not_applicable, measure)
 
 
 def _digit(where: str, key: str, dname: str, dm: Any, store: _Arrays) -> DigitResult:
@@ -199,6 +221,7 @@ def _digit(where: str, key: str, dname: str, dm: Any, store: _Arrays) -> DigitRe
         _need(j, str, f"{where}.joints")
     evaluated = _need(dm.get("evaluated", _MISSING), int, f"{where}.evaluated")
     partners = _need(dm.get("partners", _MISSING), list, f"{where}.partners")
+    solved = _need(dm.get("partner_q", []), list, f"{where}.partner_q")
     values = []
     for k in range(len(joints)):
         v = store.get(f"{key}/grid/{k}")
@@ -206,7 +229,15 @@ def _digit(where: str, key: str, dname: str, dm: Any, store: _Arrays) -> DigitRe
             raise _Malformed(f"array '{key}/grid/{k}' must be a 1-D float array")
         values.append(v)
     grid = JointGrid(tuple(joints), tuple(values))
-    n = grid.size
+    samples = store.get(f"{key}/samples", required=False)
+    if samples is not None and (samples.ndim != 2 or samples.shape[1] != len(joints) or samples.dtype.kind != "f"):
+        raise _Malformed(f"array '{key}/samples' must be float of shape (N, {len(joints)}), "
+                         f"got {samples.dtype} {samples.shape}")
+    n = grid.size if samples is None else samples.shape[0]
+    replicate = store.get(f"{key}/replicate", required=False)
+    if replicate is not None and (replicate.shape != (n,) or replicate.dtype.kind not in "iu"):
+        raise _Malformed(f"array '{key}/replicate' must be integer of shape ({n},), "
+                         f"got {replicate.dtype} {replicate.shape}")
     return DigitResult(
         digit=dname,
         grid=grid,
@@ -215,6 +246,12 @@ def _digit(where: str, key: str, dname: str, dm: Any, store: _Arrays) -> DigitRe
         by_partner={str(q): store.mask(f"{key}/partner/{q}", n) for q in partners},
         by_span=store.mask(f"{key}/by_span", n, rows=True, required=False),
         by_segment=store.mask(f"{key}/by_segment", n, rows=True, required=False),
+        samples=samples,
+        replicate=replicate,
+        possible=store.mask(f"{key}/possible", n, required=False),
+        possible_by_span=store.mask(f"{key}/possible_by_span", n, rows=True, required=False),
+        possible_by_segment=store.mask(f"{key}/possible_by_segment", n, rows=True, required=False),
+        partner_q={str(q): store.configurations(f"{key}/partner_q/{q}", n) for q in solved},
     )
 
 
@@ -240,6 +277,15 @@ class _Arrays:
         if a.dtype != bool or not shape_ok:
             want = f"(S, {n})" if rows else f"({n},)"
             raise _Malformed(f"array '{key}' must be bool of shape {want}, got {a.dtype} {a.shape}")
+        return a
+
+
+    def configurations(self, key: str, n: int) -> Any:
+        """A float array of partner configurations, (n, k) or (S, n, k)."""
+        a = self.get(key)
+        if a.dtype.kind != "f" or a.ndim not in (2, 3) or a.shape[-2] != n:
+            raise _Malformed(f"array '{key}' must be float of shape ({n}, k) or (S, {n}, k), "
+                             f"got {a.dtype} {a.shape}")
         return a
 
 

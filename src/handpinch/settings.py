@@ -8,10 +8,9 @@ results files and by ``handpinch evaluate --json`` (``"settings": {"resolution",
 Units: alignment's ``eps`` is dimensionless (``|1 - v_t . v_f|``); the spans and distance
 tolerances of lateral and tip pinch are in hand lengths (HL).
 
-Adding a family (a converged measure is the next one) takes five steps, all in plain sight:
+Adding a family takes five steps (``MeasureSettings``, no pinch's, skips the third and fifth):
 
-1. a frozen dataclass here deriving from ``_Family``, its defaults read from ``paper`` and its
-   checks in ``_check``;
+1. a frozen dataclass here deriving from ``_Family``, defaults from ``paper``, checks in ``_check``;
 2. a field of ``Settings`` (see the marked place) and its name in ``_KINDS`` and ``_NESTED``
    (its dict form nests under that name, so files without it still read, with its defaults);
 3. its pinch name in ``PINCH_SETTINGS`` and ``_PINCH_FAMILY``;
@@ -51,11 +50,13 @@ class _Family:
     def _fail(self, name: str, message: str) -> NoReturn:
         raise OptionError(f"{self._NAME}.{name}", message)
 
-    def _positive(self, name: str) -> None:
-        """Field ``name`` as a positive finite float."""
+    def _positive(self, name: str, below: float = math.inf) -> None:
+        """Field ``name`` as a positive finite float (less than ``below``)."""
         value = getattr(self, name)
         if not _is_number(value) or not (math.isfinite(value) and value > 0):
             self._fail(name, f"must be a positive finite number, got {value!r}")
+        if value >= below:
+            self._fail(name, f"must be below {below:g}, got {value!r}")
         self._set(name, float(value))
 
     def _spans(self, name: str) -> None:
@@ -72,6 +73,13 @@ class _Family:
                 self._fail(name, f"spans must be finite numbers >= 0 (HL), got {s!r}")
         self._set(name, tuple(float(s) for s in spans))
 
+    def _whole(self, name: str, minimum: int) -> None:
+        """Field ``name`` as a whole number >= ``minimum`` (never a bool)."""
+        n = getattr(self, name)
+        if not _is_number(n) or not math.isfinite(n) or n != int(n) or n < minimum:
+            self._fail(name, f"must be a whole number >= {minimum}, got {n!r}")
+        self._set(name, int(n))
+
     def _flag(self, name: str) -> None:
         value = getattr(self, name)
         if not isinstance(value, bool):
@@ -83,13 +91,8 @@ class _Family:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Any:
-        """Build from ``to_dict``'s form; missing fields take their defaults.
-
-        Raises
-        ------
-        OptionError
-            ``data`` is not a mapping, has a key that is not a field, or a value is not valid.
-        """
+        """Build from ``to_dict``'s form, missing fields at their defaults (``OptionError`` for data
+        that is not a mapping, a key that is not a field or a value that is not valid)."""
         if not isinstance(data, Mapping):
             raise OptionError(cls._NAME, f"must be a mapping, got {type(data).__name__}")
         names = [f.name for f in fields(cls)]  # type: ignore[arg-type]
@@ -182,10 +185,7 @@ class LateralSettings(_Family):
     def _check(self) -> None:
         self._positive("eps_hl")
         self._spans("spans_hl")
-        n = self.samples
-        if not _is_number(n) or not math.isfinite(n) or n != int(n) or n < 2:
-            self._fail("samples", f"must be a whole number >= 2, got {n!r}")
-        self._set("samples", int(n))
+        self._whole("samples", 2)
 
 
 @dataclass(frozen=True)
@@ -229,31 +229,64 @@ class TipSettings(_Family):
         self._set("finger_ranges", ranges)
 
 
+@dataclass(frozen=True)
+class MeasureSettings(_Family):
+    """What a ratio measures: the paper's grid counts, or the converged measure (beyond the paper).
+
+    Attributes
+    ----------
+    kind : ``paper`` (Algorithms 1-3 on the grids) or ``converged`` (the fraction of a digit's joint
+        box from which the pinch forms with some partner configuration in the partner's continuous
+        box: proven lower and upper bounds and a standard error).
+    samples : scrambled-Sobol samples of each digit's box; None: the digit's own grid is the sample set.
+    seed : seed of the scrambles; replicates : independent scrambles (at most ``samples``).
+    angle_tol, contact_tol_hl : the solver's tolerances: parallel (radians) and contact (HL).
+    seeds : partner starting configurations searched from per sample.
+    """
+
+    _NAME: ClassVar[str] = "measure"
+    #: Fewest samples of a Sobol sample set; the parallel tolerance stays below this (radians).
+    MIN_SAMPLES: ClassVar[int] = 16
+    MAX_ANGLE_TOL: ClassVar[float] = 0.1
+
+    kind: str = paper.MEASURE
+    samples: int | None = None
+    seed: int = paper.CONVERGED_SEED
+    replicates: int = paper.CONVERGED_REPLICATES
+    angle_tol: float = paper.CONVERGED_ANGLE_TOL
+    contact_tol_hl: float = paper.CONVERGED_CONTACT_TOL_HL
+    seeds: int = paper.CONVERGED_SEEDS
+
+    def _check(self) -> None:
+        if self.kind not in paper.MEASURES:
+            self._fail("kind", f"must be one of {', '.join(paper.MEASURES)}, got {self.kind!r}")
+        if self.samples is not None:
+            self._whole("samples", self.MIN_SAMPLES)
+        for name, minimum in (("seed", 0), ("replicates", 2), ("seeds", 1)):
+            self._whole(name, minimum)
+        if self.samples is not None and self.replicates > self.samples:
+            self._fail("replicates", f"must be at most samples ({self.samples}), got {self.replicates}")
+        self._positive("angle_tol", below=self.MAX_ANGLE_TOL)
+        self._positive("contact_tol_hl")
+
+
 #: The settings a pinch's results carry, by pinch type.
 PinchSettings = AlignmentSettings | LateralSettings | TipSettings
 PINCH_SETTINGS: dict[str, type[PinchSettings]] = {
-    "alignment": AlignmentSettings,
-    "no_thumb": NoThumbSettings,
-    "lateral": LateralSettings,
-    "tip": TipSettings,
-}
+    "alignment": AlignmentSettings, "no_thumb": NoThumbSettings, "lateral": LateralSettings, "tip": TipSettings}
 #: The family of ``Settings`` each pinch reads.
 _PINCH_FAMILY = {"alignment": "alignment", "no_thumb": "alignment", "lateral": "lateral", "tip": "tip"}
 
 #: Flat option names (``evaluate``'s keyword overrides, the CLI's and notebooks' vocabulary)
 #: -> (family, field).
 OPTIONS: dict[str, tuple[str, str]] = {
-    "resolution": ("grid", "resolution"),
-    "step_deg": ("grid", "step_deg"),
-    "eps": ("alignment", "eps"),
-    "overlap": ("alignment", "overlap"),
-    "lateral_eps": ("lateral", "eps_hl"),
-    "lateral_spans": ("lateral", "spans_hl"),
-    "lateral_samples": ("lateral", "samples"),
-    "tip_eps": ("tip", "eps_hl"),
-    "tip_spans": ("tip", "spans_hl"),
-    "tip_ranges": ("tip", "finger_ranges"),
+    "resolution": ("grid", "resolution"), "step_deg": ("grid", "step_deg"),
+    "eps": ("alignment", "eps"), "overlap": ("alignment", "overlap"),
+    "lateral_eps": ("lateral", "eps_hl"), "lateral_spans": ("lateral", "spans_hl"), "lateral_samples": ("lateral", "samples"),
+    "tip_eps": ("tip", "eps_hl"), "tip_spans": ("tip", "spans_hl"), "tip_ranges": ("tip", "finger_ranges"),
     "tip_full_denominator": ("tip", "full_denominator"),
+    "measure": ("measure", "kind"), "samples": ("measure", "samples"), "seed": ("measure", "seed"),
+    "replicates": ("measure", "replicates"), "angle_tol": ("measure", "angle_tol"), "contact_tol": ("measure", "contact_tol_hl"),
 }
 _FLAT_NAME = {f"{family}.{name}": flat for flat, (family, name) in OPTIONS.items()}
 
@@ -264,35 +297,27 @@ class Settings:
 
     ``Settings(grid=GridSettings(step_deg=5))`` sets a family; flat option names (those of
     ``OPTIONS``, e.g. ``Settings(eps=1e-4, tip_ranges=paper.TIP_FINGER_RANGE)``) set single
-    fields over the families given.
+    fields over the families given. A family of the wrong type, an unknown flat option or a
+    value a family refuses raise :class:`~handpinch.errors.OptionError`.
 
     Attributes
     ----------
     grid : the joint grid; alignment : alignment and no-thumb pinch; lateral, tip : the span
-        sweeps of lateral and tip pinch.
-
-    Raises
-    ------
-    OptionError
-        A family of the wrong type, an unknown flat option, or a value a family refuses.
+        sweeps of lateral and tip pinch; measure : the paper's measure or the converged one.
     """
 
     grid: GridSettings
     alignment: AlignmentSettings
     lateral: LateralSettings
     tip: TipSettings
-    # The fourth family (a converged measure) becomes a field here, after ``tip``; see the
-    # module docstring for the other places it is named.
+    measure: MeasureSettings  # a new family becomes a field here (and a parameter below)
 
-    def __init__(
-        self,
-        grid: GridSettings | None = None,
-        alignment: AlignmentSettings | None = None,
-        lateral: LateralSettings | None = None,
-        tip: TipSettings | None = None,
-        **options: Any,
-    ) -> None:
-        given: dict[str, Any] = {"grid": grid, "alignment": alignment, "lateral": lateral, "tip": tip}
+    def __init__(self, grid: GridSettings | None = None, alignment: AlignmentSettings | None = None,
+                 lateral: LateralSettings | None = None, tip: TipSettings | None = None,
+                 measure: MeasureSettings | str | None = None, **options: Any) -> None:
+        if isinstance(measure, str):  # the flat option ``measure`` (the measure's kind), not the family
+            options, measure = {"measure": measure, **options}, None
+        given: dict[str, Any] = {"grid": grid, "alignment": alignment, "lateral": lateral, "tip": tip, "measure": measure}
         for name, value in given.items():
             kind = _KINDS[name]
             if value is None:
@@ -300,6 +325,10 @@ class Settings:
             elif type(value) is not kind:
                 raise OptionError(name, f"must be a {kind.__name__}, got {type(value).__name__}")
             object.__setattr__(self, name, value)
+        self._apply(options)
+
+    def _apply(self, options: Mapping[str, Any]) -> None:
+        """Set flat options over the families, while this object is being built."""
         changes: dict[str, dict[str, Any]] = {}
         for name, value in options.items():
             if name not in OPTIONS:
@@ -314,41 +343,31 @@ class Settings:
 
     def with_options(self, **options: Any) -> Settings:
         """A copy with flat options (``OPTIONS``: ``resolution=``, ``tip_eps=`` ...) applied."""
-        return Settings(**{f.name: getattr(self, f.name) for f in fields(self)}, **options)
+        copy = Settings(**{f.name: getattr(self, f.name) for f in fields(self)})
+        copy._apply(options)  # not through __init__: ``measure`` names a family and a flat option
+        return copy
 
     def for_pinch(self, pinch: str) -> PinchSettings:
         """The settings a pinch reads, as its results record them (no-thumb adds its reference)."""
         if pinch not in PINCH_SETTINGS:
             raise NotFoundError("pinch type", pinch, PINCH_SETTINGS)
-        family = getattr(self, _PINCH_FAMILY[pinch])
-        kind = PINCH_SETTINGS[pinch]
+        family, kind = getattr(self, _PINCH_FAMILY[pinch]), PINCH_SETTINGS[pinch]
         return family if type(family) is kind else kind(**vars(family))
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form: grid and alignment fields at the top level, the others nested."""
-        out: dict[str, Any] = {}
-        for name in _TOP:
-            out.update(getattr(self, name).to_dict())
-        for name in _NESTED:
-            out[name] = getattr(self, name).to_dict()
-        return out
+        out: dict[str, Any] = {k: v for name in _TOP for k, v in getattr(self, name).to_dict().items()}
+        return out | {name: getattr(self, name).to_dict() for name in _NESTED}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Settings:
-        """Read ``to_dict``'s form; missing families and fields take their defaults.
-
-        Raises
-        ------
-        OptionError
-            An unknown key or a value a family refuses (the option names the key).
-        """
+        """Read ``to_dict``'s form, missing families and fields at their defaults (``OptionError``,
+        naming the key, for an unknown key or a value a family refuses)."""
         if not isinstance(data, Mapping):
             raise OptionError("settings", f"must be a mapping, got {type(data).__name__}")
         owner = {f.name: family for family in _TOP for f in fields(_KINDS[family])}  # type: ignore[arg-type]
         parts: dict[str, dict[str, Any]] = {family: {} for family in _TOP}
-        for key, value in data.items():
-            if key in _NESTED:
-                continue
+        for key, value in ((k, v) for k, v in data.items() if k not in _NESTED):
             if key not in owner:
                 raise OptionError(key, f"unknown setting; valid: {', '.join([*owner, *_NESTED])}")
             parts[owner[key]][key] = value
@@ -359,11 +378,11 @@ class Settings:
 
 #: The type of each family of ``Settings``.
 _KINDS: dict[str, type[_Family]] = {"grid": GridSettings, "alignment": AlignmentSettings,
-                           "lateral": LateralSettings, "tip": TipSettings}
+                                    "lateral": LateralSettings, "tip": TipSettings, "measure": MeasureSettings}
 #: Families whose fields sit at the top of the dict form (the JSON contract's ``resolution``,
 #: ``eps``), and families nested under their own name (where a new family goes).
 _TOP = ("grid", "alignment")
-_NESTED = ("lateral", "tip")
+_NESTED = ("lateral", "tip", "measure")
 
 
 def _is_number(value: Any) -> bool:
