@@ -130,7 +130,8 @@ def test_format1_files_load_and_match_a_fresh_evaluation(paper_hands, stem):
     # What format 3 added: the measure, said once at the top (the paper's for every older file).
     assert set(now) == set(written) | {"measure"} and now["measure"] == {"kind": "paper"}
     assert now["format"] == FORMAT and written["format"] == "handpinch-evaluation-1"
-    assert now["results"] == written["results"] and now["settings"] == written["settings"]
+    assert now["results"] == written["results"]
+    assert now["settings"] == {**written["settings"], "measure": Settings().measure.to_dict()}
     assert now["hand"] == written["hand"] and now["spans_hl"] == written["spans_hl"]
 
 

@@ -155,7 +155,7 @@ def test_json_of_the_converged_measure(converged):
     d = _strict_json(converged.to_json())
     assert d["measure"] == {**Settings(measure="converged", samples=N, seed=3).measure.to_dict(), "ratio_is": "lower"}
     assert d["measure"]["kind"] == "converged" and d["measure"]["samples"] == N
-    assert "measure" not in d["settings"]
+    assert Settings.from_dict(d["settings"]) == converged.settings
     for pinch, digits in d["results"].items():
         for name, t in digits.items():
             assert t["ratio_low"] <= t["ratio"] <= t["ratio_high"], (pinch, name)
@@ -175,7 +175,7 @@ def test_json_has_no_nan_where_a_standard_error_is_undefined(case1):
 def test_json_of_the_papers_measure_only_gains_the_measure(coarse_paper):
     d = coarse_paper.to_dict()
     assert d["measure"] == {"kind": "paper"}
-    assert set(d["settings"]) == {"resolution", "step_deg", "eps", "overlap", "lateral", "tip"}
+    assert d["settings"] == Settings(step_deg=45).to_dict()
     for digits in d["results"].values():
         for t in digits.values():
             assert not {"ratio_low", "ratio_high", "stderr", "sample_set"} & set(t)

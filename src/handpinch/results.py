@@ -234,22 +234,20 @@ class Evaluation:
     def to_dict(self) -> dict[str, Any]:
         """The JSON shape of ``handpinch evaluate --json``.
 
-        ``measure`` is ``{"kind": "paper"}`` for the paper's measure; for the converged measure,
-        its settings and ``"ratio_is": "lower"`` (each digit's ``ratio`` is the lower bound,
-        between ``ratio_low`` and ``ratio_high`` in its tally).
+        ``measure`` says what the ratios are: ``{"kind": "paper"}`` for the paper's measure; for
+        the converged measure its settings and ``"ratio_is": "lower"`` (each digit's ``ratio`` is
+        the lower bound, between ``ratio_low`` and ``ratio_high`` in its tally). ``settings`` is
+        ``Settings.to_dict`` whole, so that it reads back with ``Settings.from_dict``.
         """
         results = {name: p.tally() for name, p in self.pinches.items()}
-        settings = self.settings.to_dict()
-        measure = settings.pop("measure")  # said once, at the top level
+        measure: dict[str, Any] = {"kind": self.settings.measure.kind}
         if self.settings.measure.kind == "converged":
-            measure["ratio_is"] = "lower"
-        else:
-            measure = {"kind": self.settings.measure.kind}
+            measure = {**self.settings.measure.to_dict(), "ratio_is": "lower"}
         return {
             "format": FORMAT,
             "hand": {"name": self.hand, **self.hand_info},
             "measure": measure,
-            "settings": settings,
+            "settings": self.settings.to_dict(),
             "results": results,
             "spans_hl": {
                 name: p.spans.tolist() for name, p in self.pinches.items() if p.spans is not None
