@@ -58,7 +58,7 @@ def test_unusable_output_paths_exit_2_before_work(capsys, tmp_path):
 
 def test_bad_memory_limit_exit_2(capsys, monkeypatch):
     monkeypatch.setenv("HANDPINCH_MEMORY_LIMIT", "lots")
-    assert main(["evaluate", "case1", "--quiet", "--pinch", "tip"]) == 2
+    assert main(["evaluate", "case1", "--measure", "paper", "--quiet", "--pinch", "tip"]) == 2
     assert "HANDPINCH_MEMORY_LIMIT" in capsys.readouterr().err
 
 

@@ -1,6 +1,8 @@
 """What the commands share: the hand named on the command line, progress bars, option checks.
 
 Output paths are checked here before any work starts, so a typo in ``--out`` costs nothing.
+``evaluate_options`` is the one place where the grid, tolerance and measure options of the
+command line become ``evaluate``'s flat options (``settings.OPTIONS``).
 """
 
 from __future__ import annotations
@@ -9,11 +11,15 @@ import argparse
 import math
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
+from .. import paper
 from ..errors import OptionError
 from ..grid import JointGrid
 from ..hand import Hand
+from ..settings import MeasureSettings, Settings
 
 #: A progress factory: ``(description, total) -> (advance(n_done), close())`` (as in evaluate).
 ProgressFactory = Callable[[str, int], tuple[Callable[[int], None], Callable[[], None]]]
@@ -63,6 +69,85 @@ def grids_from(hand: Hand, args: argparse.Namespace) -> dict[str, JointGrid]:
     """One grid per digit from ``--res`` / ``--step``."""
     step = check_step(args.step)
     return {name: JointGrid.for_digit(d, args.res, step_deg=step) for name, d in hand.digits.items()}
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """The paper measure's tolerances read from the command line.
+
+    Attributes
+    ----------
+    eps : alignment tolerance on ``|1 - v_t . v_f|`` (dimensionless).
+    distance : lateral and tip distance tolerance in hand lengths.
+    """
+
+    eps: float
+    distance: float
+
+
+def tolerances(eps: float, angle_tol: float | None, distance_tol: float | None) -> Tolerances:
+    """``--eps``, ``--angle-tol`` and ``--distance-tol`` checked and combined (the paper measure).
+
+    ``--angle-tol`` replaces ``--eps`` for alignment by ``1 - cos(angle)``; the distance
+    tolerance defaults to ``--eps``, the paper's single tolerance for every pinch.
+    """
+    base = positive("--eps", eps)
+    alignment = base
+    if angle_tol is not None:
+        if not (math.isfinite(angle_tol) and 0 < angle_tol < 90):
+            raise OptionError("--angle-tol", f"must be between 0 and 90 degrees, got {angle_tol}")
+        alignment = 1.0 - math.cos(math.radians(angle_tol))
+    distance = base if distance_tol is None else positive("--distance-tol", distance_tol)
+    return Tolerances(alignment, distance)
+
+
+#: The command line's name of each flat option ``evaluate_options`` sets (named in its errors).
+_FLAGS = {"resolution": "--res", "step_deg": "--step", "eps": "--eps", "lateral_eps": "--distance-tol",
+          "tip_eps": "--distance-tol", "measure": "--measure", "samples": "--samples", "seed": "--seed",
+          "angle_tol": "--angle-tol", "contact_tol": "--contact-tol"}
+#: Options of the converged measure alone (``args`` attribute -> flag).
+_CONVERGED_ONLY = {"samples": "--samples", "seed": "--seed", "contact_tol": "--contact-tol"}
+
+
+def evaluate_options(args: argparse.Namespace) -> dict[str, Any]:
+    """``evaluate``'s flat options from the command line, checked.
+
+    ``--res``/``--step`` set the grid (under the converged measure, the partners' seed grid and,
+    without ``--samples``, the sample set); ``--eps``/``--distance-tol`` the paper measure's
+    tolerances. ``--angle-tol DEG`` is, under ``--measure paper``, alignment's tolerance as an
+    angle (``eps = 1 - cos DEG``) and, under ``--measure converged``, the solver's parallel
+    tolerance (in radians in the settings). ``--samples``, ``--seed`` and ``--contact-tol``
+    belong to the converged measure; a namespace without ``measure`` is the paper's.
+
+    Raises
+    ------
+    OptionError
+        A value that is not valid, or an option of the converged measure under the paper's;
+        the message names the option as typed.
+    """
+    measure = getattr(args, "measure", None) or paper.MEASURE
+    converged = measure == "converged"
+    angle = getattr(args, "angle_tol", None)
+    tol = tolerances(args.eps, None if converged else angle, getattr(args, "distance_tol", None))
+    options: dict[str, Any] = {"resolution": args.res, "step_deg": check_step(args.step), "eps": tol.eps,
+                               "lateral_eps": tol.distance, "tip_eps": tol.distance, "measure": measure}
+    for name, flag in _CONVERGED_ONLY.items():
+        value = getattr(args, name, None)
+        if value is not None and not converged:
+            raise OptionError(flag, f"applies to --measure converged, not --measure {measure}")
+        if value is not None:
+            options[name] = value
+    if converged and angle is not None:
+        largest = math.degrees(MeasureSettings.MAX_ANGLE_TOL)
+        if not (math.isfinite(angle) and 0 < angle < largest):
+            raise OptionError("--angle-tol", f"must be between 0 and {largest:.4g} degrees under --measure "
+                                             f"converged (the solver's parallel tolerance), got {angle}")
+        options["angle_tol"] = math.radians(angle)
+    try:
+        Settings().with_options(**options)
+    except OptionError as exc:  # the settings name the flat option; the user typed the flag
+        raise OptionError(_FLAGS.get(exc.option, exc.option), exc.message) from None
+    return options
 
 
 def positive(option: str, value: float) -> float:

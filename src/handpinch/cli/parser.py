@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from .. import paper
 from ..grid import RESOLUTIONS
 from ..results import PINCHES
 from .sweep import add_parser as _add_sweep
+
+#: The measure of ``handpinch evaluate`` when ``--measure`` is not given (the Python API's is
+#: ``paper.MEASURE``; ``handpinch reproduce`` always uses the paper's).
+CLI_MEASURE = "converged"
 
 
 def _add_hand_arguments(p: argparse.ArgumentParser, nargs: str | None = None) -> None:
@@ -34,17 +39,37 @@ def _add_evaluate(sub) -> None:
     _add_hand_arguments(p)
     _add_grid_arguments(p)
     p.add_argument("--eps", type=float, default=paper.ALIGNMENT_EPS,
-                   help=f"the paper's tolerance for every pinch (default {paper.ALIGNMENT_EPS:g}): "
+                   help=f"--measure paper: the paper's tolerance for every pinch (default {paper.ALIGNMENT_EPS:g}): "
                         "|1 - v_t.v_f| for alignment, hand lengths for the lateral and tip distances")
     p.add_argument("--angle-tol", type=float, metavar="DEG",
-                   help="alignment tolerance as an angle between distal phalanges (sets eps = 1 - cos DEG)")
+                   help="--measure paper: alignment tolerance as an angle between distal phalanges (sets "
+                        "eps = 1 - cos DEG); --measure converged: the solver's parallel tolerance "
+                        f"(default {math.degrees(paper.CONVERGED_ANGLE_TOL):.3g} deg = "
+                        f"{paper.CONVERGED_ANGLE_TOL:g} rad)")
     p.add_argument("--distance-tol", type=float, metavar="HL",
-                   help="lateral and tip distance tolerance in hand lengths (default: --eps)")
+                   help="--measure paper: lateral and tip distance tolerance in hand lengths (default: --eps)")
+    _add_measure_arguments(p)
     p.add_argument("--pinch", default=",".join(PINCHES),
                    help=f"comma-separated: {','.join(PINCHES)} (default all)")
     p.add_argument("--json", metavar="FILE", help="write results as JSON ('-' for stdout)")
     p.add_argument("--out", metavar="DIR", help="write results.json and results.npz (masks) to DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _add_measure_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--measure", choices=sorted(paper.MEASURES), default=CLI_MEASURE,
+                   help=f"converged: the fraction of each digit's continuous joint box from which a pinch "
+                        f"forms with some partner configuration, as a proven lower bound (the ratio), an "
+                        f"upper bound and a standard error; paper: the paper's grid counts (default {CLI_MEASURE})")
+    p.add_argument("--samples", type=int, nargs="?", const=paper.CONVERGED_SAMPLES, metavar="N",
+                   help=f"--measure converged: N scrambled-Sobol samples of each digit's joint box "
+                        f"(given without N: {paper.CONVERGED_SAMPLES}; give it after HAND); absent, the "
+                        f"digit's own grid (--res/--step) is the sample set")
+    p.add_argument("--seed", type=int, metavar="N",
+                   help=f"--measure converged: seed of the Sobol scrambles (default {paper.CONVERGED_SEED})")
+    p.add_argument("--contact-tol", type=float, metavar="HL",
+                   help=f"--measure converged: the solver's contact tolerance on distances, hand lengths "
+                        f"(default {paper.CONVERGED_CONTACT_TOL_HL:g})")
 
 
 def _add_view(sub) -> None:

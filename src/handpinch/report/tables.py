@@ -108,21 +108,58 @@ def comparison_table(
     return Table(title, columns, rows, note, frozenset(bad))
 
 
+def fmt_bounds(ratio: float, stderr: float, low: float, high: float, digits: int = 2) -> str:
+    """A converged-measure ratio as ``12.34 ± 0.28 % [12.34, 15.10]`` (ratio ± standard error
+    [lower, upper bound], percent, from fractions); no ``±`` without a standard error."""
+    if math.isnan(ratio):
+        return "-"
+    err = "" if math.isnan(stderr) else f" ± {fmt_percent(100 * stderr, digits)}"
+    return (f"{fmt_percent(100 * ratio, digits)}{err} % "
+            f"[{fmt_percent(100 * low, digits)}, {fmt_percent(100 * high, digits)}]")
+
+
 def evaluation_table(ev: Evaluation) -> str:
-    """Terminal summary of an Evaluation: per pinch and digit, evaluated, detected and ratio."""
+    """Terminal summary of an Evaluation: per pinch and digit, evaluated, detected and ratio.
+
+    Results of the converged measure show each ratio with its standard error and bounds.
+    """
     grid = ev.settings.grid
     res = grid.resolution or f"step {grid.step_deg:g} deg"
-    eps = ev.settings.alignment.eps
-    # The distance tolerance is named only where --angle-tol or --distance-tol set it apart.
-    distances = {ev.settings.lateral.eps_hl, ev.settings.tip.eps_hl} - {eps}
-    tols = f"eps {eps:.4g}" + "".join(f"  distance tol {d:.4g} HL" for d in sorted(distances))
-    parts = [f"hand {ev.hand}  grid {res}  {tols}  ({ev.timing_s.get('total', 0):.1f} s)"]
+    if ev.settings.measure.kind == "converged":
+        parts = [_converged_header(ev, res)]
+    else:
+        eps = ev.settings.alignment.eps
+        # The distance tolerance is named only where --angle-tol or --distance-tol set it apart.
+        distances = {ev.settings.lateral.eps_hl, ev.settings.tip.eps_hl} - {eps}
+        tols = f"eps {eps:.4g}" + "".join(f"  distance tol {d:.4g} HL" for d in sorted(distances))
+        parts = [f"hand {ev.hand}  grid {res}  {tols}  ({ev.timing_s.get('total', 0):.1f} s)"]
     for name, p in ev.pinches.items():
         title = f"{name}: {PINCH_TITLES.get(name, name)}"
         if p.not_applicable:
             parts.append(f"{title}\n  not applicable: {p.not_applicable}")
             continue
+        if p.measure == "converged":
+            rows = [[d, fmt_count(r.evaluated), fmt_count(r.detected),
+                     fmt_bounds(r.ratio, r.stderr, r.ratio_low, r.ratio_high)] for d, r in p.digits.items()]
+            spread = any(not math.isnan(r.stderr) for r in p.digits.values())
+            column = "ratio ± stderr [lower, upper]" if spread else "ratio [lower, upper]"
+            parts.append(Table(title, ["digit", "evaluated", "proven", column], rows,
+                               "the ratio is the lower bound: samples for which a partner configuration "
+                               "was found").to_text())
+            continue
         rows = [[d, fmt_count(r.evaluated), fmt_count(r.detected), fmt_percent(100 * r.ratio)]
                 for d, r in p.digits.items()]
         parts.append(Table(title, ["digit", "evaluated", "detected", "ratio (%)"], rows).to_text())
     return "\n\n".join(parts)
+
+
+def _converged_header(ev: Evaluation, res: str) -> str:
+    """The first line of a converged-measure summary: its sample set, seed grid and tolerances."""
+    m = ev.settings.measure
+    if m.samples is None:
+        sample_set = f"each digit's grid {res} as its sample set"
+    else:
+        sample_set = (f"{m.samples:,} Sobol samples per digit ({m.replicates} replicates, seed {m.seed}), "
+                      f"partner seed grid {res}")
+    return (f"hand {ev.hand}  measure converged: {sample_set}  angle tol {m.angle_tol:.4g} rad  "
+            f"contact tol {m.contact_tol_hl:.4g} HL  ({ev.timing_s.get('total', 0):.1f} s)")
