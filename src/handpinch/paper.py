@@ -110,7 +110,8 @@ TIP_FULL_DENOMINATOR = True
 MEASURES = ("paper", "converged")
 MEASURE = "paper"
 #: Scrambled-Sobol samples of a digit's joint box when a sample count is asked for without a
-#: value: with 16 replicates it puts the standard error of a ratio at about 0.3 points.
+#: value, chosen for a standard error of a ratio of about 0.3 points (plain Monte Carlo would
+#: give sqrt(0.25 / 16384) = 0.39 points at a ratio of 50 %).
 CONVERGED_SAMPLES = 16384
 #: Independent scrambles the samples are split into (the standard error is taken over them).
 CONVERGED_REPLICATES = 16
