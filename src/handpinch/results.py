@@ -23,7 +23,7 @@ from .grid import JointGrid
 from .settings import PINCH_SETTINGS, PinchSettings, Settings
 
 if TYPE_CHECKING:
-    from .hand import Hand
+    from .hand import Digit, Hand
 
 #: Pinch types, in the order they are reported.
 PINCHES: tuple[str, ...] = ("alignment", "no_thumb", "lateral", "tip")
@@ -299,26 +299,32 @@ class Evaluation:
             if tuple(digit.joints) != joints:
                 fail(f"digit '{name}' has joints ({', '.join(digit.joints)}), "
                      f"the results ({', '.join(joints)})")
-        tol = 1e-9
         for pname, p in self.pinches.items():
             for name, r in p.digits.items():
                 digit = hand.digits[name]
                 if tuple(digit.joints) != tuple(r.grid.joints):
                     fail(f"digit '{name}' has joints ({', '.join(digit.joints)}), the {pname} "
                          f"results ({', '.join(r.grid.joints)})")
-                samples = None if r.samples is None else np.asarray(r.samples, dtype=float)
-                if samples is not None and (samples.ndim != 2 or samples.shape[1] != len(digit.joints)):
-                    fail(f"the {pname} samples of digit '{name}' have shape {samples.shape}, "
-                         f"not (N, {len(digit.joints)})")
-                for k, (joint, lo, hi) in enumerate(zip(digit.joints, digit.lower, digit.upper, strict=True)):
-                    values = {"grid": r.grid.values[k]}
-                    if samples is not None and len(samples):
-                        values["samples"] = samples[:, k]  # a sample set of its own: every sample
-                    for what, v in values.items():
-                        first, last = float(np.min(v)), float(np.max(v))
-                        if not (lo - tol <= first and last <= hi + tol):
-                            fail(f"{pname} {what} of joint '{joint}' ({name}) spans [{first:g}, {last:g}], "
-                                 f"outside the hand's range [{float(lo):g}, {float(hi):g}]")
+                reason = _outside_range(pname, r, digit)
+                if reason:
+                    fail(reason)
+
+
+def _outside_range(pname: str, r: DigitResult, digit: Digit, tol: float = 1e-9) -> str | None:
+    """Why ``r``'s grid or sample set is not within ``digit``'s joint ranges, or None if it is."""
+    samples = None if r.samples is None else np.asarray(r.samples, dtype=float)
+    if samples is not None and (samples.ndim != 2 or samples.shape[1] != len(digit.joints)):
+        return f"the {pname} samples of digit '{r.digit}' have shape {samples.shape}, not (N, {len(digit.joints)})"
+    for k, (joint, lo, hi) in enumerate(zip(digit.joints, digit.lower, digit.upper, strict=True)):
+        values = {"grid": r.grid.values[k]}
+        if samples is not None and len(samples):
+            values["samples"] = samples[:, k]  # a sample set of its own: every sample, not two ends
+        for what, v in values.items():
+            first, last = float(np.min(v)), float(np.max(v))
+            if not (lo - tol <= first and last <= hi + tol):
+                return (f"{pname} {what} of joint '{joint}' ({r.digit}) spans [{first:g}, {last:g}], "
+                        f"outside the hand's range [{float(lo):g}, {float(hi):g}]")
+    return None
 
 
 def _plain(obj: Any) -> Any:
