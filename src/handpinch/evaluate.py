@@ -80,12 +80,21 @@ def evaluate(
     grids = {name: JointGrid.for_digit(d, settings.grid.resolution, step_deg=settings.grid.step_deg)
              for name, d in hand.digits.items()}
     reads = {p: RUNNERS[p].digits(hand) for p in wanted}
-    samples = _sample_read_digits(hand, grids, reads)
+    converged = settings.measure.kind == "converged"
+    if converged:
+        from .measure.runners import Workspace
+
+        workspace = Workspace(hand, settings)
+    else:
+        samples = _sample_read_digits(hand, grids, reads)
     timing["kinematics"] = time.perf_counter() - t0
     results = {}
     for pinch in wanted:
         t = time.perf_counter()
-        result = _run(pinch, hand, {d: samples[d] for d in reads[pinch]}, settings, progress)
+        if converged:
+            result = _run_converged(pinch, hand, reads[pinch], workspace, progress)
+        else:
+            result = _run(pinch, hand, {d: samples[d] for d in reads[pinch]}, settings, progress)
         timing[pinch] = time.perf_counter() - t
         results[pinch] = replace(result, seconds=timing[pinch])
     timing["total"] = time.perf_counter() - t0
@@ -166,6 +175,21 @@ def _run(pinch: str, hand: Hand, samples: dict[str, DigitSamples], settings: Set
         return PinchResult(pinch, settings.for_pinch(pinch), {}, not_applicable=str(why))
     finally:
         close()
+
+
+def _run_converged(pinch: str, hand: Hand, digits: tuple[str, ...], workspace, progress: ProgressFactory | None
+                   ) -> PinchResult:
+    """The converged measure of one pinch (``handpinch.measure``), or its not-applicable result."""
+    from .measure.runners import run
+
+    runner = RUNNERS[pinch]
+    if len(digits) < 2:
+        return PinchResult(pinch, workspace.settings.for_pinch(pinch), {}, not_applicable=runner.requires,
+                           measure="converged")
+    if runner.phalanx_points and len(hand.digit(digits[1]).points) < 2:
+        return PinchResult(pinch, workspace.settings.for_pinch(pinch), {}, measure="converged",
+                           not_applicable=f"{digits[1]} has fewer than two phalanx points")
+    return run(pinch, workspace, digits, progress)
 
 
 def _alignment(pinch: str, hand: Hand, samples: dict[str, DigitSamples], settings: Settings,
