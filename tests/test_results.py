@@ -127,8 +127,10 @@ def test_format1_files_load_and_match_a_fresh_evaluation(paper_hands, stem):
     # The JSON written alongside, by the same version, gives the same counts and ratios.
     written = json.loads((DATA / f"{stem}.json").read_text())
     now = old.to_dict()
-    # What format 3 added: the measure, said once at the top (the paper's for every older file).
-    assert set(now) == set(written) | {"measure"} and now["measure"] == {"kind": "paper"}
+    # What format 3 added: the measure, said once at the top (the paper's for every older file),
+    # and each paper-measure pinch's sampling check (older files have none).
+    assert set(now) == set(written) | {"measure", "sampling"} and now["measure"] == {"kind": "paper"}
+    assert now["sampling"] == {}
     assert now["format"] == FORMAT and written["format"] == "handpinch-evaluation-1"
     assert now["results"] == written["results"]
     assert now["settings"] == {**written["settings"], "measure": Settings().measure.to_dict()}

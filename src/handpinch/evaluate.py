@@ -95,6 +95,10 @@ def evaluate(
             result = _run_converged(pinch, hand, reads[pinch], workspace, progress)
         else:
             result = _run(pinch, hand, {d: samples[d] for d in reads[pinch]}, settings, progress)
+            if not result.not_applicable:
+                from .measure.limits import sampling_check
+
+                result = replace(result, sampling=sampling_check(hand, pinch, reads[pinch], settings))
         timing[pinch] = time.perf_counter() - t
         results[pinch] = replace(result, seconds=timing[pinch])
     timing["total"] = time.perf_counter() - t0

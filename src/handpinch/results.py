@@ -162,6 +162,35 @@ def replicate_stderr(mask: np.ndarray, replicate: np.ndarray | None) -> Any:
 
 
 @dataclass(frozen=True)
+class SamplingCheck:
+    """The paper measure's tolerance beside its grid's own error (``handpinch.measure.limits``).
+
+    Attributes
+    ----------
+    tolerance : the pinch's tolerance (radians for alignment, HL for lateral and tip pinch).
+    grid_error : the largest turn of a distal direction (or move of a tip) within a grid cell
+        of the digits the pinch read, in the same units.
+    units : ``rad`` or ``HL``.
+    below : the tolerance is ``sampling_limited`` when under ``below * grid_error``.
+    """
+
+    tolerance: float
+    grid_error: float
+    units: str
+    below: float = 0.1
+
+    @property
+    def sampling_limited(self) -> bool:
+        """The tolerance is far below the grid error: detections are coincidences of the grids."""
+        return self.tolerance < self.below * self.grid_error
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data, with the flag."""
+        return {"tolerance": self.tolerance, "grid_error": self.grid_error, "units": self.units,
+                "below": self.below, "sampling_limited": self.sampling_limited}
+
+
+@dataclass(frozen=True)
 class PinchResult:
     """One pinch type evaluated on a hand.
 
@@ -170,7 +199,8 @@ class PinchResult:
     ``spans`` when it has none. ``spans`` are in hand lengths (lateral and tip pinch);
     ``not_applicable`` gives the reason when the hand cannot form this pinch (e.g. it has no
     index finger), with ``digits`` empty. ``measure`` is ``paper`` or ``converged``
-    (``settings.MeasureSettings.kind``).
+    (``settings.MeasureSettings.kind``); ``sampling`` compares a paper-measure result's tolerance
+    with its grids' own error (None for the converged measure).
     """
 
     pinch: str
@@ -180,8 +210,12 @@ class PinchResult:
     seconds: float = 0.0
     not_applicable: str | None = None
     measure: str = paper.MEASURE
+    sampling: SamplingCheck | None = None
 
     def __post_init__(self) -> None:
+        if isinstance(self.sampling, Mapping):
+            data = {k: v for k, v in self.sampling.items() if k != "sampling_limited"}
+            object.__setattr__(self, "sampling", SamplingCheck(**data))
         if self.measure not in paper.MEASURES:
             raise NotFoundError("measure", self.measure, paper.MEASURES)
         if isinstance(self.settings, Mapping):
@@ -236,7 +270,9 @@ class Evaluation:
 
         ``measure`` says what the ratios are: ``{"kind": "paper"}`` for the paper's measure; for
         the converged measure its settings and ``"ratio_is": "lower"`` (each digit's ``ratio`` is
-        the lower bound, between ``ratio_low`` and ``ratio_high`` in its tally). ``settings`` is
+        the lower bound, between ``ratio_low`` and ``ratio_high`` in its tally). ``sampling``
+        gives, per paper-measure pinch, its tolerance beside its grids' error and the flag
+        ``sampling_limited`` (``SamplingCheck``). ``settings`` is
         ``Settings.to_dict`` whole, so that it reads back with ``Settings.from_dict``.
         """
         results = {name: p.tally() for name, p in self.pinches.items()}
@@ -252,6 +288,7 @@ class Evaluation:
             "spans_hl": {
                 name: p.spans.tolist() for name, p in self.pinches.items() if p.spans is not None
             },
+            "sampling": {name: p.sampling.to_dict() for name, p in self.pinches.items() if p.sampling is not None},
             "timing_s": self.timing_s,
         }
 

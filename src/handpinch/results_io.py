@@ -47,7 +47,7 @@ import numpy as np
 from .errors import HandpinchError, ResultsError
 from .grid import JointGrid
 from .paper import MEASURES
-from .results import FORMAT, DigitResult, Evaluation, PinchResult, _plain
+from .results import FORMAT, DigitResult, Evaluation, PinchResult, SamplingCheck, _plain
 from .settings import PINCH_SETTINGS, PinchSettings, Settings
 
 #: The message for a file that is not results written by ``save_results``.
@@ -68,6 +68,8 @@ def save_results(evaluation: Evaluation, path: str | os.PathLike) -> Path:
     for pname, p in evaluation.pinches.items():
         pm: dict[str, Any] = {"settings": p.settings.to_dict(), "seconds": p.seconds,
                               "not_applicable": p.not_applicable, "measure": p.measure, "digits": {}}
+        if p.sampling is not None:
+            pm["sampling"] = p.sampling.to_dict()
         if p.spans is not None:
             arrays[f"{pname}/spans"] = p.spans
         for dname, r in p.digits.items():
@@ -211,7 +213,13 @@ def _pinch(pname: str, pm: Any, store: _Arrays, settings: Settings, reader: Sett
     typed = _settings(lambda: reader(pname, pm["settings"], settings, spans), f"{where}.settings")
     digits = {dname: _digit(f"{where}.digits.{dname}", f"{pname}/{dname}", dname, dm, store)
               for dname, dm in pm["digits"].items()}
-    return PinchResult(pname, typed, digits, spans, float(pm["seconds"]), not_applicable, measure)
+    sampling = _need(pm.get("sampling"), (dict, type(None)), f"{where}.sampling")
+    try:
+        check = None if sampling is None else SamplingCheck(
+            **{k: v for k, v in sampling.items() if k != "sampling_limited"})
+    except TypeError as exc:
+        raise _Malformed(f"'{where}.sampling' is malformed: {exc}") from None
+    return PinchResult(pname, typed, digits, spans, float(pm["seconds"]), not_applicable, measure, check)
 
 
 def _digit(where: str, key: str, dname: str, dm: Any, store: _Arrays) -> DigitResult:

@@ -149,8 +149,21 @@ def evaluation_table(ev: Evaluation) -> str:
             continue
         rows = [[d, fmt_count(r.evaluated), fmt_count(r.detected), fmt_percent(100 * r.ratio)]
                 for d, r in p.digits.items()]
-        parts.append(Table(title, ["digit", "evaluated", "detected", "ratio (%)"], rows).to_text())
+        parts.append(Table(title, ["digit", "evaluated", "detected", "ratio (%)"], rows,
+                           _sampling_note(p.sampling)).to_text())
     return "\n\n".join(parts)
+
+
+def _sampling_note(check) -> str:
+    """A paper-measure table's note when its tolerance is far below its grids' own error."""
+    if check is None or not check.sampling_limited:
+        return ""
+    if check.units == "rad":
+        tol, err = f"{math.degrees(check.tolerance):.2g} deg", f"{math.degrees(check.grid_error):.2g} deg"
+    else:
+        tol, err = f"{check.tolerance:.2g} HL", f"{check.grid_error:.2g} HL"
+    return (f"sampling limited: the tolerance ({tol}) is far below the grid's own error ({err}), so these "
+            "ratios depend on the partners' grid; --measure converged gives ratios that do not")
 
 
 def _converged_header(ev: Evaluation, res: str) -> str:
