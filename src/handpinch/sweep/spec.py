@@ -18,16 +18,19 @@ import yaml
 
 from ..errors import HandpinchError, SpecError
 from ..loaders.xmlsafe import parse_xml_text
-from ..paper import data_dir
+from ..paper import MEASURES, data_dir
 from ..results import PINCHES
 from ..settings import Settings
 
 TOP_KEYS = ("model", "args", "parameters", "design", "evaluate", "objectives", "pareto")
 DESIGNS = ("grid", "sobol", "random")
-MEASURES = ("paper",)
+#: ``evaluate.measure`` when the sweep file does not name one.
+DEFAULT_MEASURE = "paper"
 #: ``evaluate:`` key -> ``handpinch.evaluate`` option.
 EVALUATE_OPTIONS = {"resolution": "resolution", "step": "step_deg", "eps": "eps",
-                    "lateral_eps": "lateral_eps", "tip_eps": "tip_eps"}
+                    "lateral_eps": "lateral_eps", "tip_eps": "tip_eps", "samples": "samples",
+                    "seed": "seed", "replicates": "replicates", "angle_tol": "angle_tol",
+                    "contact_tol": "contact_tol"}
 EVALUATE_KEYS = ("pinches", "measure", "spec", *EVALUATE_OPTIONS)
 MODEL_SUFFIXES = {".xacro": "xacro", ".urdf": "urdf", ".xml": "mjcf"}
 #: Objective ``digit:`` value meaning the mean over the hand's fingers.
@@ -296,9 +299,9 @@ def _design(path: Path, value: Any, parameters: tuple[Parameter, ...]) -> tuple[
 
 def _evaluate(path: Path, value: dict) -> tuple[tuple[str, ...], dict[str, Any], Path | None]:
     _known(path, value, EVALUATE_KEYS, "evaluate")
-    measure = value.get("measure", "paper")
+    measure = value.get("measure", DEFAULT_MEASURE)
     if measure not in MEASURES:
-        raise SpecError(path, "evaluate.measure", f"measure {measure!r} is not available yet; valid: paper")
+        raise SpecError(path, "evaluate.measure", f"no measure {measure!r}; valid: {', '.join(MEASURES)}")
     pinches = value.get("pinches", list(PINCHES))
     pinches = [pinches] if isinstance(pinches, str) else pinches
     if not isinstance(pinches, list) or not pinches:
@@ -310,11 +313,12 @@ def _evaluate(path: Path, value: dict) -> tuple[tuple[str, ...], dict[str, Any],
     for key, option in EVALUATE_OPTIONS.items():
         if key in value:
             try:
-                Settings().with_options(**{option: value[key]})
+                Settings().with_options(measure=measure, **{option: value[key]})
             except HandpinchError as exc:
                 raise SpecError(path, f"evaluate.{key}", getattr(exc, "message", str(exc))) from None
     if "step_deg" in options:
         options["resolution"] = None  # a step overrides the preset, as --step does
+    options["measure"] = measure
     hand_spec = None
     if value.get("spec") is not None:
         if not isinstance(value["spec"], str):

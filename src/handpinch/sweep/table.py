@@ -1,8 +1,9 @@
 """The results table: one row per candidate, from the records in ``DIR/candidates``.
 
 Columns: ``index``, ``key``, ``model``, ``status``, ``error``, one column per varied parameter,
-then per pinch and digit ``PINCH.DIGIT.ratio`` / ``.detected`` / ``.evaluated`` and, for
-lateral and tip pinch, ``PINCH.DIGIT.span_S`` (the ratio at span S hand lengths); the
+then per pinch and digit ``PINCH.DIGIT.ratio`` / ``.detected`` / ``.evaluated`` (with the
+converged measure also ``.ratio_high``, the upper bound, and ``.stderr``) and, for lateral and
+tip pinch, ``PINCH.DIGIT.span_S`` (the ratio at span S hand lengths; ``.stderr`` beside it); the
 objectives as ``objective.NAME``; ``hand_length``, ``seconds``, ``seconds.STAGE``,
 ``peak_rss_mb`` and ``worker``. Objectives are computed here from the records, so changing
 them in the sweep file recomputes nothing. A candidate without a record (not run yet, or
@@ -55,8 +56,14 @@ def _ratios(record: dict[str, Any]) -> dict[str, Any]:
             out[f"{base}.ratio"] = _num(t.get("ratio"))
             out[f"{base}.detected"] = t.get("detected")
             out[f"{base}.evaluated"] = t.get("evaluated")
-            for s, count in zip(spans.get(pinch, ()), t.get("by_span", ()), strict=False):
+            if "ratio_high" in t:  # the converged measure: its upper bound and error bar
+                out[f"{base}.ratio_high"] = _num(t.get("ratio_high"))
+                out[f"{base}.stderr"] = _num(t.get("stderr"))
+            errors = t.get("by_span_stderr") or ()
+            for i, (s, count) in enumerate(zip(spans.get(pinch, ()), t.get("by_span", ()), strict=False)):
                 out[f"{base}.span_{s:.6g}"] = count / t["evaluated"] if t.get("evaluated") else math.nan
+                if i < len(errors):
+                    out[f"{base}.span_{s:.6g}.stderr"] = _num(errors[i])
     return out
 
 
