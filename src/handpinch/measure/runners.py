@@ -161,13 +161,14 @@ def tip(ws: Workspace, fingers: tuple[str, ...], progress: Progress) -> PinchRes
             lo, hi = ws.pinned("thumb", f)
             found = search_tip(ws.sample_set("thumb").angles, ws.model("thumb"), ws.model(f),
                                grid_samples(ws.grid(f)).angles, hand.span_m(spans), sample_is_thumb=True,
-                               contact_tol=tol, partner_lower=lo, partner_upper=hi, progress=step(thumb_n))
+                               contact_tol=tol, partner_lower=lo, partner_upper=hi, progress=step(thumb_n),
+                               seeds=m.seeds)
             per_finger[f], possible[f], thumb_q[f] = found.proven, found.possible, found.partner_q
             lo, hi = ws.pinned(f, "thumb")
             back = search_tip(ws.sample_set(f).angles, ws.model(f), ws.model("thumb"),
                               grid_samples(ws.grid("thumb")).angles, hand.span_m(spans), sample_is_thumb=False,
                               contact_tol=tol, partner_lower=lo, partner_upper=hi,
-                              progress=step(ws.sample_set(f).size))
+                              progress=step(ws.sample_set(f).size), seeds=m.seeds)
             digits[f] = _digit_result(ws, f, back.proven.any(axis=0), back.possible.any(axis=0),
                                       by_partner={"thumb": back.proven.any(axis=0)}, by_span=back.proven,
                                       possible_by_span=back.possible, partner_q={"thumb": back.partner_q})
@@ -185,7 +186,7 @@ def lateral(ws: Workspace, index: str, progress: Progress) -> PinchResult:
     """Lateral pinch per span and index phalanx: the thumb's distal segment against the index."""
     from .lateral import search_lateral
 
-    opts, hand = ws.settings.lateral, ws.hand
+    opts, m, hand = ws.settings.lateral, ws.settings.measure, ws.hand
     spans = np.asarray(opts.spans_hl, dtype=float)
     thumb_n, index_n = ws.sample_set("thumb").size, ws.sample_set(index).size
     advance, close = _bar(progress, f"{hand.name} lateral (converged)", thumb_n + index_n)
@@ -197,7 +198,7 @@ def lateral(ws: Workspace, index: str, progress: Progress) -> PinchResult:
             found = search_lateral(ws.sample_set(digit).angles, ws.model(digit), ws.model(partner),
                                    grid_samples(ws.grid(partner)).angles, hand.span_m(spans),
                                    sample_is_thumb=is_thumb, partner_lower=lo, partner_upper=hi,
-                                   progress=step(n))
+                                   progress=step(n), contact_tol=hand.span_m(m.contact_tol_hl), starts=m.seeds)
             proven, possible = found.proven, found.possible  # (S, K, N)
             first = np.argmax(proven, axis=1)  # the first phalanx proving each (span, sample)
             q = np.take_along_axis(found.partner_q, first[:, None, :, None], axis=1)[:, 0]
