@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from viz_coarse import CHROMIUM
+from viz_coarse import CHROMIUM, EPS, STEP_DEG
 
 from handpinch.viz import HandViewer, hand_viewer
 from handpinch.viz.recorder import SceneRecorder, decode_commands, static_html
@@ -75,10 +75,13 @@ def test_a_second_browser_replaces_the_first_and_notebooks_get_the_caption(hand,
 def test_legend_is_toggles_with_ratios_not_scene_paths(browser, evaluation):
     legend = browser.legend_html()
     tip = evaluation.pinches["tip"].digits["index"]
-    assert f"{100 * tip.ratio:.2f} %" in legend and f"({tip.detected:,} of {tip.evaluated:,})" in legend
+    # Each ratio names its measure, grid and tolerance, so a paper ratio is never read as converged.
+    assert f"paper <b>{100 * tip.ratio:.2f} %</b> ({tip.detected:,} of {tip.evaluated:,})" in legend
+    assert f"paper measure: grid step {STEP_DEG:g}°, eps {EPS['tip']:g} HL" in legend
     thumb = evaluation.pinches["alignment"].digits["thumb"]
     with_ring = int(np.count_nonzero(thumb.by_partner["ring"]))
     assert f"with ring <b>{100 * with_ring / thumb.evaluated:.2f} %" in legend
+    assert "converged" not in legend and "±" not in legend
     toggled = [json.loads(html.unescape(a)) for a in re.findall(r'data-paths="([^"]*)"', legend)]
     assert ["/handpinch/hand"] in toggled and ["/handpinch/browser"] in toggled
     assert any(all(p.startswith("/handpinch/detections/tip/index/span_") for p in t) and len(t) > 1 for t in toggled)

@@ -20,6 +20,7 @@ import numpy as np
 from .._optional import require
 from ..errors import OptionError
 from ..hand import Hand
+from ..report.tables import fmt_bounds
 from ..results import PINCH_TITLES, Evaluation
 from . import layers as L
 from .page import PageOutput
@@ -69,13 +70,18 @@ class CompareViewer(PageOutput):
         return self.recorder.paths()
 
     def ratio_table_html(self) -> str:
-        """Every pinch ratio (per pinch and digit), one column per hand, as an HTML table."""
+        """Every pinch ratio (per pinch and digit), one column per hand, as an HTML table.
+
+        Each cell names its measure: ``paper 22.10 %`` or ``converged 13.0 ± 0.4 % [13.0, 42.4]``.
+        """
         rows: dict[tuple[str, str], list[str]] = {}
         for col, ev in enumerate(self.evaluations):
             for pinch, result in (ev.pinches.items() if ev is not None else ()):
                 for digit, dr in result.digits.items():
                     cells = rows.setdefault((pinch, digit), [""] * len(self.viewers))
-                    cells[col] = f"{100.0 * dr.ratio:.2f} %" if not result.not_applicable else "n/a"
+                    cells[col] = ("n/a" if result.not_applicable else
+                                  f"converged {fmt_bounds(dr.ratio, dr.stderr, dr.ratio_low, dr.ratio_high, 1)}"
+                                  if result.measure == "converged" else f"paper {100.0 * dr.ratio:.2f} %")
         if not rows:
             return "no results given: ratios need <i>--results</i> per hand"
         head = "".join(f"<th>{html.escape(v.hand.name)}</th>" for v in self.viewers)

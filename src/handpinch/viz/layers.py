@@ -23,8 +23,8 @@ from ..colours import digit_colour as _hex_colour
 from ..colours import rgb
 from ..grid import JointGrid
 from ..hand import Hand
-from ..kinematics import sample_digit
-from ..results import Evaluation
+from ..kinematics import frame_positions, sample_digit
+from ..results import DigitResult, Evaluation
 
 #: Default largest number of points drawn per cloud (a point costs about 16 bytes of HTML).
 DEFAULT_MAX_POINTS = 20_000
@@ -126,17 +126,36 @@ class TipCache:
         """(N, 3) fingertip positions of ``digit`` over ``grid`` in the hand frame."""
         key = (digit, grid.joints, tuple(v.tobytes() for v in grid.values))
         if key not in self._cache:
-            d = self.hand.digit(digit)
-            if tuple(grid.joints) != tuple(d.joints):
-                from ..errors import ResultsError
-
-                raise ResultsError(
-                    None,
-                    f"results for digit {digit} use joints {list(grid.joints)}, but hand "
-                    f"'{self.hand.name}' has {list(d.joints)}: were they computed for another hand?"
-                )
+            d = self._digit(digit, grid.joints)
             self._cache[key] = sample_digit(self.hand, d, grid, frames=[d.tip]).tip
         return self._cache[key]
+
+    def of(self, digit: str, result: DigitResult) -> np.ndarray:
+        """(N, 3) fingertips of the configurations ``result``'s masks index, in the hand frame.
+
+        That is the digit's own sample set under the converged measure (``result.samples``),
+        else its grid.
+        """
+        if result.samples is None:
+            return self.tips(digit, result.grid)
+        samples = np.asarray(result.samples, dtype=float)
+        key = (digit, result.grid.joints, "samples", samples.shape, samples.tobytes())
+        if key not in self._cache:
+            d = self._digit(digit, result.grid.joints)
+            self._cache[key] = frame_positions(self.hand, d, samples, frames=[d.tip])[d.tip]
+        return self._cache[key]
+
+    def _digit(self, digit: str, joints: Iterable[str]):
+        d = self.hand.digit(digit)
+        if tuple(joints) != tuple(d.joints):
+            from ..errors import ResultsError
+
+            raise ResultsError(
+                None,
+                f"results for digit {digit} use joints {list(joints)}, but hand "
+                f"'{self.hand.name}' has {list(d.joints)}: were they computed for another hand?"
+            )
+        return d
 
 
 def reachable_layers(
@@ -202,7 +221,7 @@ def detection_layers(
         # evaluate() lists the reference digit first; no_thumb also records it in its settings.
         reference = getattr(result.settings, "reference", None) or next(iter(result.digits))
         for digit, dr in result.digits.items():
-            tips = cache.tips(digit, dr.grid)
+            tips = cache.of(digit, dr)
             base = f"{ROOT}/detections/{pinch}/{digit}"
             if result.spans is not None and dr.by_span is not None:
                 span_max = float(np.max(result.spans)) if result.spans.size else 1.0

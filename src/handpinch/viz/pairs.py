@@ -9,6 +9,11 @@ centre) outwards, the first few hundred are kept, and the detectors' own pair se
 configurations, so a posture is a pair the detector itself accepts. For alignment the pair with
 the closest fingertips wins; for lateral and tip pinch (where the span fixes the distance) the
 most typical reference configuration that pinches, with its most central partner.
+
+Results of the converged measure store the pair that proves each detection
+(:mod:`handpinch.viz.proven`); their example is one of those, with no search run: for alignment
+the proven pair with the closest fingertips, for lateral and tip pinch the most typical one
+(both fingertips nearest the centre of the proven pairs').
 """
 
 from __future__ import annotations
@@ -23,9 +28,10 @@ from ..detect.lateral import lateral_pairs
 from ..detect.tip import tip_pairs
 from ..errors import NotFoundError, ResultsError
 from ..hand import Digit, Hand
-from ..kinematics import DigitSamples, configuration, sample_digit
+from ..kinematics import DigitSamples, configuration, frame_positions, sample_digit
 from ..results import Evaluation, PinchResult
 from .layers import span_key
+from .proven import proven_pairs
 
 # Reference configurations searched, most typical first, before giving up.
 _MAX_TRIES = 400
@@ -44,7 +50,9 @@ class PinchExample:
     ----------
     pinch : pinch type; reference, partner : the two digits.
     span_hl : span in hand lengths (lateral and tip pinch), else None.
-    reference_index, partner_index : flat grid indices of the two configurations.
+    reference_index, partner_index : flat grid indices of the two configurations (paper
+        measure); under the converged measure the sample index on the sampled side and None on
+        the side whose configuration the search found.
     q : full Pinocchio configuration with both digits posed (others at ``hand.q0``).
     reference_tip_hand, partner_tip_hand : fingertip positions in the hand frame, (3,).
     """
@@ -53,11 +61,12 @@ class PinchExample:
     reference: str
     partner: str
     span_hl: float | None
-    reference_index: int
-    partner_index: int
+    reference_index: int | None
+    partner_index: int | None
     q: np.ndarray
     reference_tip_hand: np.ndarray
     partner_tip_hand: np.ndarray
+    measure: str = "paper"
 
     @property
     def name(self) -> str:
@@ -97,11 +106,6 @@ def pinch_example(
         raise ResultsError(None, f"{pinch} pinch is not applicable to {evaluation.hand}: {result.not_applicable}")
     reference, finger = _pair_of_digits(result, pinch, finger)
     ref, part = result.digits[reference], result.digits[finger]
-    ref_d, part_d = hand.digit(reference), hand.digit(finger)
-    ref_s = sample_digit(hand, ref_d, ref.grid, frames=[ref_d.distal, ref_d.tip])
-    part_frames = [*part_d.points] if pinch == "lateral" else [part_d.distal, part_d.tip]
-    part_s = sample_digit(hand, part_d, part.grid, frames=list(dict.fromkeys([*part_frames, part_d.tip])))
-
     span_index = None
     spans = result.spans
     if spans is not None and ref.by_span is not None and part.by_span is not None:
@@ -110,23 +114,65 @@ def pinch_example(
         part_mask = part.by_span[span_index]
     else:
         ref_mask, part_mask = ref.by_partner.get(finger, ref.mask), part.mask
-    ref_idx, part_idx = np.flatnonzero(ref_mask), np.flatnonzero(part_mask)
     where = f"{pinch} pinch of {reference} with {finger}" + (
         f" at span {spans[span_index]:g} HL" if spans is not None and span_index is not None else "")
+    span = float(spans[span_index]) if spans is not None and span_index is not None else None
+    if result.measure == "converged":
+        return _proven_example(hand, result, pinch, reference, finger, span_index, span, ref_mask, part_mask,
+                               where)
+    ref_idx, part_idx = np.flatnonzero(ref_mask), np.flatnonzero(part_mask)
     if ref_idx.size == 0 or part_idx.size == 0:
         raise ResultsError(None, f"nothing detected for the {where} in these results")
-
+    ref_d, part_d = hand.digit(reference), hand.digit(finger)
+    ref_s = sample_digit(hand, ref_d, ref.grid, frames=[ref_d.distal, ref_d.tip])
+    part_frames = [*part_d.points] if pinch == "lateral" else [part_d.distal, part_d.tip]
+    part_s = sample_digit(hand, part_d, part.grid, frames=list(dict.fromkeys([*part_frames, part_d.tip])))
     tips = ref_s.tip[ref_idx]
     tries = ref_idx[np.argsort(norm3(tips - tips.mean(axis=0)), kind="stable")[:_MAX_TRIES]]
-    span = float(spans[span_index]) if spans is not None and span_index is not None else None
     best = _best_pair(pinch, result, ref_s, part_s, part_d, tries, part_idx, span, hand.hand_length)
     if best is None:
         raise ResultsError(None, f"no pair found for the {where} among {tries.size} "
                                  "detected reference configurations (were the results computed for this hand?)")
     t, j = best
-    q = configuration(hand, ref_d, ref.grid.angles(t))
-    q = configuration(hand, part_d, part.grid.angles(j), q)
+    q = configuration(hand, ref_d, ref.angles(t))
+    q = configuration(hand, part_d, part.angles(j), q)
     return PinchExample(pinch, reference, finger, span, t, j, q, ref_s.tip[t].copy(), part_s.tip[j].copy())
+
+
+def _proven_example(hand: Hand, result: PinchResult, pinch: str, reference: str, finger: str,
+                    span_index: int | None, span: float | None, ref_mask: np.ndarray, part_mask: np.ndarray,
+                    where: str) -> PinchExample:
+    """A converged result's example: one of its stored proofs, no search run."""
+    if not (np.any(ref_mask) or np.any(part_mask)):
+        raise ResultsError(None, f"nothing detected for the {where} in these results")
+    pairs = proven_pairs(result, reference, finger, span_index, ref_mask, part_mask)
+    if pairs.size == 0:
+        raise ResultsError(None, f"no proven pair for the {where} in these results (the converged measure "
+                                 "stores one per detection: were the results saved without partner_q?)")
+    ref_d, part_d = hand.digit(reference), hand.digit(finger)
+    ref_tips = frame_positions(hand, ref_d, pairs.ref_q, [ref_d.tip])[ref_d.tip]
+    part_tips = frame_positions(hand, part_d, pairs.part_q, [part_d.tip])[part_d.tip]
+    if pinch in ("alignment", "no_thumb"):  # parallel phalanges may be far apart: the closest pair
+        m = int(np.argmin(norm3(part_tips - ref_tips)))
+    else:  # the span fixes the distance: the most typical pair
+        both = np.column_stack([ref_tips, part_tips])
+        m = int(np.argmin(np.linalg.norm(both - both.mean(axis=0), axis=1)))
+    q = configuration(hand, ref_d, pairs.ref_q[m])
+    q = configuration(hand, part_d, pairs.part_q[m], q)
+    t, j = int(pairs.ref_index[m]), int(pairs.part_index[m])
+    return PinchExample(pinch, reference, finger, span, None if t < 0 else t, None if j < 0 else j, q,
+                        ref_tips[m].copy(), part_tips[m].copy(), "converged")
+
+
+def describe_pair(reference: str, ref_index: int | None, partner: str, part_index: int | None,
+                  measure: str) -> str:
+    """``thumb #12 with index #40`` (grid indices), or under the converged measure
+    ``thumb sample #12 with index (solved)``: the sampled side and the side the search found."""
+    def one(digit: str, index: int | None) -> str:
+        if measure != "converged":
+            return f"{digit} #{index}"
+        return f"{digit} sample #{index}" if index is not None else f"{digit} (solved)"
+    return f"{one(reference, ref_index)} with {one(partner, part_index)}"
 
 
 def _pair_of_digits(result: PinchResult, pinch: str, finger: str | None) -> tuple[str, str]:

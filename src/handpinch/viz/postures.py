@@ -5,8 +5,10 @@ A designer asks "which pinches can this hand make?", and one example per pinch t
 detector itself accepts (its own pair search, as for the examples) over every partner and span
 asked for, and keeps ``n`` of them by farthest-point sampling over both fingertips' positions,
 so the frames cover the detected workspace instead of crowding where detections are dense.
-Each :class:`Posture` carries what a frame shows: the configuration, the two contacting
-phalanges, the contact points and the joint values.
+Results of the converged measure hold their pairs already: each detected sample with the
+partner configuration that proves it (:mod:`handpinch.viz.proven`), so those are the pairs,
+spread the same way. Each :class:`Posture` carries what a frame shows: the configuration, the
+two contacting phalanges, the contact points and the joint values.
 """
 
 from __future__ import annotations
@@ -17,9 +19,10 @@ import numpy as np
 
 from ..errors import NotFoundError, OptionError, ResultsError
 from ..hand import Hand
-from ..kinematics import configuration, sample_digit
-from ..results import Evaluation
-from .pairs import _pair_of_digits, _pairs, _pick_span
+from ..kinematics import configuration, frame_positions, sample_digit
+from ..results import Evaluation, PinchResult
+from .pairs import _pair_of_digits, _pairs, _pick_span, describe_pair
+from .proven import nearest_segment, proven_pairs
 
 # Pairs kept before the farthest-point sampling (drawn at random), and reference
 # configurations searched per (partner, span) combination at least.
@@ -35,7 +38,9 @@ class Posture:
     ----------
     pinch, reference, partner : pinch type and the two digits.
     span_hl : span in hand lengths (lateral and tip pinch), else None.
-    reference_index, partner_index : flat grid indices of the two configurations.
+    reference_index, partner_index : flat grid indices of the two configurations (paper
+        measure); under the converged measure the sample index on the sampled side and None on
+        the side whose configuration the search found.
     segment : the partner's phalanx touched (lateral pinch: 0 is the proximal one), else None.
     q : full Pinocchio configuration with both digits posed (others at ``hand.q0``).
     reference_joints, partner_joints : joint name -> value (radians, or model units for a
@@ -49,8 +54,8 @@ class Posture:
     reference: str
     partner: str
     span_hl: float | None
-    reference_index: int
-    partner_index: int
+    reference_index: int | None
+    partner_index: int | None
     segment: int | None
     q: np.ndarray
     reference_joints: dict[str, float]
@@ -58,13 +63,15 @@ class Posture:
     reference_phalanx: np.ndarray
     partner_phalanx: np.ndarray
     contact: np.ndarray
+    measure: str = "paper"
 
     def title(self) -> str:
         """One line: pinch, digits, configuration indices, span and phalanx."""
         span = "" if self.span_hl is None else f" at span {self.span_hl:g} HL"
         seg = "" if self.segment is None else f", on {self.partner} phalanx {self.segment + 1}"
-        return (f"{self.pinch} pinch: {self.reference} #{self.reference_index} with "
-                f"{self.partner} #{self.partner_index}{span}{seg}")
+        pair = describe_pair(self.reference, self.reference_index, self.partner, self.partner_index,
+                             self.measure)
+        return f"{self.pinch} pinch: {pair}{span}{seg}"
 
     def joint_lines(self) -> list[str]:
         """One line per digit with its joint values in degrees."""
@@ -107,6 +114,9 @@ def posture_set(
 ) -> list[Posture]:
     """Up to ``n`` detected pairs of ``pinch`` spread over the detected set.
 
+    Paper-measure results get their pairs from the detector's own pair search; converged
+    results are their stored proofs (each detected sample with its ``partner_q``).
+
     Parameters
     ----------
     pinch : ``alignment``, ``no_thumb``, ``lateral`` or ``tip``.
@@ -135,25 +145,19 @@ def posture_set(
     reference, first = _pair_of_digits(result, pinch, partner)
     partners = [first] if partner is not None else [d for d in result.digits if d != reference
                                                     and result.digits[d].detected]
-    ref, ref_d = result.digits[reference], hand.digit(reference)
-    ref_s = sample_digit(hand, ref_d, ref.grid, frames=[ref_d.distal, ref_d.tip])
-    rng = np.random.default_rng(seed)
-    combos = []  # (partner, span index or None, ref indices, partner indices)
-    for finger in partners:
-        part = result.digits[finger]
-        if result.spans is not None and ref.by_span is not None and part.by_span is not None:
-            spans = ([_pick_span(pinch, result.spans, part.by_span, span_hl, finger)] if span_hl is not None
-                     else np.flatnonzero(part.by_span.any(axis=1)).tolist())
-            for s in spans:
-                ref_mask = ref.by_span[s] & ref.by_partner.get(finger, np.ones_like(ref.mask))
-                combos.append((finger, s, np.flatnonzero(ref_mask), np.flatnonzero(part.by_span[s])))
-        else:
-            combos.append((finger, None, np.flatnonzero(ref.by_partner.get(finger, ref.mask)),
-                           np.flatnonzero(part.mask)))
-    combos = [c for c in combos if c[2].size and c[3].size]
+    combos = [c for c in _combinations(result, pinch, reference, partners, span_hl) if c[2].any() or c[3].any()]
     if not combos:
         raise ResultsError(None, f"nothing detected for {pinch} pinch"
                                  + (f" with {partner}" if partner else "") + " in these results")
+    rng = np.random.default_rng(seed)
+    if result.measure == "converged":
+        return _proven_postures(hand, result, pinch, reference, combos, int(n), rng)
+    combos = [(f, s, np.flatnonzero(rm), np.flatnonzero(pm)) for f, s, rm, pm in combos if rm.any() and pm.any()]
+    if not combos:
+        raise ResultsError(None, f"nothing detected for {pinch} pinch"
+                                 + (f" with {partner}" if partner else "") + " in these results")
+    ref, ref_d = result.digits[reference], hand.digit(reference)
+    ref_s = sample_digit(hand, ref_d, ref.grid, frames=[ref_d.distal, ref_d.tip])
     per_combo = max(_MIN_CANDIDATES, -(-4 * int(n) // len(combos)))
     hl = hand.hand_length
     rows, samples = [], {}
@@ -188,24 +192,95 @@ def posture_set(
                      combos[c][1], int(t), int(j), int(k)) for c, t, j, k in chosen[order]]
 
 
+def _combinations(result: PinchResult, pinch: str, reference: str, partners: list[str],
+                  span_hl: float | None) -> list[tuple[str, int | None, np.ndarray, np.ndarray]]:
+    """Per partner (and span with detections, or the one asked for) both digits' detections."""
+    ref = result.digits[reference]
+    out = []
+    for finger in partners:
+        part = result.digits[finger]
+        if result.spans is not None and ref.by_span is not None and part.by_span is not None:
+            spans = ([_pick_span(pinch, result.spans, part.by_span, span_hl, finger)] if span_hl is not None
+                     else np.flatnonzero(part.by_span.any(axis=1)).tolist())
+            for s in spans:
+                ref_mask = ref.by_span[s] & ref.by_partner.get(finger, np.ones_like(ref.mask))
+                out.append((finger, s, ref_mask, part.by_span[s]))
+        else:
+            out.append((finger, None, ref.by_partner.get(finger, ref.mask), part.mask))
+    return out
+
+
+def _proven_postures(hand, result, pinch, reference, combos, n, rng) -> list[Posture]:
+    """The converged measure's postures: its stored proofs, spread over both fingertips."""
+    ref_d, hl = hand.digit(reference), hand.hand_length
+    found, where = {}, {}
+    for c, (finger, s, ref_mask, part_mask) in enumerate(combos):
+        pairs = proven_pairs(result, reference, finger, s, ref_mask, part_mask)
+        if pairs.size:
+            part_d = hand.digit(finger)
+            frames = list(dict.fromkeys([part_d.distal, part_d.tip, *(part_d.points if pinch == "lateral" else ())]))
+            found[c] = pairs
+            where[c] = (frame_positions(hand, ref_d, pairs.ref_q, [ref_d.distal, ref_d.tip]),
+                        frame_positions(hand, part_d, pairs.part_q, frames))
+    if not found:
+        raise ResultsError(None, f"no proven pair for {pinch} pinch in these results (the converged "
+                                 "measure stores one per detection: were the results saved without partner_q?)")
+    table = np.concatenate([np.column_stack([np.full(p.size, c), np.arange(p.size)]) for c, p in found.items()])
+    if table.shape[0] > _MAX_PAIRS:
+        table = table[np.sort(rng.choice(table.shape[0], _MAX_PAIRS, replace=False))]
+    features = np.empty((table.shape[0], 6))
+    for c in found:
+        sel = table[:, 0] == c
+        ref_pos, part_pos = where[c]
+        tip = hand.digit(combos[c][0]).tip
+        features[sel] = np.column_stack([ref_pos[ref_d.tip][table[sel, 1]], part_pos[tip][table[sel, 1]]])
+    chosen = table[farthest_points(features / hl, n)]
+    order = np.lexsort((np.arange(chosen.shape[0]), chosen[:, 0]))
+    out = []
+    for c, m in chosen[order]:
+        finger, s = combos[c][0], combos[c][1]
+        part_d, pairs, (ref_pos, part_pos) = hand.digit(finger), found[c], where[c]
+        span = None if s is None or result.spans is None else float(result.spans[s])
+        points = np.stack([part_pos[f][m] for f in part_d.points]) if pinch == "lateral" else None
+        k = nearest_segment(ref_pos[ref_d.tip][m], points, span * hl) if points is not None and span is not None else -1
+        t, j = int(pairs.ref_index[m]), int(pairs.part_index[m])
+        out.append(_make_posture(hand, result, pinch, reference, finger, span, pairs.ref_q[m], pairs.part_q[m],
+                                 (ref_pos[ref_d.distal][m], ref_pos[ref_d.tip][m]),
+                                 (part_pos[part_d.distal][m], part_pos[part_d.tip][m]), points,
+                                 None if t < 0 else t, None if j < 0 else j, k, "converged"))
+    return out
+
+
 def _posture(hand, result, pinch, reference, ref_s, finger, part_s, s, t, j, k) -> Posture:
+    """A paper-measure posture: grid configurations ``t`` and ``j``, positions from the samples."""
+    part_d = hand.digit(finger)
+    points = np.stack([part_s.positions[f][j] for f in part_d.points]) if pinch == "lateral" else None
+    span = None if s is None or result.spans is None else float(result.spans[s])
+    return _make_posture(hand, result, pinch, reference, finger, span,
+                         result.digits[reference].angles(t), result.digits[finger].angles(j),
+                         (ref_s.distal[t], ref_s.tip[t]), (part_s.distal[j], part_s.tip[j]), points, t, j, k,
+                         result.measure)
+
+
+def _make_posture(hand, result, pinch, reference, finger, span, ref_q, part_q, ref_ends, part_ends, points,
+                  t, j, k, measure) -> Posture:
+    """A posture from both digits' joint values and positions (``points``: the partner's phalanx
+    points, for lateral pinch; ``k``: the phalanx it touches, -1 for none)."""
     ref, part = result.digits[reference], result.digits[finger]
-    ref_d, part_d = hand.digit(reference), hand.digit(finger)
-    q = configuration(hand, ref_d, ref.grid.angles(t))
-    q = configuration(hand, part_d, part.grid.angles(j), q)
-    ref_phalanx = np.stack([ref_s.distal[t], ref_s.tip[t]])
-    if pinch == "lateral" and k >= 0:
-        a, b = (part_s.positions[part_d.points[i]][j] for i in (k, k + 1))
+    q = configuration(hand, hand.digit(reference), ref_q)
+    q = configuration(hand, hand.digit(finger), part_q, q)
+    ref_phalanx = np.stack(ref_ends)
+    if pinch == "lateral" and k >= 0 and points is not None:
+        a, b = points[k], points[k + 1]
         ab = b - a
-        u = float(np.clip(np.dot(ref_s.tip[t] - a, ab) / max(float(np.dot(ab, ab)), 1e-30), 0.0, 1.0))
-        part_phalanx, contact = np.stack([a, b]), np.stack([ref_s.tip[t], a + u * ab])
+        u = float(np.clip(np.dot(ref_ends[1] - a, ab) / max(float(np.dot(ab, ab)), 1e-30), 0.0, 1.0))
+        part_phalanx, contact = np.stack([a, b]), np.stack([ref_ends[1], a + u * ab])
     else:
-        part_phalanx = np.stack([part_s.distal[j], part_s.tip[j]])
-        contact = np.stack([ref_s.tip[t], part_s.tip[j]])
+        part_phalanx = np.stack(part_ends)
+        contact = np.stack([ref_ends[1], part_ends[1]])
     return Posture(
-        pinch, reference, finger, None if s is None or result.spans is None else float(result.spans[s]), t, j,
-        k if k >= 0 else None, q,
-        dict(zip(ref.grid.joints, map(float, ref.grid.angles(t)), strict=True)),
-        dict(zip(part.grid.joints, map(float, part.grid.angles(j)), strict=True)),
-        ref_phalanx.copy(), part_phalanx.copy(), contact.copy(),
+        pinch, reference, finger, span, t, j, k if k >= 0 else None, q,
+        dict(zip(ref.grid.joints, map(float, ref_q), strict=True)),
+        dict(zip(part.grid.joints, map(float, part_q), strict=True)),
+        ref_phalanx.copy(), part_phalanx.copy(), contact.copy(), measure,
     )
