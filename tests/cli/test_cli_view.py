@@ -100,8 +100,9 @@ def test_view_posture_browser_page(evaluation, tmp_path, capsys):
                       (["--postures", "3", "--partner", "pinky"], "pinky")):
         assert cli_main([*args, *bad]) == 2, bad
         assert flag in capsys.readouterr().err
-    assert cli_main(["view", "case4", "--postures", "3", "--static", str(out)]) == 2
-    assert "--postures: needs --results" in capsys.readouterr().err
+    # Options of the evaluation view runs for hands without --results are refused with them.
+    assert cli_main([*args, "--samples", "64"]) == 2
+    assert "--samples: shapes the evaluation of hands given without --results" in capsys.readouterr().err
 
 
 def test_view_compares_hands_side_by_side(evaluation, case1, tmp_path, capsys):

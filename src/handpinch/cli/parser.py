@@ -9,6 +9,7 @@ from .. import paper
 from ..grid import RESOLUTIONS
 from ..results import PINCHES
 from .sweep import add_parser as _add_sweep
+from .view import VIEW_SAMPLES
 
 #: The measure of ``handpinch evaluate`` when ``--measure`` is not given (the Python API's is
 #: ``paper.MEASURE``; ``handpinch reproduce`` always uses the paper's).
@@ -38,14 +39,7 @@ def _add_evaluate(sub) -> None:
     p = sub.add_parser("evaluate", help="detect pinch configurations of a hand")
     _add_hand_arguments(p)
     _add_grid_arguments(p)
-    p.add_argument("--eps", type=float, default=paper.ALIGNMENT_EPS,
-                   help=f"--measure paper: the paper's tolerance for every pinch (default {paper.ALIGNMENT_EPS:g}): "
-                        "|1 - v_t.v_f| for alignment, hand lengths for the lateral and tip distances")
-    p.add_argument("--angle-tol", type=float, metavar="DEG",
-                   help="--measure paper: alignment tolerance as an angle between distal phalanges (sets "
-                        "eps = 1 - cos DEG); --measure converged: the solver's parallel tolerance "
-                        f"(default {math.degrees(paper.CONVERGED_ANGLE_TOL):.3g} deg = "
-                        f"{paper.CONVERGED_ANGLE_TOL:g} rad)")
+    _add_tolerance_arguments(p)
     p.add_argument("--distance-tol", type=float, metavar="HL",
                    help="--measure paper: lateral and tip distance tolerance in hand lengths (default: --eps)")
     _add_measure_arguments(p)
@@ -56,15 +50,25 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
-def _add_measure_arguments(p: argparse.ArgumentParser) -> None:
+def _add_tolerance_arguments(p) -> None:
+    p.add_argument("--eps", type=float, default=paper.ALIGNMENT_EPS,
+                   help=f"--measure paper: the paper's tolerance for every pinch (default {paper.ALIGNMENT_EPS:g}): "
+                        "|1 - v_t.v_f| for alignment, hand lengths for the lateral and tip distances")
+    p.add_argument("--angle-tol", type=float, metavar="DEG",
+                   help="--measure paper: alignment tolerance as an angle between distal phalanges (sets "
+                        "eps = 1 - cos DEG); --measure converged: the solver's parallel tolerance "
+                        f"(default {math.degrees(paper.CONVERGED_ANGLE_TOL):.3g} deg = "
+                        f"{paper.CONVERGED_ANGLE_TOL:g} rad)")
+
+
+def _add_measure_arguments(p, absent: str = "the digit's own grid (--res/--step) is the sample set") -> None:
     p.add_argument("--measure", choices=sorted(paper.MEASURES), default=CLI_MEASURE,
                    help=f"converged: the fraction of each digit's continuous joint box from which a pinch "
                         f"forms with some partner configuration, as a proven lower bound (the ratio), an "
                         f"upper bound and a standard error; paper: the paper's grid counts (default {CLI_MEASURE})")
     p.add_argument("--samples", type=int, nargs="?", const=paper.CONVERGED_SAMPLES, metavar="N",
                    help=f"--measure converged: N scrambled-Sobol samples of each digit's joint box "
-                        f"(given without N: {paper.CONVERGED_SAMPLES}; give it after HAND); absent, the "
-                        f"digit's own grid (--res/--step) is the sample set")
+                        f"(given without N: {paper.CONVERGED_SAMPLES}; give it after HAND); absent, {absent}")
     p.add_argument("--seed", type=int, metavar="N",
                    help=f"--measure converged: seed of the Sobol scrambles (default {paper.CONVERGED_SEED})")
     p.add_argument("--contact-tol", type=float, metavar="HL",
@@ -88,6 +92,16 @@ def _add_view(sub) -> None:
     p.add_argument("--span", type=float, metavar="HL", help="posture browser: only this span in hand lengths (default: every span)")
     p.add_argument("--frame", type=int, default=0, metavar="K",
                    help="frame the page opens at when its URL gives no #frame=K (default 0)")
+    _add_view_evaluation(p)
+
+
+def _add_view_evaluation(p: argparse.ArgumentParser) -> None:
+    """``view``'s options for the hands it evaluates itself (given without ``--results``)."""
+    g = p.add_argument_group("hands given without --results are evaluated first (as by 'handpinch evaluate')")
+    _add_grid_arguments(g)
+    _add_tolerance_arguments(g)
+    _add_measure_arguments(g, absent=f"{VIEW_SAMPLES} per digit, a view-sized sample set")
+    g.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
 def parser() -> argparse.ArgumentParser:

@@ -1,9 +1,10 @@
 """``handpinch view``: the viewer from the command line.
 
 ``handpinch view HAND [HAND ...] [--results FILE.npz ...] [--static FILE.html] [--port N]``
-loads the hands and draws each one's reachable fingertip clouds and, with ``--results`` (given
-once per hand, in the order of the hands), the detections of every pinch type under a legend of
-ratios. One hand also gets one example posture per pinch type, or with ``--postures N`` the
+loads the hands and draws each one's reachable fingertip clouds and the detections of every
+pinch type under a legend of ratios: those of ``--results`` (given once per hand, in the order of
+the hands), else of an evaluation run here (the converged measure at ``VIEW_SAMPLES`` samples per
+digit unless ``--samples``/``--measure`` say otherwise; the options are ``evaluate``'s). One hand also gets one example posture per pinch type, or with ``--postures N`` the
 posture browser: an animation through up to N detected pairs of ``--pinch`` (optionally one
 ``--partner`` and one ``--span``). Two or more hands are drawn side by side. ``--static``
 writes a self-contained page and exits; otherwise the scene is served on 127.0.0.1 until
@@ -20,14 +21,26 @@ from pathlib import Path
 
 from .._optional import require
 from ..errors import OptionError
+from ..results import Evaluation
 from ..results_io import load_results
-from .common import check_output_file, load_from_args, xacro_args
+from .common import check_output_file, evaluate_options, load_from_args, tqdm_progress, xacro_args
 
 #: Environment variable giving the per-cloud cap when ``--max-points`` is not given.
 MAX_POINTS_ENV = "HANDPINCH_VIEW_MAX_POINTS"
 #: The per-cloud cap when neither the flag nor the environment gives one (viz.DEFAULT_MAX_POINTS;
 #: repeated here so that reading options needs no viewer installed).
 DEFAULT_MAX_POINTS = 20_000
+#: Sobol samples per digit when ``view`` evaluates a hand itself (no ``--results``) under the
+#: converged measure: a view-sized set, evaluated in seconds per pinch, whose ratios carry a
+#: standard error of a point or two; ``paper.CONVERGED_SAMPLES`` is the report-sized one.
+VIEW_SAMPLES = 1024
+#: The pinch types ``view`` evaluates itself (and ``--pinch``, if another).
+VIEW_PINCHES = ("alignment", "no_thumb", "tip")
+#: The ``handpinch.measure`` module holding each pinch type's converged search.
+_SEARCHES = {"alignment": "alignment", "no_thumb": "alignment", "tip": "tip", "lateral": "lateral"}
+#: Options that only shape an evaluation ``view`` runs itself (attribute -> flag).
+_EVALUATION_ONLY = {"samples": "--samples", "seed": "--seed", "contact_tol": "--contact-tol",
+                    "angle_tol": "--angle-tol", "step": "--step"}
 
 
 def max_points_from(args: argparse.Namespace) -> int:
@@ -68,6 +81,10 @@ def _check_options(args: argparse.Namespace) -> tuple[Path | None, list[Path], i
         if not path.is_file():
             raise OptionError("--results", f"{path}: no such file (write one with 'handpinch evaluate --out DIR')")
     hands = _hands_of(args)
+    for name, flag in _EVALUATION_ONLY.items():
+        if results and getattr(args, name, None) is not None:
+            raise OptionError(flag, "shapes the evaluation of hands given without --results; "
+                                    "a results file holds its own")
     if results and len(results) != len(hands):
         raise OptionError("--results", f"give --results once per HAND, in the same order: "
                                        f"{len(hands)} hands, {len(results)} results")
@@ -79,8 +96,6 @@ def _check_options(args: argparse.Namespace) -> tuple[Path | None, list[Path], i
             raise OptionError("--postures", f"must be at least 1, got {postures}")
         if len(hands) != 1:
             raise OptionError("--postures", f"the posture browser shows one hand, got {len(hands)}")
-        if not results:
-            raise OptionError("--postures", "needs --results (postures are detected pairs)")
     else:
         for flag in ("partner", "span"):
             if getattr(args, flag, None) is not None:
@@ -107,6 +122,36 @@ def _one_hand(args, hand, results, cap):
     return viewer
 
 
+def evaluate_hands(args: argparse.Namespace, hands: list) -> list[Evaluation]:
+    """Evaluate each hand with ``evaluate``'s options (``common.evaluate_options``), the converged
+    measure at ``VIEW_SAMPLES`` samples per digit unless ``--samples`` gives another number.
+
+    The pinch types are ``VIEW_PINCHES`` and ``--pinch``; under the converged measure a pinch
+    type whose search is not installed is left out, with one line on stderr.
+    """
+    from ..evaluate import evaluate
+
+    if getattr(args, "measure", None) == "converged" and getattr(args, "samples", None) is None:
+        args = argparse.Namespace(**{**vars(args), "samples": VIEW_SAMPLES})
+    options = evaluate_options(args)
+    pinches = list(dict.fromkeys([*VIEW_PINCHES, *([args.pinch] if getattr(args, "pinch", None) else [])]))
+    if options["measure"] == "converged":
+        pinches = [p for p in pinches if _search_installed(p)]
+    progress = tqdm_progress(not getattr(args, "quiet", False))
+    return [evaluate(hand, pinches=pinches, progress=progress, **options) for hand in hands]
+
+
+def _search_installed(pinch: str) -> bool:
+    from importlib.util import find_spec
+
+    module = f"handpinch.measure.{_SEARCHES[pinch]}"
+    if find_spec(module) is None:
+        print(f"handpinch view: {pinch} pinch left out: its converged search ({module}) is not installed",
+              file=sys.stderr)
+        return False
+    return True
+
+
 def run(args: argparse.Namespace) -> int:
     """Build the scene from the parsed arguments, then write it (``--static``) or serve it."""
     static, results_paths, cap = _check_options(args)
@@ -121,12 +166,13 @@ def run(args: argparse.Namespace) -> int:
         check_hand = getattr(ev, "check_hand", None)
         if callable(check_hand):
             check_hand(hand)
+    results = results or evaluate_hands(args, hands)
     if len(hands) == 1:
         viewer = _one_hand(args, hands[0], results[0] if results else None, cap)
         layers, examples = viewer.layers, len(viewer.examples)
         frames = viewer.captions()
     else:
-        viewer = compare_viewer(hands, results or None, max_points=cap, xacro_args=xacro_args(args.xacro_arg or []))
+        viewer = compare_viewer(hands, results, max_points=cap, xacro_args=xacro_args(args.xacro_arg or []))
         layers, examples, frames = [x for v in viewer.viewers for x in v.layers], 0, []
     shown = sum(x.shown for x in layers)
     names = ", ".join(h.name for h in hands)

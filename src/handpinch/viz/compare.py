@@ -23,6 +23,7 @@ from ..hand import Hand
 from ..report.tables import fmt_bounds
 from ..results import PINCH_TITLES, Evaluation
 from . import layers as L
+from .legend import grid_label
 from .page import PageOutput
 from .recorder import SceneRecorder, static_html
 from .viewer import _VIEW_DIRECTION, HandViewer, fill, place_camera
@@ -72,7 +73,8 @@ class CompareViewer(PageOutput):
     def ratio_table_html(self) -> str:
         """Every pinch ratio (per pinch and digit), one column per hand, as an HTML table.
 
-        Each cell names its measure: ``paper 22.10 %`` or ``converged 13.0 ± 0.4 % [13.0, 42.4]``.
+        Each column head names the hand's measure: ``paper`` cells read ``22.10 %``, ``converged``
+        ones ``13.0 ± 0.4 % [13.0, 42.4]`` (ratio ± stderr [lower, upper bound]).
         """
         rows: dict[tuple[str, str], list[str]] = {}
         for col, ev in enumerate(self.evaluations):
@@ -80,11 +82,12 @@ class CompareViewer(PageOutput):
                 for digit, dr in result.digits.items():
                     cells = rows.setdefault((pinch, digit), [""] * len(self.viewers))
                     cells[col] = ("n/a" if result.not_applicable else
-                                  f"converged {fmt_bounds(dr.ratio, dr.stderr, dr.ratio_low, dr.ratio_high, 1)}"
-                                  if result.measure == "converged" else f"paper {100.0 * dr.ratio:.2f} %")
+                                  fmt_bounds(dr.ratio, dr.stderr, dr.ratio_low, dr.ratio_high, 1)
+                                  if result.measure == "converged" else f"{100.0 * dr.ratio:.2f} %")
         if not rows:
             return "no results given: ratios need <i>--results</i> per hand"
-        head = "".join(f"<th>{html.escape(v.hand.name)}</th>" for v in self.viewers)
+        head = "".join(f"<th>{html.escape(v.hand.name)}<br>{_measure(ev)}</th>"
+                       for v, ev in zip(self.viewers, self.evaluations, strict=True))
         body = "".join(
             f"<tr><td>{html.escape(PINCH_TITLES.get(p, p).split(' (')[0])}</td><td>{html.escape(d)}</td>"
             + "".join(f"<td>{c}</td>" for c in cells) + "</tr>" for (p, d), cells in rows.items())
@@ -104,6 +107,15 @@ class CompareViewer(PageOutput):
         """The scene as one self-contained HTML page."""
         title = "handpinch: " + " vs ".join(v.hand.name for v in self.viewers)
         return static_html(self.recorder, self.legend_html(), title=title)
+
+
+def _measure(evaluation: Evaluation | None) -> str:
+    """A column head's second line: the measure of the hand's ratios."""
+    if evaluation is None:
+        return ""
+    if evaluation.settings.measure.kind == "converged":
+        return "converged: ratio ± stderr [lower, upper]"
+    return f"paper: grid {html.escape(grid_label(evaluation))}"
 
 
 def compare_viewer(
