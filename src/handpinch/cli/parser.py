@@ -28,7 +28,7 @@ def _add_hand_arguments(p: argparse.ArgumentParser, nargs: str | None = None) ->
                    help="argument for a .xacro model (repeatable)")
 
 
-def _add_grid_arguments(p: argparse.ArgumentParser) -> None:
+def _add_grid_arguments(p: argparse._ActionsContainer) -> None:  # a parser or an argument group
     p.add_argument("--res", choices=RESOLUTIONS, default="res1",
                    help="grid preset: res1..res3 as in the paper, res4 and res5 1.5x and 2x the res3 samples "
                         "(default res1)")
@@ -50,7 +50,7 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
-def _add_tolerance_arguments(p) -> None:
+def _add_tolerance_arguments(p: argparse._ActionsContainer) -> None:
     p.add_argument("--eps", type=float, default=paper.ALIGNMENT_EPS,
                    help=f"--measure paper: the paper's tolerance for every pinch (default {paper.ALIGNMENT_EPS:g}): "
                         "|1 - v_t.v_f| for alignment, hand lengths for the lateral and tip distances")
@@ -61,7 +61,7 @@ def _add_tolerance_arguments(p) -> None:
                         f"{paper.CONVERGED_ANGLE_TOL:g} rad)")
 
 
-def _add_measure_arguments(p, absent: str = "the digit's own grid (--res/--step) is the sample set") -> None:
+def _add_measure_arguments(p: argparse._ActionsContainer, absent: str = "the digit's own grid (--res/--step) is the sample set") -> None:
     p.add_argument("--measure", choices=sorted(paper.MEASURES), default=CLI_MEASURE,
                    help=f"converged: the fraction of each digit's continuous joint box from which a pinch "
                         f"forms with some partner configuration, as a proven lower bound (the ratio), an "
