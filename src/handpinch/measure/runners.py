@@ -19,7 +19,7 @@ from ..errors import OptionError
 from ..grid import JointGrid
 from ..hand import Hand
 from ..results import DigitResult, PinchResult
-from ..settings import Settings
+from ..settings import AlignmentSettings, Settings
 from .alignment import search_alignment
 from .chain import ChainModel, chain_model
 from .samples import SampleSet, grid_samples, sobol_samples
@@ -110,6 +110,7 @@ def alignment(pinch: str, ws: Workspace, reference: str, partners: tuple[str, ..
     """Alignment (reference: the thumb) or no-thumb pinch (reference: the index)."""
     m, hand = ws.settings.measure, ws.hand
     opts = ws.settings.for_pinch(pinch)
+    assert isinstance(opts, AlignmentSettings)  # alignment and no-thumb pinch
     ref_n = ws.sample_set(reference).size
     total = len(partners) * ref_n + sum(ws.sample_set(f).size for f in partners)
     advance, close = _bar(progress, f"{hand.name} {pinch.replace('_', '-')} (converged)", total)
