@@ -1,0 +1,173 @@
+"""Converged lateral pinch: proofs checked on recomputed positions, the brute-force twin, bounds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from handpinch.errors import OptionError
+from handpinch.grid import JointGrid
+from handpinch.measure.chain import ChainModel, chain_model
+from handpinch.measure.lateral import SpanSearch, _intervals, _Segs, lateral_holds, search_lateral
+from handpinch.measure.samples import grid_samples, sobol_samples
+from reference.converged_lateral import converged_lateral_reference
+
+SPANS = np.array([0.0, 0.1, 0.2, 0.3, 0.5, 0.7])
+
+
+@pytest.fixture(scope="module")
+def chains(case1) -> dict[str, ChainModel]:
+    return {d: chain_model(case1, d) for d in ("thumb", "index")}
+
+
+def seeds(hand, digit: str, step: float) -> np.ndarray:
+    return grid_samples(JointGrid.for_digit(hand.digit(digit), step_deg=step)).angles
+
+
+def pair(chains, sample_is_thumb: bool):
+    return (chains["thumb"], chains["index"]) if sample_is_thumb else (chains["index"], chains["thumb"])
+
+
+def assert_proofs_hold(out: SpanSearch, sample_q, chains, sample_is_thumb: bool, tol: float) -> None:
+    """Every proof, recomputed from the joint values with ChainModel.positions, meets every condition."""
+    thumb, index = chains["thumb"], chains["index"]
+    partner = index if sample_is_thumb else thumb
+    s_idx, k_idx, rows = np.nonzero(out.proven)
+    assert np.isnan(out.partner_q[~out.proven]).all() and np.isnan(out.extra["s1"][~out.proven]).all()
+    qb = out.partner_q[s_idx, k_idx, rows]
+    assert np.all(qb >= partner.lower) and np.all(qb <= partner.upper)
+    tq, iq = (sample_q[rows], qb) if sample_is_thumb else (qb, sample_q[rows])
+    tp, ip = thumb.positions(tq, (thumb.distal, thumb.tip)), index.positions(iq, index.points)
+    a = np.stack([ip[f] for f in index.points[:-1]], axis=1)[np.arange(rows.size), k_idx]
+    b = np.stack([ip[f] for f in index.points[1:]], axis=1)[np.arange(rows.size), k_idx]
+    s1, s2 = out.extra["s1"][s_idx, k_idx, rows], out.extra["s2"][s_idx, k_idx, rows]
+    assert np.all((s1 >= 0) & (s1 <= 1) & (s2 >= 0) & (s2 <= 1))
+    ok = lateral_holds(tp[thumb.distal], tp[thumb.tip], a, b, s1, s2, out.spans[s_idx], tol)
+    assert ok.all(), f"{(~ok).sum()} of {ok.size} proofs fail"
+
+
+@pytest.mark.parametrize("sample_is_thumb", [True, False])
+def test_against_the_brute_force_twin(case1, chains, sample_is_thumb):
+    sample, partner = pair(chains, sample_is_thumb)
+    q = sobol_samples(sample.lower, sample.upper, 64, seed=3).angles
+    coarse = seeds(case1, partner.digit, 30.0)
+    out = search_lateral(q, sample, partner, coarse, SPANS, sample_is_thumb=sample_is_thumb)
+    assert_proofs_hold(out, q, chains, sample_is_thumb, tol=1e-9)
+    assert not (out.proven & ~out.possible).any()
+    fine = seeds(case1, partner.digit, 10.0 if sample_is_thumb else 15.0)
+    found, roomy = converged_lateral_reference(q, sample, partner, fine, SPANS,
+                                               sample_is_thumb=sample_is_thumb)
+    assert roomy.sum() > 50 and found.sum() > roomy.sum()  # not vacuous
+    # A lattice edge crossing the span is a solution: never excluded (the bound is rigorous).
+    assert not (found & ~out.possible).any()
+    # A solution with 0.02 HL of slack in every condition is found from the coarse seeds.
+    missed = roomy & ~out.proven
+    assert not missed.any(), f"{missed.sum()} of {roomy.sum()} roomy twin detections not proven"
+    # And the fine twin's crossings are mostly proven too (the rest lie near an edge of a condition).
+    assert (found & out.proven).sum() >= 0.9 * found.sum()
+
+
+def test_proofs_hold_on_case4(case4):
+    thumb, index = chain_model(case4, "thumb"), chain_model(case4, "index")
+    q = sobol_samples(thumb.lower, thumb.upper, 64, seed=1).angles
+    out = search_lateral(q, thumb, index, seeds(case4, "index", 30.0), SPANS, sample_is_thumb=True)
+    assert out.proven.shape == (SPANS.size, 3, 64) and out.partner_q.shape == (SPANS.size, 3, 64, 4)
+    assert out.proven.any(axis=2).all(axis=1)[1:4].all()  # every phalanx somewhere at mid spans
+    assert_proofs_hold(out, q, {"thumb": thumb, "index": index}, True, tol=1e-9)
+
+
+lines = st.floats(-1.0, 1.0, allow_nan=False)
+vec = st.tuples(lines, lines, lines)
+
+
+@settings(max_examples=60, deadline=None)
+@given(p0=vec, u=vec, q0=vec, w=vec, rho=st.sampled_from([-1e-9, 0.0, 0.05]))
+def test_polygon_interval_against_a_dense_lattice(p0, u, q0, w, rho):
+    t = _Segs(np.array([p0]), np.array([u]) * 0.4)
+    i = _Segs(np.array([q0]), np.array([w]) * 0.4)
+    feasible, lo, hi, s_lo, s_hi = _intervals(t, i, rho)
+    s = np.linspace(0, 1, 201)
+    s1, s2 = (m.reshape(-1) for m in np.meshgrid(s, s, indexing="ij"))
+    p = t.p0 + s1[:, None] * t.u
+    q = i.p0 + s2[:, None] * i.u
+    x_lo, x_hi = min(i.p0[0, 0], i.p1[0, 0]) - rho, max(i.p0[0, 0], i.p1[0, 0]) + rho
+    inside = (p[:, 1] - q[:, 1] >= -rho) & (p[:, 0] >= x_lo) & (p[:, 0] <= x_hi)
+    f = np.linalg.norm(p - q, axis=1)
+    if inside.any():
+        assert feasible[0]
+        assert lo[0] <= f[inside].min() + 1e-12 and hi[0] >= f[inside].max() - 1e-12
+    if feasible[0]:
+        # The interval's ends are attained at its points, which meet the (relaxed) conditions.
+        for sp, value in ((s_lo[0], lo[0]), (s_hi[0], hi[0])):
+            assert np.all(sp >= -1e-12) and np.all(sp <= 1 + 1e-12)
+            pp, qq = t.p0[0] + sp[0] * t.u[0], i.p0[0] + sp[1] * i.u[0]
+            assert abs(np.linalg.norm(pp - qq) - value) < 1e-12
+            assert pp[1] - qq[1] >= -rho - 1e-12 and x_lo - 1e-12 <= pp[0] <= x_hi + 1e-12
+
+
+@st.composite
+def runs(draw):
+    sample_is_thumb = draw(st.booleans())
+    step = draw(st.sampled_from([45.0, 60.0]))
+    seed = draw(st.integers(0, 50))
+    spans = np.array(sorted(draw(st.sets(st.sampled_from([0.0, 0.05, 0.15, 0.25, 0.4, 0.6]),
+                                         min_size=1, max_size=4))))
+    pin = draw(st.booleans())
+    return sample_is_thumb, step, seed, spans, pin
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(run=runs())
+def test_bounds_boxes_and_refinement(case1, chains, run):
+    sample_is_thumb, step, seed, spans, pin = run
+    sample, partner = pair(chains, sample_is_thumb)
+    q = sobol_samples(sample.lower, sample.upper, 32, seed=seed).angles
+    lower = upper = None
+    if pin:  # a per-row box: the first partner joint pinned to a value per sample
+        rng = np.random.default_rng(seed)
+        lower = np.broadcast_to(partner.lower, (q.shape[0], partner.dof)).copy()
+        upper = np.broadcast_to(partner.upper, (q.shape[0], partner.dof)).copy()
+        lower[:, 0] = upper[:, 0] = rng.uniform(partner.lower[0], partner.upper[0], q.shape[0])
+    coarse_seeds = seeds(case1, partner.digit, step)
+    kw = dict(sample_is_thumb=sample_is_thumb, partner_lower=lower, partner_upper=upper)
+    coarse = search_lateral(q, sample, partner, coarse_seeds, spans, **kw)
+    assert not (coarse.proven & ~coarse.possible).any()
+    assert_proofs_hold(coarse, q, chains, sample_is_thumb, tol=1e-9)
+    if pin:
+        got = coarse.partner_q[coarse.proven]
+        rows = np.nonzero(coarse.proven)[2]
+        assert np.all(got >= lower[rows]) and np.all(got <= upper[rows])
+    fine = search_lateral(q, sample, partner, seeds(case1, partner.digit, step / 2), spans,
+                          known=coarse, **kw)
+    assert not (coarse.proven & ~fine.proven).any()  # refining the seeds loses no proof
+    assert not (fine.proven & ~fine.possible).any()
+    assert_proofs_hold(fine, q, chains, sample_is_thumb, tol=1e-9)
+
+
+def test_span_order_progress_and_other_seeds(case1, chains):
+    thumb, index = chains["thumb"], chains["index"]
+    q = sobol_samples(thumb.lower, thumb.upper, 32, seed=7).angles
+    grid = seeds(case1, "index", 45.0)
+    calls: list[int] = []
+    a = search_lateral(q, thumb, index, grid, SPANS, sample_is_thumb=True, progress=calls.append)
+    assert calls[-1] == 32 and calls == sorted(calls)
+    b = search_lateral(q, thumb, index, grid, SPANS[::-1], sample_is_thumb=True)
+    np.testing.assert_array_equal(a.proven, b.proven[::-1])
+    np.testing.assert_array_equal(a.possible, b.possible[::-1])
+    # Seeds that are not a product grid cover nothing provably: nothing is excluded.
+    c = search_lateral(q, thumb, index, grid[::2], SPANS, sample_is_thumb=True)
+    assert c.possible.all() and c.proven.any()
+
+
+def test_bad_arguments_name_the_option(chains):
+    thumb, index = chains["thumb"], chains["index"]
+    q = np.zeros((2, thumb.dof))
+    grid = np.zeros((1, index.dof))
+    with pytest.raises(OptionError, match="samples"):
+        search_lateral(np.zeros((2, 3)), thumb, index, grid, SPANS, sample_is_thumb=True)
+    with pytest.raises(OptionError, match="spans"):
+        search_lateral(q, thumb, index, grid, [-0.1], sample_is_thumb=True)
+    with pytest.raises(OptionError, match="partner_lower"):
+        search_lateral(q, thumb, index, grid, SPANS, sample_is_thumb=True, partner_lower=np.zeros((3, 3)))
