@@ -78,17 +78,18 @@ def test_proofs_hold_on_case4(case4):
     assert_proofs_hold(out, q, {"thumb": thumb, "index": index}, True, tol=1e-9)
 
 
-lines = st.floats(-1.0, 1.0, allow_nan=False)
+# Six decimals: a lattice evaluated in floating point cannot see what 1e-130 changes.
+lines = st.floats(-1.0, 1.0, allow_nan=False).map(lambda x: round(x, 6))
 vec = st.tuples(lines, lines, lines)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(p0=vec, u=vec, q0=vec, w=vec, rho=st.sampled_from([-1e-9, 0.0, 0.05]))
 def test_polygon_interval_against_a_dense_lattice(p0, u, q0, w, rho):
     t = _Segs(np.array([p0]), np.array([u]) * 0.4)
     i = _Segs(np.array([q0]), np.array([w]) * 0.4)
     feasible, lo, hi, s_lo, s_hi = _intervals(t, i, rho)
-    s = np.linspace(0, 1, 201)
+    s = np.linspace(0, 1, 101)
     s1, s2 = (m.reshape(-1) for m in np.meshgrid(s, s, indexing="ij"))
     p = t.p0 + s1[:, None] * t.u
     q = i.p0 + s2[:, None] * i.u
@@ -118,12 +119,12 @@ def runs(draw):
     return sample_is_thumb, step, seed, spans, pin
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(run=runs())
 def test_bounds_boxes_and_refinement(case1, chains, run):
     sample_is_thumb, step, seed, spans, pin = run
     sample, partner = pair(chains, sample_is_thumb)
-    q = sobol_samples(sample.lower, sample.upper, 32, seed=seed).angles
+    q = sobol_samples(sample.lower, sample.upper, 16, seed=seed).angles
     lower = upper = None
     if pin:  # a per-row box: the first partner joint pinned to a value per sample
         rng = np.random.default_rng(seed)

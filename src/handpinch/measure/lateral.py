@@ -48,7 +48,7 @@ from .solve import box_least_squares
 _SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
 _PAIRS = 1 << 16  # pairs per polygon computation (about 60 work arrays of this length)
 _ROWS = 256  # samples per progress step
-_FAR = 1e6  # seed score offset of a node only the relaxed polygon reaches
+_QUICK, _LONG = 15, 30  # least-squares iterations: every start, then those still improving
 
 
 @dataclass(frozen=True, eq=False)
@@ -222,7 +222,8 @@ def _bisect(t: _Segs, i: _Segs, s_lo: np.ndarray, s_hi: np.ndarray, d: np.ndarra
         p, q = _point(t, i, s_lo + mid[:, None] * (s_hi - s_lo))
         below = np.linalg.norm(p - q, axis=1) < d
         a, b = np.where(below, mid, a), np.where(below, b, mid)
-    return s_lo + ((a + b) / 2)[:, None] * (s_hi - s_lo)
+    # The polygon's corners may sit a rounding error outside the unit square.
+    return np.clip(s_lo + ((a + b) / 2)[:, None] * (s_hi - s_lo), 0.0, 1.0)
 
 
 def lateral_holds(p_jt, p_et, a, b, s1, s2, d, tol) -> np.ndarray:
@@ -334,6 +335,9 @@ def _scan(problem: _Problem, rows: _Segs, state: _Open) -> None:
         open_e, open_r = ~state.proven, ~state.possible
         if not (open_e.any() or open_r.any()):
             break
+        # A node proves a span near 0 only by touching within contact_tol; such spans are left
+        # to the refinement, which starts from the nodes other spans bring in.
+        open_e = open_e & (p.spans > 10.0 * p.tol)
         nid = order[start:start + width]
         rb = [v[:, None] for v in box_r]
         gb = [v[None, nid] for v in box_g]
@@ -403,12 +407,22 @@ def _relaxed(p: _Problem, state: _Open, ii: np.ndarray, uu: np.ndarray, t: _Segs
     for s, d in enumerate(p.spans):
         cov = fr & (lr - relax <= d) & (d <= hr + relax) & ~state.possible[ii, s]
         state.possible[ii[cov], s] = True
-        # Starts where no node meets the exact conditions: behind every exact start.
+        # Starts from nodes that meet the conditions only relaxed, ranked with the exact ones by
+        # how far (model units) the start is from the span plus how far it violates x and y.
         j = np.flatnonzero(cov & ~state.proven[ii, s])
         if j.size:
             low = lr[j] >= d
-            state.offer(s, ii[j], _FAR + np.maximum(np.maximum(lr[j] - d, d - hr[j]), 0.0),
-                        p.node_q[uu[j]], np.where(low[:, None], slr[j], shr[j]))
+            start = np.where(low[:, None], slr[j], shr[j])
+            gap = np.maximum(np.maximum(lr[j] - d, d - hr[j]), 0.0)
+            state.offer(s, ii[j], gap + _violation(t.take(j), i.take(j), start), p.node_q[uu[j]], start)
+
+
+def _violation(t: _Segs, i: _Segs, s: np.ndarray) -> np.ndarray:
+    """How far the points at ``s`` are from meeting the y and x conditions (model units)."""
+    p, q = _point(t, i, s)
+    q1x = i.p0[:, 0] + i.u[:, 0]
+    return (np.maximum(q[:, 1] - p[:, 1], 0.0) + np.maximum(np.minimum(i.p0[:, 0], q1x) - p[:, 0], 0.0)
+            + np.maximum(p[:, 0] - np.maximum(i.p0[:, 0], q1x), 0.0))
 
 
 @dataclass(frozen=True)
@@ -498,11 +512,20 @@ def _refine(p: _Problem, partner: _Partner, rows: _Segs, state: _Open) -> None:
         d = p.spans[si]
         x0 = np.concatenate([state.seed_q[ri, si, m], state.seed_s[ri, si, m]], axis=1)
         # Hinges with a margin of two tolerances: a solved row meets y and x with one to spare.
-        sol = box_least_squares(_residual(p, partner, rows.take(ri), d, 2.0 * p.tol), x0, lower, upper,
-                                tol=p.tol, max_iter=40)
-        ok, s = _verify(p, partner, rows, ri, sol.q[:, :kb], d)
+        fun = _residual(p, partner, rows.take(ri), d, 2.0 * p.tol)
+        start = np.linalg.norm(fun(x0, np.arange(ri.size))[0], axis=1)
+        sol = box_least_squares(fun, x0, lower, upper, tol=p.tol, max_iter=_QUICK)
+        # A start that has not halved its residual by then sits at a positive local minimum (most
+        # spans a node could not prove are out of reach): only the others go on.
+        go = np.flatnonzero((sol.cost >= p.tol) & (sol.cost < 0.5 * start))
+        q = sol.q.copy()
+        if go.size:
+            more = box_least_squares(lambda x, idx: fun(x, go[idx]), sol.q[go], lower, upper,
+                                     tol=p.tol, max_iter=_LONG)
+            q[go] = more.q
+        ok, s = _verify(p, partner, rows, ri, q[:, :kb], d)
         state.proven[ri[ok], si[ok]] = True
-        state.q[ri[ok], si[ok]] = np.clip(sol.q[ok, :kb], partner.lower, partner.upper)
+        state.q[ri[ok], si[ok]] = np.clip(q[ok, :kb], partner.lower, partner.upper)
         state.s[ri[ok], si[ok]] = s[ok]
 
 
