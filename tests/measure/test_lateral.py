@@ -9,8 +9,9 @@ from hypothesis import strategies as st
 
 from handpinch.errors import OptionError
 from handpinch.grid import JointGrid
+from handpinch.measure._lateral_polygon import Segs, intervals
 from handpinch.measure.chain import ChainModel, chain_model
-from handpinch.measure.lateral import SpanSearch, _intervals, _Segs, lateral_holds, search_lateral
+from handpinch.measure.lateral import SpanSearch, lateral_holds, search_lateral
 from handpinch.measure.samples import grid_samples, sobol_samples
 from reference.converged_lateral import converged_lateral_reference
 
@@ -86,9 +87,9 @@ vec = st.tuples(lines, lines, lines)
 @settings(max_examples=40, deadline=None)
 @given(p0=vec, u=vec, q0=vec, w=vec, rho=st.sampled_from([-1e-9, 0.0, 0.05]))
 def test_polygon_interval_against_a_dense_lattice(p0, u, q0, w, rho):
-    t = _Segs(np.array([p0]), np.array([u]) * 0.4)
-    i = _Segs(np.array([q0]), np.array([w]) * 0.4)
-    feasible, lo, hi, s_lo, s_hi = _intervals(t, i, rho)
+    t = Segs(np.array([p0]), np.array([u]) * 0.4)
+    i = Segs(np.array([q0]), np.array([w]) * 0.4)
+    feasible, lo, hi, s_lo, s_hi = intervals(t, i, rho)
     s = np.linspace(0, 1, 101)
     s1, s2 = (m.reshape(-1) for m in np.meshgrid(s, s, indexing="ij"))
     p = t.p0 + s1[:, None] * t.u

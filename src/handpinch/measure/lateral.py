@@ -6,32 +6,34 @@ on phalanx ``k`` form a lateral pinch at span ``d`` when ``|p_lat - p_lai| = d``
 digit counts at ``(d, k)`` when SOME configuration of the other digit in its joint box and some
 ``s1, s2`` in ``[0, 1]`` meet the three conditions.
 
-For fixed configurations of both digits the conditions on ``(s1, s2)`` are linear (the x
-condition bounds ``s1``, the y condition is a half-plane), so the feasible set is a convex
-polygon, and the distance, a norm of an affine map, is convex on it: the distances it reaches
-form exactly the interval ``[min, max]`` over the polygon (a vertex gives the max, a 2x2 solve or
-an edge the min). This makes the paper's sampling of 11 points per segment exact, and the
-level crossing along ``s1`` and ``s2`` a bisection on the segment from the minimiser to the
-maximiser, which stays in the polygon. Per partner grid node:
+For fixed configurations of both digits the ``(s1, s2)`` meeting x and y form a convex polygon on
+which the distances reached are exactly an interval (``_lateral_polygon``): the paper's 11
+points per segment become continuous, and the level crossing along ``s1`` and ``s2`` is a
+bisection from the polygon's nearest to its farthest point. Per partner grid node
+(``_lateral_search``):
 
 * proof (lower bound): ``d`` lies in the node's interval; the point is found by bisection and
-  every condition is checked again on the positions (the polygon is shrunk by ``contact_tol /
-  1000`` so rounding cannot push the point out). Where no node's interval holds ``d`` but the
-  span is not excluded, projected Levenberg-Marquardt (``solve.box_least_squares``) on the
-  residual ``[distance - d, y and x hinge violations]`` moves the partner joints and ``s1, s2``
-  from the nodes nearest ``d``, and the end configuration is proven the same exact way.
+  every condition is checked again on the positions (the polygon is shrunk by
+  ``contact_tol / 1000`` so rounding cannot push the point out). Where no node proves ``d`` but
+  ``d`` is not excluded, projected Levenberg-Marquardt (``solve.box_least_squares``) moves the
+  partner joints and ``s1, s2`` on ``[distance - d, y and x hinges]`` (the difference vector at
+  span 0, where the distance is not smooth) from the ``starts`` nodes nearest a solution: by the
+  distance from ``d`` plus the violation of x and y at their start. This replaces crossing
+  partner-joint edges one by one: it follows the crossing through all joints at once, and it
+  finds small feasible sets that no edge of the grid crosses. The end configuration is proven
+  as at a node. A start that has not halved its residual in 15 iterations is dropped.
 * exclusion (upper bound): a configuration of the partner's box lies within the covering radius
   ``h_j`` of a node along every joint, so each partner point moves at most
-  ``rho = sum_j L_j h_j`` from the node's (``ChainModel.point_lipschitz``). Relaxing the x and y
-  conditions by ``rho`` gives a larger polygon; a cell can hold a solution only if ``d`` lies
-  within ``rho`` of that polygon's interval. The covering needs the seeds to be a product grid;
-  other seeds exclude nothing.
+  ``rho = sum_j L_j h_j`` from the node's (``ChainModel.point_lipschitz``). Relaxing x and y by
+  ``rho`` gives a larger polygon; a cell can hold a solution only if ``d`` lies within ``rho`` of
+  that polygon's interval. The covering needs the seeds to be a product grid (clipped to the
+  per-sample box); other seeds exclude nothing.
 
 Accepted proofs meet ``| |p_lat - p_lai| - d | <= contact_tol`` (bisection gives about 1e-15
-relative) and the y and x conditions exactly. ``contact_tol`` is in model units, default 1e-9
-times the largest point Lipschitz bound of the two digits (about 1e-9 hand lengths per radian).
-A cheap screen (x ranges, y extremes, bounding spheres) keeps a pair of segments away from the
-polygon computation unless it can decide a span still open.
+relative; at span 0 only least squares can touch) and the y and x conditions exactly.
+``contact_tol`` is in model units, default 1e-9 times the largest point Lipschitz bound of the
+two digits (about 1e-9 hand lengths per radian). Node proofs depend on the seed grid only
+through the nodes; ``known`` carries an earlier run's proofs over, so a finer grid loses none.
 """
 
 from __future__ import annotations
@@ -42,11 +44,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import OptionError
+from ._lateral_polygon import Segs, lateral_holds, prove, segs
+from ._lateral_search import Open, Problem, scan
 from .chain import ChainModel
 from .solve import box_least_squares
 
-_SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
-_PAIRS = 1 << 16  # pairs per polygon computation (about 60 work arrays of this length)
+__all__ = ["SpanSearch", "lateral_holds", "search_lateral"]
+
 _ROWS = 256  # samples per progress step
 _QUICK, _LONG = 15, 30  # least-squares iterations: every start, then those still improving
 
@@ -72,360 +76,6 @@ class SpanSearch:
 
 
 @dataclass(frozen=True)
-class _Segs:
-    """Segments ``p0 + s (p1 - p0)``, one per row, with what the screen reads."""
-
-    p0: np.ndarray
-    u: np.ndarray
-
-    @property
-    def p1(self) -> np.ndarray:
-        return self.p0 + self.u
-
-    def take(self, idx: np.ndarray) -> _Segs:
-        return _Segs(self.p0[idx], self.u[idx])
-
-    def screen(self) -> tuple[np.ndarray, ...]:
-        """Midpoints, half lengths, x range, y range."""
-        p1 = self.p1
-        return ((self.p0 + p1) / 2, np.linalg.norm(self.u, axis=1) / 2,
-                np.minimum(self.p0[:, 0], p1[:, 0]), np.maximum(self.p0[:, 0], p1[:, 0]),
-                np.minimum(self.p0[:, 1], p1[:, 1]), np.maximum(self.p0[:, 1], p1[:, 1]))
-
-
-def _segs(pos: dict[str, np.ndarray], a: str, b: str) -> _Segs:
-    return _Segs(pos[a], pos[b] - pos[a])
-
-
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.einsum("ij,ij->i", a, b)
-
-
-def _intervals(t: _Segs, i: _Segs, rho) -> tuple[np.ndarray, ...]:
-    """The polygon's distance interval (see ``_polygon``); degenerate rows divide by zero harmlessly."""
-    with np.errstate(all="ignore"):
-        return _polygon(t, i, rho)
-
-
-def _polygon(t: _Segs, i: _Segs, rho) -> tuple[np.ndarray, ...]:
-    """Distances ``|p(s1) - q(s2)|`` reached on the lateral polygon, each condition relaxed by ``rho``.
-
-    ``t`` is the thumb segment, ``i`` the index one (rows paired). Returns ``feasible`` (n,),
-    ``lo``, ``hi`` (n,) and their points ``s_lo``, ``s_hi`` (n, 2); ``rho < 0`` shrinks the polygon.
-    """
-    c, u, w = t.p0 - i.p0, t.u, i.u
-    a1, b1 = _x_range(t, i, rho)
-    n = len(c)
-    zero, one = np.zeros(n), np.ones(n)
-    # Constraints g . s >= h: s1 >= a1, s1 <= b1, s2 >= 0, s2 <= 1, y condition.
-    alpha, beta, gamma = u[:, 1], -w[:, 1], -rho - c[:, 1]
-    cons = [(one, zero, a1), (-one, zero, -b1), (zero, one, zero), (zero, -one, -one), (alpha, beta, gamma)]
-    nrm = np.hypot(alpha, beta)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        hx, hy = np.where(nrm > 0, alpha / nrm, 0.0), np.where(nrm > 0, beta / nrm, 0.0)
-        hc = np.where(nrm > 0, gamma / nrm, 0.0)
-    # The y condition's boundary meets the unit square only within sqrt(2) of the origin.
-    near = (nrm > 0) & (np.abs(hc) <= 2.0)
-    hc = np.where(near, hc, 0.0)
-    lines = [((a1, zero), (zero, one)), ((b1, zero), (zero, one)), ((zero, zero), (one, zero)),
-             ((zero, one), (one, zero)), ((hc * hx, hc * hy), (-hy, hx))]
-    lo, hi = np.full(n, np.inf), np.full(n, -np.inf)
-    s_lo, s_hi = np.zeros((n, 2)), np.zeros((n, 2))
-    feasible = np.zeros(n, dtype=bool)
-    for li, ((o1, o2), (e1, e2)) in enumerate(lines):
-        t0, t1_ = np.full(n, -np.inf), np.full(n, np.inf)
-        ok = near.copy() if li == 4 else np.ones(n, dtype=bool)
-        for cj, (g1, g2, h) in enumerate(cons):
-            if cj == li:
-                continue
-            a, b = g1 * e1 + g2 * e2, h - (g1 * o1 + g2 * o2)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                r = b / a
-            t0 = np.where(a > 0, np.maximum(t0, r), t0)
-            t1_ = np.where(a < 0, np.minimum(t1_, r), t1_)
-            ok &= (a != 0) | (b <= 0)
-        ok &= t0 <= t1_
-        feasible |= ok
-        m = c + o1[:, None] * u - o2[:, None] * w
-        nv = e1[:, None] * u - e2[:, None] * w
-        nn, mn = _dot(nv, nv), _dot(m, nv)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tm = np.where(nn > 0, -mn / nn, t0)
-        for tt, is_min in ((t0, False), (t1_, False), (np.clip(tm, t0, t1_), True)):
-            tt = np.where(ok, tt, 0.0)
-            f = np.linalg.norm(m + tt[:, None] * nv, axis=1)
-            s = np.stack([o1 + tt * e1, o2 + tt * e2], axis=1)
-            better_lo = ok & (f < lo)
-            lo, s_lo = np.where(better_lo, f, lo), np.where(better_lo[:, None], s, s_lo)
-            if not is_min:
-                better_hi = ok & (f > hi)
-                hi, s_hi = np.where(better_hi, f, hi), np.where(better_hi[:, None], s, s_hi)
-    # The unconstrained minimiser, when it lies inside the polygon.
-    uu, ww, uw = _dot(u, u), _dot(w, w), _dot(u, w)
-    det = uu * ww - uw * uw
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cu, cw = _dot(c, u), _dot(c, w)
-        s1 = (-cu * ww + cw * uw) / det
-        s2 = (cw * uu - cu * uw) / det
-    inner = (det > 1e-12 * uu * ww) & (s1 >= a1) & (s1 <= b1) & (s2 >= 0) & (s2 <= 1)
-    inner &= alpha * s1 + beta * s2 >= gamma
-    f = np.linalg.norm(c + np.where(inner, s1, 0)[:, None] * u - np.where(inner, s2, 0)[:, None] * w, axis=1)
-    better = inner & (f < lo)
-    lo = np.where(better, f, lo)
-    s_lo = np.where(better[:, None], np.stack([s1, s2], axis=1), s_lo)
-    return feasible, lo, hi, s_lo, s_hi
-
-
-def _x_range(t: _Segs, i: _Segs, rho) -> tuple[np.ndarray, np.ndarray]:
-    """The ``s1`` range ``[a1, b1]`` of ``[0, 1]`` meeting the x condition relaxed by ``rho``."""
-    q1x = i.p0[:, 0] + i.u[:, 0]
-    x_lo, x_hi = np.minimum(i.p0[:, 0], q1x) - rho, np.maximum(i.p0[:, 0], q1x) + rho
-    ux = t.u[:, 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t1, t2 = (x_lo - t.p0[:, 0]) / ux, (x_hi - t.p0[:, 0]) / ux
-    inside = (x_lo <= t.p0[:, 0]) & (t.p0[:, 0] <= x_hi)
-    a1 = np.where(ux > 0, t1, np.where(ux < 0, t2, np.where(inside, 0.0, 1.0)))
-    b1 = np.where(ux > 0, t2, np.where(ux < 0, t1, np.where(inside, 1.0, 0.0)))
-    return np.maximum(a1, 0.0), np.minimum(b1, 1.0)
-
-
-def _bounds(t: _Segs, i: _Segs, rho) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Cheap enclosure of ``_intervals``: the x condition's ``s1`` range, y at the best corner,
-    bounding spheres below and the farthest corner above."""
-    a1, b1 = _x_range(t, i, rho)
-    c = t.p0 - i.p0
-    alpha, beta = t.u[:, 1], -i.u[:, 1]
-    y_best = np.maximum(alpha * a1, alpha * b1) + np.maximum(beta, 0.0) + rho + c[:, 1]
-    feasible = (a1 <= b1) & (y_best >= 0)
-    pa, pb = t.p0 + a1[:, None] * t.u, t.p0 + b1[:, None] * t.u
-    q1 = i.p0 + i.u
-    hi = np.maximum(np.maximum(_norm(pa - i.p0), _norm(pa - q1)), np.maximum(_norm(pb - i.p0), _norm(pb - q1)))
-    lo = _norm((pa + pb - i.p0 - q1) / 2) - _norm(pb - pa) / 2 - _norm(i.u) / 2
-    # The gap between the bounding boxes is a lower bound too, and the sharper one near contact.
-    gap = np.maximum(np.minimum(pa, pb) - np.maximum(i.p0, q1), np.minimum(i.p0, q1) - np.maximum(pa, pb))
-    return feasible, np.maximum(lo, _norm(np.maximum(gap, 0.0))), hi
-
-
-def _norm(v: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.einsum("ij,ij->i", v, v))
-
-
-def _point(t: _Segs, i: _Segs, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return t.p0 + s[:, :1] * t.u, i.p0 + s[:, 1:] * i.u
-
-
-def _bisect(t: _Segs, i: _Segs, s_lo: np.ndarray, s_hi: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """A point of the segment ``s_lo -> s_hi`` at distance ``d`` (its nearer end if none is)."""
-    a, b = np.zeros(len(d)), np.ones(len(d))
-    for _ in range(64):
-        mid = (a + b) / 2
-        p, q = _point(t, i, s_lo + mid[:, None] * (s_hi - s_lo))
-        below = np.linalg.norm(p - q, axis=1) < d
-        a, b = np.where(below, mid, a), np.where(below, b, mid)
-    # The polygon's corners may sit a rounding error outside the unit square.
-    return np.clip(s_lo + ((a + b) / 2)[:, None] * (s_hi - s_lo), 0.0, 1.0)
-
-
-def lateral_holds(p_jt, p_et, a, b, s1, s2, d, tol) -> np.ndarray:
-    """Algorithm 2's conditions, distance within ``tol``, at segment parameters ``s1, s2`` (rows)."""
-    p_lat = p_jt + np.asarray(s1)[..., None] * (p_et - p_jt)
-    p_lai = a + np.asarray(s2)[..., None] * (b - a)
-    dist = np.linalg.norm(p_lat - p_lai, axis=-1)
-    x = p_lat[..., 0]
-    return ((np.abs(dist - d) <= tol) & (p_lat[..., 1] >= p_lai[..., 1])
-            & (np.minimum(a[..., 0], b[..., 0]) <= x) & (x <= np.maximum(a[..., 0], b[..., 0])))
-
-
-def _prove(t: _Segs, i: _Segs, d: np.ndarray, tol: float, shrink: float) -> tuple[np.ndarray, np.ndarray]:
-    """Rows where ``d`` is reached exactly on the (shrunk) polygon, and the point ``(s1, s2)``."""
-    feasible, lo, hi, s_lo, s_hi = _intervals(t, i, -shrink)
-    ok = feasible & (lo - tol <= d) & (d <= hi + tol)
-    s = _bisect(t, i, s_lo, s_hi, d)
-    ok &= lateral_holds(t.p0, t.p1, i.p0, i.p1, s[:, 0], s[:, 1], d, tol)
-    return ok, s
-
-
-def _open_pairs(open_: np.ndarray, ii: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                spans: np.ndarray) -> np.ndarray:
-    """Per pair: may an open span of its row ``ii`` lie in ``[lo, hi]``? Evenly spaced spans are
-    located by arithmetic (with 1e-7 of a step to spare, so never fewer), others by a search."""
-    cs = np.concatenate([np.zeros((open_.shape[0], 1), dtype=np.int32),
-                         np.cumsum(open_, axis=1, dtype=np.int32)], axis=1)
-    step = spans[1] - spans[0] if spans.size > 1 else 0.0
-    if step > 0 and np.allclose(np.diff(spans), step, rtol=1e-9, atol=0.0):
-        with np.errstate(invalid="ignore"):
-            a = np.clip(np.ceil((lo - spans[0]) / step - 1e-7), 0, spans.size).astype(np.intp)
-            b = np.clip(np.floor((hi - spans[0]) / step + 1e-7) + 1, 0, spans.size).astype(np.intp)
-    else:
-        a = np.searchsorted(spans, lo, side="left")
-        b = np.searchsorted(spans, hi, side="right")
-    return cs[ii, b] > cs[ii, a]
-
-
-@dataclass
-class _Open:
-    """The search state of one chunk of rows against one phalanx, per row and span."""
-
-    proven: np.ndarray  # (r, S)
-    possible: np.ndarray  # (r, S)
-    q: np.ndarray  # (r, S, kB) the proof's partner configuration
-    s: np.ndarray  # (r, S, 2) its segment parameters
-    seed_score: np.ndarray  # (r, S, n) the best starts for the refinement, lowest first
-    seed_q: np.ndarray  # (r, S, n, kB)
-    seed_s: np.ndarray  # (r, S, n, 2)
-
-    @classmethod
-    def empty(cls, r: int, s: int, kb: int, starts: int, exclude: bool) -> _Open:
-        return cls(np.zeros((r, s), dtype=bool), np.full((r, s), not exclude),
-                   np.full((r, s, kb), np.nan), np.full((r, s, 2), np.nan),
-                   np.full((r, s, starts), np.inf), np.zeros((r, s, starts, kb)),
-                   np.zeros((r, s, starts, 2)))
-
-    def offer(self, span: int, rows: np.ndarray, score: np.ndarray, q: np.ndarray, s: np.ndarray) -> None:
-        """Keep, per row, the ``n`` lowest-scoring starts among the current and the offered ones."""
-        keep = score < self.seed_score[rows, span, -1]
-        rows, score, q, s = rows[keep], score[keep], q[keep], s[keep]
-        if rows.size == 0:
-            return
-        r, n = self.seed_score.shape[0], self.seed_score.shape[2]
-        all_rows = np.concatenate([np.repeat(np.arange(r), n), rows])
-        all_score = np.concatenate([self.seed_score[:, span].reshape(-1), score])
-        all_q = np.concatenate([self.seed_q[:, span].reshape(r * n, -1), q])
-        all_s = np.concatenate([self.seed_s[:, span].reshape(r * n, 2), s])
-        order = np.lexsort((all_score, all_rows))
-        sorted_rows = all_rows[order]
-        rank = np.arange(order.size) - np.searchsorted(sorted_rows, sorted_rows, side="left")
-        top = rank < n
-        dst, pick = (sorted_rows[top], rank[top]), order[top]
-        self.seed_score[dst[0], span, dst[1]] = all_score[pick]
-        self.seed_q[dst[0], span, dst[1]] = all_q[pick]
-        self.seed_s[dst[0], span, dst[1]] = all_s[pick]
-
-
-@dataclass(frozen=True)
-class _Problem:
-    """One phalanx of one group of rows: the segments, the partner's nodes and the tolerances."""
-
-    rows_thumb: bool
-    spans: np.ndarray  # (S,) sorted
-    nodes: _Segs  # distinct partner segments
-    node_q: np.ndarray  # (U, kB) a configuration giving each
-    rho: float  # covering bound on partner point motion within a cell
-    exclude: bool  # the seeds cover the box (a product grid)
-    tol: float
-    shrink: float
-
-    def pair(self, rows: _Segs, ii: np.ndarray, uu: np.ndarray) -> tuple[_Segs, _Segs]:
-        """Thumb and index segments of the pairs (row ``ii``, node ``uu``)."""
-        a, b = rows.take(ii), self.nodes.take(uu)
-        return (a, b) if self.rows_thumb else (b, a)
-
-
-def _scan(problem: _Problem, rows: _Segs, state: _Open) -> None:
-    """Every node against every row: proofs at nodes, exclusions per cell, starts for refinement."""
-    p = problem
-    r, n_nodes = rows.p0.shape[0], p.nodes.p0.shape[0]
-    mid_r, half_r, *box_r = rows.screen()
-    mid_g, half_g, *box_g = p.nodes.screen()
-    width = max(1, _SCREEN // max(r, 1))
-    relax = p.rho + p.tol
-    # A stride through the nodes finds proofs early, so later chunks screen fewer open spans.
-    order = np.random.default_rng(0).permutation(n_nodes)
-    for start in range(0, n_nodes, width):
-        open_e, open_r = ~state.proven, ~state.possible
-        if not (open_e.any() or open_r.any()):
-            break
-        # A node proves a span near 0 only by touching within contact_tol; such spans are left
-        # to the refinement, which starts from the nodes other spans bring in.
-        open_e = open_e & (p.spans > 10.0 * p.tol)
-        nid = order[start:start + width]
-        rb = [v[:, None] for v in box_r]
-        gb = [v[None, nid] for v in box_g]
-        (txlo, txhi, _, tyhi), (ixlo, ixhi, iylo, _) = (rb, gb) if p.rows_thumb else (gb, rb)
-        # x ranges and y extremes first: the distances only of the pairs they leave.
-        live = np.asarray(open_e.any(axis=1) | open_r.any(axis=1))[:, None]
-        ok = (txhi >= ixlo) & (txlo <= ixhi) & (tyhi >= iylo) & live
-        loose = p.exclude and bool(open_r.any())
-        if loose:
-            ok_r = (txhi >= ixlo - relax) & (txlo <= ixhi + relax) & (tyhi >= iylo - relax) & live
-            ii, jj = np.nonzero(ok | ok_r)
-        else:
-            ii, jj = np.nonzero(ok)
-        uu = nid[jj]
-        dist = _norm(mid_r[ii] - mid_g[uu])
-        reach = half_r[ii] + half_g[uu]
-        cand = ok[ii, jj] & _open_pairs(open_e, ii, dist - reach - p.tol, dist + reach + p.tol, p.spans)
-        if loose:
-            cand |= ok_r[ii, jj] & _open_pairs(open_r, ii, dist - reach - relax, dist + reach + relax, p.spans)
-        ii, jj = ii[cand], jj[cand]
-        for b0 in range(0, ii.size, _PAIRS):
-            _pairs(p, rows, state, ii[b0:b0 + _PAIRS], nid[jj[b0:b0 + _PAIRS]])
-
-
-def _pairs(p: _Problem, rows: _Segs, state: _Open, ii: np.ndarray, uu: np.ndarray) -> None:
-    """Exact intervals of the pairs that may prove an open span, relaxed ones of those that may
-    make an open span possible: proofs, exclusions and starts for the refinement."""
-    t, i = p.pair(rows, ii, uu)
-    fb, lb, hb = _bounds(t, i, 0.0)
-    exact = fb & _open_pairs(~state.proven, ii, lb - p.tol, hb + p.tol, p.spans)
-    if exact.any():
-        _exact(p, state, ii[exact], uu[exact], t.take(exact), i.take(exact))
-    if p.exclude:
-        relax = p.rho + p.tol
-        fb, lb, hb = _bounds(t, i, relax)
-        loose = fb & _open_pairs(~state.possible, ii, lb - relax, hb + relax, p.spans)
-        if loose.any():
-            _relaxed(p, state, ii[loose], uu[loose], t.take(loose), i.take(loose))
-
-
-def _exact(p: _Problem, state: _Open, ii: np.ndarray, uu: np.ndarray, t: _Segs, i: _Segs) -> None:
-    fe, le, he, sle, she = _intervals(t, i, -p.shrink)
-    for s, d in enumerate(p.spans):
-        open_ = fe & ~state.proven[ii, s]
-        cov = open_ & (le - p.tol <= d) & (d <= he + p.tol)
-        if cov.any():
-            j = np.flatnonzero(cov)
-            j = j[np.unique(ii[j], return_index=True)[1]]
-            sj = _bisect(t.take(j), i.take(j), sle[j], she[j], np.full(j.size, d))
-            good = lateral_holds(t.p0[j], t.p1[j], i.p0[j], i.p1[j], sj[:, 0], sj[:, 1], d, p.tol)
-            j, sj = j[good], sj[good]
-            state.proven[ii[j], s] = True
-            state.possible[ii[j], s] |= p.exclude  # the relaxed polygon holds the exact one
-            state.q[ii[j], s] = p.node_q[uu[j]]
-            state.s[ii[j], s] = sj
-        # Starts for the refinement: the nodes nearest d on the exact polygon.
-        j = np.flatnonzero(open_ & ~state.proven[ii, s])
-        if j.size:
-            low = le[j] >= d
-            state.offer(s, ii[j], np.maximum(np.maximum(le[j] - d, d - he[j]), 0.0), p.node_q[uu[j]],
-                        np.where(low[:, None], sle[j], she[j]))
-
-
-def _relaxed(p: _Problem, state: _Open, ii: np.ndarray, uu: np.ndarray, t: _Segs, i: _Segs) -> None:
-    relax = p.rho + p.tol
-    fr, lr, hr, slr, shr = _intervals(t, i, relax)
-    for s, d in enumerate(p.spans):
-        cov = fr & (lr - relax <= d) & (d <= hr + relax) & ~state.possible[ii, s]
-        state.possible[ii[cov], s] = True
-        # Starts from nodes that meet the conditions only relaxed, ranked with the exact ones by
-        # how far (model units) the start is from the span plus how far it violates x and y.
-        j = np.flatnonzero(cov & ~state.proven[ii, s])
-        if j.size:
-            low = lr[j] >= d
-            start = np.where(low[:, None], slr[j], shr[j])
-            gap = np.maximum(np.maximum(lr[j] - d, d - hr[j]), 0.0)
-            state.offer(s, ii[j], gap + _violation(t.take(j), i.take(j), start), p.node_q[uu[j]], start)
-
-
-def _violation(t: _Segs, i: _Segs, s: np.ndarray) -> np.ndarray:
-    """How far the points at ``s`` are from meeting the y and x conditions (model units)."""
-    p, q = _point(t, i, s)
-    q1x = i.p0[:, 0] + i.u[:, 0]
-    return (np.maximum(q[:, 1] - p[:, 1], 0.0) + np.maximum(np.minimum(i.p0[:, 0], q1x) - p[:, 0], 0.0)
-            + np.maximum(p[:, 0] - np.maximum(i.p0[:, 0], q1x), 0.0))
-
-
-@dataclass(frozen=True)
 class _Partner:
     """The partner chain, the frames of its segment for this phalanx and the row box."""
 
@@ -434,11 +84,11 @@ class _Partner:
     lower: np.ndarray  # (kB,)
     upper: np.ndarray
 
-    def segs(self, q: np.ndarray) -> _Segs:
-        return _segs(self.chain.positions(q, self.frames), *self.frames)
+    def segs(self, q: np.ndarray) -> Segs:
+        return segs(self.chain.positions(q, self.frames), *self.frames)
 
 
-def _residual(p: _Problem, partner: _Partner, fixed: _Segs, d: np.ndarray, margin: float):
+def _residual(p: Problem, partner: _Partner, fixed: Segs, d: np.ndarray, margin: float):
     """``[distance - d, y hinge, two x hinges, (p_lat - p_lai at span 0)]`` over ``(q_B, s1, s2)``
     and its Jacobian."""
     kb = partner.chain.dof
@@ -447,7 +97,7 @@ def _residual(p: _Problem, partner: _Partner, fixed: _Segs, d: np.ndarray, margi
         n = x.shape[0]
         pos, jac = partner.chain.jacobians(x[:, :kb], partner.frames)
         a, b = partner.frames
-        moving = _Segs(pos[a], pos[b] - pos[a])
+        moving = Segs(pos[a], pos[b] - pos[a])
         j0 = np.zeros((n, 3, kb + 2))
         j0[:, :, :kb] = jac[a]
         ju = np.zeros((n, 3, kb + 2))
@@ -490,16 +140,16 @@ def _residual(p: _Problem, partner: _Partner, fixed: _Segs, d: np.ndarray, margi
     return fun
 
 
-def _verify(p: _Problem, partner: _Partner, rows: _Segs, ii: np.ndarray, q: np.ndarray,
+def _verify(p: Problem, partner: _Partner, rows: Segs, ii: np.ndarray, q: np.ndarray,
             d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rows whose partner configuration ``q`` forms the pinch exactly, and the ``(s1, s2)`` found."""
     q = np.clip(q, partner.lower, partner.upper)
     moving, still = partner.segs(q), rows.take(ii)
     t, i = (still, moving) if p.rows_thumb else (moving, still)
-    return _prove(t, i, d, p.tol, p.shrink)
+    return prove(t, i, d, p.tol, p.shrink)
 
 
-def _refine(p: _Problem, partner: _Partner, rows: _Segs, state: _Open) -> None:
+def _refine(p: Problem, partner: _Partner, rows: Segs, state: Open) -> None:
     """Least squares from the best starts of every span not proven but not excluded either,
     one start at a time: a later start runs only where the earlier ones failed."""
     kb = partner.chain.dof
@@ -520,8 +170,7 @@ def _refine(p: _Problem, partner: _Partner, rows: _Segs, state: _Open) -> None:
         go = np.flatnonzero((sol.cost >= p.tol) & (sol.cost < 0.5 * start))
         q = sol.q.copy()
         if go.size:
-            more = box_least_squares(lambda x, idx: fun(x, go[idx]), sol.q[go], lower, upper,
-                                     tol=p.tol, max_iter=_LONG)
+            more = box_least_squares(_subset(fun, go), sol.q[go], lower, upper, tol=p.tol, max_iter=_LONG)
             q[go] = more.q
         ok, s = _verify(p, partner, rows, ri, q[:, :kb], d)
         state.proven[ri[ok], si[ok]] = True
@@ -529,7 +178,12 @@ def _refine(p: _Problem, partner: _Partner, rows: _Segs, state: _Open) -> None:
         state.s[ri[ok], si[ok]] = s[ok]
 
 
-def _distinct(segs: _Segs) -> np.ndarray:
+def _subset(fun, rows: np.ndarray):
+    """The residual ``fun`` of the problems ``rows`` only, numbered from 0."""
+    return lambda x, idx: fun(x, rows[idx])
+
+
+def _distinct(segs: Segs) -> np.ndarray:
     """First row of each distinct segment (a phalanx depends on few joints, so many repeat)."""
     bits = np.ascontiguousarray(np.concatenate([segs.p0, segs.u], axis=1)).view(np.uint64)
     return np.sort(np.unique(bits, axis=0, return_index=True)[1])
@@ -626,26 +280,26 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
         nodes = np.unique(np.clip(seeds, lower, upper), axis=0)
         cover = _covering(nodes, lower, upper)
         problems = []
-        cache: dict[tuple[str, str], _Segs] = {}
+        cache: dict[tuple[str, str], Segs] = {}
         for k in range(k_count):
             frames = segment_frames[k] if sample_is_thumb else thumb_frames
             part = _Partner(partner, frames, lower, upper)
-            segs = cache[frames] if frames in cache else cache.setdefault(frames, part.segs(nodes))
-            first = _distinct(segs)
+            node_segs = cache[frames] if frames in cache else cache.setdefault(frames, part.segs(nodes))
+            first = _distinct(node_segs)
             lip = np.maximum(partner.point_lipschitz(frames[0]), partner.point_lipschitz(frames[1]))
             rho = float(lip @ cover) if cover is not None else 0.0
-            problems.append((part, _Problem(sample_is_thumb, d, segs.take(first), nodes[first], rho,
+            problems.append((part, Problem(sample_is_thumb, d, node_segs.take(first), nodes[first], rho,
                                             cover is not None, tol, tol * 1e-3)))
         members = np.flatnonzero(group.reshape(-1) == g)
         for c0 in range(0, members.size, _ROWS):
             chunk = members[c0:c0 + _ROWS]
             for k, (part, prob) in enumerate(problems):
                 frames = thumb_frames if sample_is_thumb else segment_frames[k]
-                rows = _segs({f: v[chunk] for f, v in spos.items()}, *frames)
-                state = _Open.empty(chunk.size, d.size, kb, starts, prob.exclude)
+                rows = segs({f: v[chunk] for f, v in spos.items()}, *frames)
+                state = Open.empty(chunk.size, d.size, kb, starts, prob.exclude)
                 if known is not None:
                     _recheck(prob, part, rows, state, known, order, k, chunk)
-                _scan(prob, rows, state)
+                scan(prob, rows, state)
                 _refine(prob, part, rows, state)
                 out.store(k, chunk, order, state)
             done += chunk.size
@@ -654,7 +308,7 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
     return SpanSearch(d_in.copy(), out.proven, out.possible, out.q, {"s1": out.s1, "s2": out.s2})
 
 
-def _recheck(p: _Problem, partner: _Partner, rows: _Segs, state: _Open, known: SpanSearch,
+def _recheck(p: Problem, partner: _Partner, rows: Segs, state: Open, known: SpanSearch,
              order: np.ndarray, k: int, chunk: np.ndarray) -> None:
     """Keep the proofs of an earlier search that still hold (same samples and spans)."""
     proven = known.proven[order][:, k][:, chunk].T  # (r, S)
@@ -681,7 +335,7 @@ class _Output:
         return cls(np.zeros((s, k, n), dtype=bool), np.zeros((s, k, n), dtype=bool),
                    np.full((s, k, n, kb), np.nan), np.full((s, k, n), np.nan), np.full((s, k, n), np.nan))
 
-    def store(self, k: int, chunk: np.ndarray, order: np.ndarray, state: _Open) -> None:
+    def store(self, k: int, chunk: np.ndarray, order: np.ndarray, state: Open) -> None:
         """Write a chunk's state back in the caller's span order."""
         at = (order[:, None], k, chunk[None, :])
         self.proven[at] = state.proven.T

@@ -1,0 +1,185 @@
+"""The node pass of the converged lateral search: every partner grid node against a chunk of
+samples, screened cheaply, then proven exactly or excluded per cell on the lateral polygon."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._lateral_polygon import Segs, bisect, bounds, intervals, lateral_holds, norm, violation
+
+_SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
+_PAIRS = 1 << 16  # pairs per polygon computation (about 60 work arrays of this length)
+
+
+def open_pairs(open_: np.ndarray, ii: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                spans: np.ndarray) -> np.ndarray:
+    """Per pair: may an open span of its row ``ii`` lie in ``[lo, hi]``? Evenly spaced spans are
+    located by arithmetic (with 1e-7 of a step to spare, so never fewer), others by a search."""
+    cs = np.concatenate([np.zeros((open_.shape[0], 1), dtype=np.int32),
+                         np.cumsum(open_, axis=1, dtype=np.int32)], axis=1)
+    step = spans[1] - spans[0] if spans.size > 1 else 0.0
+    if step > 0 and np.allclose(np.diff(spans), step, rtol=1e-9, atol=0.0):
+        with np.errstate(invalid="ignore"):
+            a = np.clip(np.ceil((lo - spans[0]) / step - 1e-7), 0, spans.size).astype(np.intp)
+            b = np.clip(np.floor((hi - spans[0]) / step + 1e-7) + 1, 0, spans.size).astype(np.intp)
+    else:
+        a = np.searchsorted(spans, lo, side="left")
+        b = np.searchsorted(spans, hi, side="right")
+    return cs[ii, b] > cs[ii, a]
+
+
+@dataclass
+class Open:
+    """The search state of one chunk of rows against one phalanx, per row and span."""
+
+    proven: np.ndarray  # (r, S)
+    possible: np.ndarray  # (r, S)
+    q: np.ndarray  # (r, S, kB) the proof's partner configuration
+    s: np.ndarray  # (r, S, 2) its segment parameters
+    seed_score: np.ndarray  # (r, S, n) the best starts for the refinement, lowest first
+    seed_q: np.ndarray  # (r, S, n, kB)
+    seed_s: np.ndarray  # (r, S, n, 2)
+
+    @classmethod
+    def empty(cls, r: int, s: int, kb: int, starts: int, exclude: bool) -> Open:
+        return cls(np.zeros((r, s), dtype=bool), np.full((r, s), not exclude),
+                   np.full((r, s, kb), np.nan), np.full((r, s, 2), np.nan),
+                   np.full((r, s, starts), np.inf), np.zeros((r, s, starts, kb)),
+                   np.zeros((r, s, starts, 2)))
+
+    def offer(self, span: int, rows: np.ndarray, score: np.ndarray, q: np.ndarray, s: np.ndarray) -> None:
+        """Keep, per row, the ``n`` lowest-scoring starts among the current and the offered ones."""
+        keep = score < self.seed_score[rows, span, -1]
+        rows, score, q, s = rows[keep], score[keep], q[keep], s[keep]
+        if rows.size == 0:
+            return
+        r, n = self.seed_score.shape[0], self.seed_score.shape[2]
+        all_rows = np.concatenate([np.repeat(np.arange(r), n), rows])
+        all_score = np.concatenate([self.seed_score[:, span].reshape(-1), score])
+        all_q = np.concatenate([self.seed_q[:, span].reshape(r * n, -1), q])
+        all_s = np.concatenate([self.seed_s[:, span].reshape(r * n, 2), s])
+        order = np.lexsort((all_score, all_rows))
+        sorted_rows = all_rows[order]
+        rank = np.arange(order.size) - np.searchsorted(sorted_rows, sorted_rows, side="left")
+        top = rank < n
+        dst, pick = (sorted_rows[top], rank[top]), order[top]
+        self.seed_score[dst[0], span, dst[1]] = all_score[pick]
+        self.seed_q[dst[0], span, dst[1]] = all_q[pick]
+        self.seed_s[dst[0], span, dst[1]] = all_s[pick]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One phalanx of one group of rows: the segments, the partner's nodes and the tolerances."""
+
+    rows_thumb: bool
+    spans: np.ndarray  # (S,) sorted
+    nodes: Segs  # distinct partner segments
+    node_q: np.ndarray  # (U, kB) a configuration giving each
+    rho: float  # covering bound on partner point motion within a cell
+    exclude: bool  # the seeds cover the box (a product grid)
+    tol: float
+    shrink: float
+
+    def pair(self, rows: Segs, ii: np.ndarray, uu: np.ndarray) -> tuple[Segs, Segs]:
+        """Thumb and index segments of the pairs (row ``ii``, node ``uu``)."""
+        a, b = rows.take(ii), self.nodes.take(uu)
+        return (a, b) if self.rows_thumb else (b, a)
+
+
+def scan(problem: Problem, rows: Segs, state: Open) -> None:
+    """Every node against every row: proofs at nodes, exclusions per cell, starts for refinement."""
+    p = problem
+    r, n_nodes = rows.p0.shape[0], p.nodes.p0.shape[0]
+    mid_r, half_r, *box_r = rows.screen()
+    mid_g, half_g, *box_g = p.nodes.screen()
+    width = max(1, _SCREEN // max(r, 1))
+    relax = p.rho + p.tol
+    # A stride through the nodes finds proofs early, so later chunks screen fewer open spans.
+    order = np.random.default_rng(0).permutation(n_nodes)
+    for start in range(0, n_nodes, width):
+        open_e, open_r = ~state.proven, ~state.possible
+        if not (open_e.any() or open_r.any()):
+            break
+        # A node proves a span near 0 only by touching within contact_tol; such spans are left
+        # to the refinement, which starts from the nodes other spans bring in.
+        open_e = open_e & (p.spans > 10.0 * p.tol)
+        nid = order[start:start + width]
+        rb = [v[:, None] for v in box_r]
+        gb = [v[None, nid] for v in box_g]
+        (txlo, txhi, _, tyhi), (ixlo, ixhi, iylo, _) = (rb, gb) if p.rows_thumb else (gb, rb)
+        # x ranges and y extremes first: the distances only of the pairs they leave.
+        live = np.asarray(open_e.any(axis=1) | open_r.any(axis=1))[:, None]
+        ok = (txhi >= ixlo) & (txlo <= ixhi) & (tyhi >= iylo) & live
+        loose = p.exclude and bool(open_r.any())
+        if loose:
+            ok_r = (txhi >= ixlo - relax) & (txlo <= ixhi + relax) & (tyhi >= iylo - relax) & live
+            ii, jj = np.nonzero(ok | ok_r)
+        else:
+            ii, jj = np.nonzero(ok)
+        uu = nid[jj]
+        dist = norm(mid_r[ii] - mid_g[uu])
+        reach = half_r[ii] + half_g[uu]
+        cand = ok[ii, jj] & open_pairs(open_e, ii, dist - reach - p.tol, dist + reach + p.tol, p.spans)
+        if loose:
+            cand |= ok_r[ii, jj] & open_pairs(open_r, ii, dist - reach - relax, dist + reach + relax, p.spans)
+        ii, jj = ii[cand], jj[cand]
+        for b0 in range(0, ii.size, _PAIRS):
+            _pairs(p, rows, state, ii[b0:b0 + _PAIRS], nid[jj[b0:b0 + _PAIRS]])
+
+
+def _pairs(p: Problem, rows: Segs, state: Open, ii: np.ndarray, uu: np.ndarray) -> None:
+    """Exact intervals of the pairs that may prove an open span, relaxed ones of those that may
+    make an open span possible: proofs, exclusions and starts for the refinement."""
+    t, i = p.pair(rows, ii, uu)
+    fb, lb, hb = bounds(t, i, 0.0)
+    exact = fb & open_pairs(~state.proven, ii, lb - p.tol, hb + p.tol, p.spans)
+    if exact.any():
+        _exact_pass(p, state, ii[exact], uu[exact], t.take(exact), i.take(exact))
+    if p.exclude:
+        relax = p.rho + p.tol
+        fb, lb, hb = bounds(t, i, relax)
+        loose = fb & open_pairs(~state.possible, ii, lb - relax, hb + relax, p.spans)
+        if loose.any():
+            _relaxed_pass(p, state, ii[loose], uu[loose], t.take(loose), i.take(loose))
+
+
+def _exact_pass(p: Problem, state: Open, ii: np.ndarray, uu: np.ndarray, t: Segs, i: Segs) -> None:
+    fe, le, he, sle, she = intervals(t, i, -p.shrink)
+    for s, d in enumerate(p.spans):
+        open_ = fe & ~state.proven[ii, s]
+        cov = open_ & (le - p.tol <= d) & (d <= he + p.tol)
+        if cov.any():
+            j = np.flatnonzero(cov)
+            j = j[np.unique(ii[j], return_index=True)[1]]
+            sj = bisect(t.take(j), i.take(j), sle[j], she[j], np.full(j.size, d))
+            good = lateral_holds(t.p0[j], t.p1[j], i.p0[j], i.p1[j], sj[:, 0], sj[:, 1], d, p.tol)
+            j, sj = j[good], sj[good]
+            state.proven[ii[j], s] = True
+            state.possible[ii[j], s] |= p.exclude  # the relaxed polygon holds the exact one
+            state.q[ii[j], s] = p.node_q[uu[j]]
+            state.s[ii[j], s] = sj
+        # Starts for the refinement: the nodes nearest d on the exact polygon.
+        j = np.flatnonzero(open_ & ~state.proven[ii, s])
+        if j.size:
+            low = le[j] >= d
+            state.offer(s, ii[j], np.maximum(np.maximum(le[j] - d, d - he[j]), 0.0), p.node_q[uu[j]],
+                        np.where(low[:, None], sle[j], she[j]))
+
+
+def _relaxed_pass(p: Problem, state: Open, ii: np.ndarray, uu: np.ndarray, t: Segs, i: Segs) -> None:
+    relax = p.rho + p.tol
+    fr, lr, hr, slr, shr = intervals(t, i, relax)
+    for s, d in enumerate(p.spans):
+        cov = fr & (lr - relax <= d) & (d <= hr + relax) & ~state.possible[ii, s]
+        state.possible[ii[cov], s] = True
+        # Starts from nodes that meet the conditions only relaxed, ranked with the exact ones by
+        # how far (model units) the start is from the span plus how far it violates x and y.
+        j = np.flatnonzero(cov & ~state.proven[ii, s])
+        if j.size:
+            low = lr[j] >= d
+            start = np.where(low[:, None], slr[j], shr[j])
+            gap = np.maximum(np.maximum(lr[j] - d, d - hr[j]), 0.0)
+            state.offer(s, ii[j], gap + violation(t.take(j), i.take(j), start), p.node_q[uu[j]], start)
