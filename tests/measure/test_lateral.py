@@ -66,8 +66,9 @@ def test_against_the_brute_force_twin(case1, chains, sample_is_thumb):
     # A solution with 0.02 HL of slack in every condition is found from the coarse seeds.
     missed = roomy & ~out.proven
     assert not missed.any(), f"{missed.sum()} of {roomy.sum()} roomy twin detections not proven"
-    # And the fine twin's crossings are mostly proven too (the rest lie near an edge of a condition).
-    assert (found & out.proven).sum() >= 0.9 * found.sum()
+    # And the fine twin's crossings are nearly all proven (115 of 115 and 301 of 302 when written;
+    # a crossing with no slack can sit on the edge of a condition, where no start reaches it).
+    assert (found & out.proven).sum() >= 0.97 * found.sum()
 
 
 def test_proofs_hold_on_case4(case4):
@@ -173,3 +174,6 @@ def test_bad_arguments_name_the_option(chains):
         search_lateral(q, thumb, index, grid, [-0.1], sample_is_thumb=True)
     with pytest.raises(OptionError, match="partner_lower"):
         search_lateral(q, thumb, index, grid, SPANS, sample_is_thumb=True, partner_lower=np.zeros((3, 3)))
+    with pytest.raises(OptionError, match="partner_upper"):
+        search_lateral(q, thumb, index, grid, SPANS, sample_is_thumb=True,
+                       partner_lower=np.ones((2, 3)), partner_upper=np.zeros((2, 3)))

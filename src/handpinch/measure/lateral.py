@@ -269,6 +269,8 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
     tol = float(contact_tol)
     lo_rows = _rows_box(partner_lower, partner.lower, n, "partner_lower")
     hi_rows = _rows_box(partner_upper, partner.upper, n, "partner_upper")
+    if not np.all(lo_rows <= hi_rows):
+        raise OptionError("partner_upper", "needs partner_lower <= partner_upper in every row")
     segment_frames = [(index.points[k], index.points[k + 1]) for k in range(k_count)]
     thumb_frames = (thumb.distal, thumb.tip)
     spos = sample.positions(q, thumb_frames if sample_is_thumb else index.points)
