@@ -1,6 +1,7 @@
 """Time the converged lateral-pinch search, and the convergence of its ratios over seed grids.
 
-Run: ``python benchmarks/bench_measure_lateral.py [--samples 4000] [--case 4] [--convergence]``.
+Run: ``python benchmarks/bench_measure_lateral.py [--samples 4000] [--case 4] [--digit thumb|index]
+[--convergence]``.
 
 Timing: ``--samples`` Sobol thumb samples against the index's Res 1 grid, then as many index
 samples against the thumb's Res 1 grid (spans 0 .. 1.0 HL, step 0.1), each in a fresh process;
@@ -56,8 +57,9 @@ def _fresh(*args):
         return pool.submit(_run, *args).result()
 
 
-def timing(case: int, samples: int) -> None:
-    for digit, partner in (("thumb", "index"), ("index", "thumb")):
+def timing(case: int, samples: int, digits: tuple[str, ...] = ("thumb", "index")) -> None:
+    for digit in digits:
+        partner = "index" if digit == "thumb" else "thumb"
         wall, cpu, peak, nodes, proven, possible = _fresh(case, digit, samples, "res1", SPANS_HL)
         print(f"measure: converged lateral case{case}: {wall:.1f} s, {samples} samples, peak {peak:.0f} MB"
               f"  ({digit} samples vs {partner} Res 1, {nodes} nodes; CPU {cpu:.1f} s; "
@@ -88,11 +90,12 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=4000)
     ap.add_argument("--case", type=int, default=4)
     ap.add_argument("--convergence", action="store_true")
+    ap.add_argument("--digit", choices=("thumb", "index"), help="time one sample digit only")
     args = ap.parse_args()
     if args.convergence:
         convergence(args.samples)
     else:
-        timing(args.case, args.samples)
+        timing(args.case, args.samples, (args.digit,) if args.digit else ("thumb", "index"))
 
 
 if __name__ == "__main__":

@@ -92,39 +92,42 @@ class Problem:
 def scan(problem: Problem, rows: Segs, state: Open) -> None:
     """Every node against every row: proofs at nodes, exclusions per cell, starts for refinement."""
     p = problem
-    r, n_nodes = rows.p0.shape[0], p.nodes.p0.shape[0]
+    n_nodes = p.nodes.p0.shape[0]
     mid_r, half_r, *box_r = rows.screen()
     mid_g, half_g, *box_g = p.nodes.screen()
-    width = max(1, _SCREEN // max(r, 1))
     relax = p.rho + p.tol
     # A stride through the nodes finds proofs early, so later chunks screen fewer open spans.
     order = np.random.default_rng(0).permutation(n_nodes)
-    for start in range(0, n_nodes, width):
-        open_e, open_r = ~state.proven, ~state.possible
-        if not (open_e.any() or open_r.any()):
-            break
+    start = 0
+    while start < n_nodes:
         # A node proves a span near 0 only by touching within contact_tol; such spans are left
         # to the refinement, which starts from the nodes other spans bring in.
-        open_e = open_e & (p.spans > 10.0 * p.tol)
+        open_e = ~state.proven & (p.spans > 10.0 * p.tol)
+        open_r = ~state.possible
+        live = np.flatnonzero(open_e.any(axis=1) | open_r.any(axis=1))
+        if live.size == 0:
+            break
+        width = max(1, _SCREEN // live.size)  # rows done leave room for more nodes per chunk
         nid = order[start:start + width]
-        rb = [v[:, None] for v in box_r]
+        start += width
+        rb = [v[live, None] for v in box_r]
         gb = [v[None, nid] for v in box_g]
         (txlo, txhi, _, tyhi), (ixlo, ixhi, iylo, _) = (rb, gb) if p.rows_thumb else (gb, rb)
         # x ranges and y extremes first: the distances only of the pairs they leave.
-        live = np.asarray(open_e.any(axis=1) | open_r.any(axis=1))[:, None]
-        ok = (txhi >= ixlo) & (txlo <= ixhi) & (tyhi >= iylo) & live
+        ok = (txhi >= ixlo) & (txlo <= ixhi) & (tyhi >= iylo)
         loose = p.exclude and bool(open_r.any())
         if loose:
-            ok_r = (txhi >= ixlo - relax) & (txlo <= ixhi + relax) & (tyhi >= iylo - relax) & live
-            ii, jj = np.nonzero(ok | ok_r)
+            ok_r = (txhi >= ixlo - relax) & (txlo <= ixhi + relax) & (tyhi >= iylo - relax)
+            li, jj = np.nonzero(ok | ok_r)
         else:
-            ii, jj = np.nonzero(ok)
+            li, jj = np.nonzero(ok)
+        ii = live[li]
         uu = nid[jj]
         dist = norm(mid_r[ii] - mid_g[uu])
         reach = half_r[ii] + half_g[uu]
-        cand = ok[ii, jj] & open_pairs(open_e, ii, dist - reach - p.tol, dist + reach + p.tol, p.spans)
+        cand = ok[li, jj] & open_pairs(open_e, ii, dist - reach - p.tol, dist + reach + p.tol, p.spans)
         if loose:
-            cand |= ok_r[ii, jj] & open_pairs(open_r, ii, dist - reach - relax, dist + reach + relax, p.spans)
+            cand |= ok_r[li, jj] & open_pairs(open_r, ii, dist - reach - relax, dist + reach + relax, p.spans)
         ii, jj = ii[cand], jj[cand]
         for b0 in range(0, ii.size, _PAIRS):
             _pairs(p, rows, state, ii[b0:b0 + _PAIRS], nid[jj[b0:b0 + _PAIRS]])
