@@ -174,6 +174,9 @@ def test_bad_arguments_name_the_option(chains):
         search_lateral(q, thumb, index, grid, [-0.1], sample_is_thumb=True)
     with pytest.raises(OptionError, match="partner_lower"):
         search_lateral(q, thumb, index, grid, SPANS, sample_is_thumb=True, partner_lower=np.zeros((3, 3)))
+    other = search_lateral(q, thumb, index, grid, SPANS[:2], sample_is_thumb=True)
+    with pytest.raises(OptionError, match="known"):
+        search_lateral(q, thumb, index, grid, SPANS, sample_is_thumb=True, known=other)
     with pytest.raises(OptionError, match="partner_upper"):
         search_lateral(q, thumb, index, grid, SPANS, sample_is_thumb=True,
                        partner_lower=np.ones((2, 3)), partner_upper=np.zeros((2, 3)))

@@ -274,6 +274,10 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
     segment_frames = [(index.points[k], index.points[k + 1]) for k in range(k_count)]
     thumb_frames = (thumb.distal, thumb.tip)
     spos = sample.positions(q, thumb_frames if sample_is_thumb else index.points)
+    if known is not None and (known.proven.shape != (d.size, k_count, n)
+                              or not np.array_equal(known.spans, d_in)):
+        raise OptionError("known", f"an earlier search of other samples or spans: proofs "
+                                   f"{known.proven.shape}, expected {(d.size, k_count, n)}")
     out = _Output.empty(d.size, k_count, n, kb)
     boxes, group = np.unique(np.concatenate([lo_rows, hi_rows], axis=1), axis=0, return_inverse=True)
     done = 0
@@ -281,17 +285,9 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
         lower, upper = box[:kb], box[kb:]
         nodes = np.unique(np.clip(seeds, lower, upper), axis=0)
         cover = _covering(nodes, lower, upper)
-        problems = []
-        cache: dict[tuple[str, str], Segs] = {}
-        for k in range(k_count):
-            frames = segment_frames[k] if sample_is_thumb else thumb_frames
-            part = _Partner(partner, frames, lower, upper)
-            node_segs = cache[frames] if frames in cache else cache.setdefault(frames, part.segs(nodes))
-            first = _distinct(node_segs)
-            lip = np.maximum(partner.point_lipschitz(frames[0]), partner.point_lipschitz(frames[1]))
-            rho = float(lip @ cover) if cover is not None else 0.0
-            problems.append((part, Problem(sample_is_thumb, d, node_segs.take(first), nodes[first], rho,
-                                            cover is not None, tol, tol * 1e-3)))
+        problems = _problems(partner, [segment_frames[k] if sample_is_thumb else thumb_frames
+                                       for k in range(k_count)], nodes, box, cover,
+                             sample_is_thumb, d, tol)
         members = np.flatnonzero(group.reshape(-1) == g)
         for c0 in range(0, members.size, _ROWS):
             chunk = members[c0:c0 + _ROWS]
@@ -308,6 +304,24 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
             if progress is not None:
                 progress(done)
     return SpanSearch(d_in.copy(), out.proven, out.possible, out.q, {"s1": out.s1, "s2": out.s2})
+
+
+def _problems(partner: ChainModel, frames: list[tuple[str, str]], nodes: np.ndarray, box: np.ndarray,
+              cover: np.ndarray | None, rows_thumb: bool, spans: np.ndarray,
+              tol: float) -> list[tuple[_Partner, Problem]]:
+    """Per phalanx: the partner's distinct segments over the nodes and their cell bound ``rho``."""
+    kb = partner.dof
+    out, cache = [], {}
+    for pair in frames:
+        part = _Partner(partner, pair, box[:kb], box[kb:])
+        if pair not in cache:
+            cache[pair] = part.segs(nodes)
+        first = _distinct(cache[pair])
+        lip = np.maximum(partner.point_lipschitz(pair[0]), partner.point_lipschitz(pair[1]))
+        rho = float(lip @ cover) if cover is not None else 0.0
+        out.append((part, Problem(rows_thumb, spans, cache[pair].take(first), nodes[first], rho,
+                                  cover is not None, tol, tol * 1e-3)))
+    return out
 
 
 def _recheck(p: Problem, partner: _Partner, rows: Segs, state: Open, known: SpanSearch,
