@@ -203,8 +203,9 @@ def lateral(ws: Workspace, index: str, progress: Progress) -> PinchResult:
             proven, possible = found.proven, found.possible  # (S, K, N)
             first = np.argmax(proven, axis=1)  # the first phalanx proving each (span, sample)
             q = np.take_along_axis(found.partner_q, first[:, None, :, None], axis=1)[:, 0]
-            digits[digit] = _digit_result(ws, digit, proven.any(axis=(0, 1)), possible.any(axis=(0, 1)),
-                                          by_partner={partner: proven.any(axis=(0, 1))},
+            mask = np.asarray(proven.any(axis=(0, 1)))
+            digits[digit] = _digit_result(ws, digit, mask, np.asarray(possible.any(axis=(0, 1))),
+                                          by_partner={partner: mask},
                                           by_span=proven.any(axis=1), by_segment=proven.any(axis=0),
                                           possible_by_span=possible.any(axis=1),
                                           possible_by_segment=possible.any(axis=0), partner_q={partner: q})
