@@ -1,0 +1,496 @@
+"""Converged tip pinch: for each sample of one digit, a partner configuration in the partner's
+continuous joint box that forms a tip pinch at each span, or a proof that none can.
+
+Thumb ``t`` and finger ``f`` form a tip pinch at span ``s`` when (``handpinch.detect.tip``, with
+the distance exactly ``s`` instead of within eps)::
+
+    p_et.y >= p_ef.y,   p_ef.z >= p_et.z,   1 - |v_t . v_f| > 0,   |p_et - p_ef| = s
+
+The partner's grid seeds three searches, all vectorised over samples and grid nodes:
+
+* ``s > 0``: an edge of the grid (two nodes adjacent along one joint axis) whose ends both meet
+  the y/z conditions and across which ``|p_et - p_ef| - s`` changes sign is bisected; where no
+  edge does (the feasible part of the shell is small), Levenberg-Marquardt on the distance and
+  hinge terms of the posture, started from the nodes with the smallest residual.
+* ``s = 0``: Levenberg-Marquardt on ``p_eB(q) - p_eA`` from the nearest grid tips.
+* the upper bound: a grid cell (the box points within ``h_j / 2`` of a node per joint) can hold a
+  partner only if its node is within the Lipschitz radius of the shell and of the posture
+  half-spaces; a sample with no such cell is excluded.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..detect.geometry import dot3, norm3, unit_directions
+from ..errors import OptionError
+from .chain import ChainModel
+from .solve import box_least_squares
+
+__all__ = ["SpanSearch", "search_tip"]
+
+_WORK_BYTES = 64 * 2**20  # work arrays per chunk of samples
+_PAIRS = 2**18  # sample-node pairs per chunk, for speed
+_BLOCK = 1024  # samples per block: candidates are bisected and refined block by block
+_HALVINGS = 40
+# How a (span, sample) was proven, in ``extra["method"]``.
+NONE, EDGE, REFINED, TOUCH, HINT = 0, 1, 2, 3, 4
+
+
+@dataclass(frozen=True, eq=False)
+class SpanSearch:
+    """Result of a span search (tip: arrays over spans and samples).
+
+    Attributes
+    ----------
+    spans : (S,) model units.
+    proven : (S, N) bool, a partner configuration was found (lower bound).
+    possible : (S, N) bool, not excluded (upper bound); ``proven`` implies ``possible``.
+    partner_q : (S, N, kB) the partner configuration found, NaN where not proven.
+    extra : more arrays; here ``method`` (S, N) int8: 0 none, 1 grid edge, 2 refined,
+        3 touching tips (span 0), 4 a given hint.
+    """
+
+    spans: np.ndarray
+    proven: np.ndarray
+    possible: np.ndarray
+    partner_q: np.ndarray
+    extra: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class _Grid:
+    """The partner's seed grid in C order, its tips and directions, and its cell half-widths."""
+
+    shape: tuple[int, ...]
+    q: np.ndarray  # (M, k)
+    tip: np.ndarray  # (M, 3)
+    direction: np.ndarray  # (M, 3)
+    half: np.ndarray  # (k,) h_j / 2
+    rho: float  # sum_j L_j h_j / 2
+
+
+@dataclass(frozen=True, eq=False)
+class _Problem:
+    """Everything a check needs: the samples' tips and directions, the partner and the rules."""
+
+    partner: ChainModel
+    tip: np.ndarray  # (N, 3) sample tips
+    direction: np.ndarray  # (N, 3)
+    sign: float  # +1 when the sample is the thumb
+    lower: np.ndarray  # (N, kB) partner bounds per row
+    upper: np.ndarray
+    tol: float
+
+
+@dataclass(frozen=True, eq=False)
+class _Spans:
+    """Sorted spans, with the arithmetic of evenly spaced ones (the usual case) to bucket
+    distances without a binary search."""
+
+    values: np.ndarray
+    start: float
+    step: float  # 0 when the spans are not evenly spaced
+    slack: float  # how far a span may be from start + i * step, plus rounding
+
+    @classmethod
+    def make(cls, values: np.ndarray) -> _Spans:
+        s = values.size
+        step = (values[-1] - values[0]) / (s - 1) if s > 1 else 0.0
+        dev = float(np.max(np.abs(values - (values[0] + step * np.arange(s))))) if s > 1 else 0.0
+        even = step > 0 and dev <= 1e-9 * step
+        return cls(values, float(values[0]) if s else 0.0, float(step) if even else 0.0,
+                   dev + 1e-12 * (1.0 + float(np.max(values, initial=0.0))))
+
+    @property
+    def size(self) -> int:
+        return int(self.values.size)
+
+    def below(self, d: np.ndarray) -> np.ndarray:
+        """The number of spans below each distance (off by one right at a span: it only picks
+        edges to bisect, which are checked)."""
+        if self.step == 0:
+            return np.searchsorted(self.values * self.values, d * d, "left").astype(np.int16)
+        t = np.subtract(d, self.start)
+        t *= 1.0 / self.step
+        np.ceil(t, out=t)
+        np.clip(t, 0, self.size, out=t)
+        return t.astype(np.int16)
+
+    def cover(self, d: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """Indices ``[first, last)`` of the spans within ``reach`` of each distance, or a superset."""
+        r = reach + self.slack
+        if self.step == 0:
+            return (np.searchsorted(self.values, d - r, "left").astype(np.int64),
+                    np.searchsorted(self.values, d + r, "right").astype(np.int64))
+        out = []
+        for shift, rnd, add in ((-r, np.ceil, 0), (r, np.floor, 1)):
+            t = np.subtract(d, self.start - shift)
+            t *= 1.0 / self.step
+            rnd(t, out=t)
+            t += add
+            np.clip(t, 0, self.size, out=t)
+            out.append(t.astype(np.int64))
+        return out[0], out[1]
+
+
+def _grid(partner: ChainModel, seed_q: np.ndarray) -> _Grid:
+    q = np.clip(np.asarray(seed_q, dtype=float), partner.lower, partner.upper)
+    if q.ndim != 2 or q.shape[1] != partner.dof or q.shape[0] == 0:
+        raise OptionError("seed_q", f"need an (M, {partner.dof}) grid of {partner.digit}, got {q.shape}")
+    values = [np.unique(q[:, j]) for j in range(partner.dof)]
+    shape = tuple(v.size for v in values)
+    multi = tuple(np.searchsorted(v, q[:, j]) for j, v in enumerate(values))
+    flat = np.ravel_multi_index(multi, shape) if shape else np.zeros(1, dtype=np.intp)
+    if flat.size != int(np.prod(shape)) or np.unique(flat).size != flat.size:
+        raise OptionError("seed_q", f"the seeds of {partner.digit} must be a full Cartesian grid "
+                                    f"({flat.size} nodes for {'x'.join(map(str, shape))} values)")
+    q = q[np.argsort(flat)]
+    # Every box point must be within h_j / 2 of a node: gaps between values, and twice the gap
+    # to a box end the grid does not reach.
+    h = np.array([max(np.diff(v).max(initial=0.0), 2 * (v[0] - lo), 2 * (hi - v[-1]))
+                  for v, lo, hi in zip(values, partner.lower, partner.upper, strict=True)])
+    lip = partner.point_lipschitz(partner.tip)
+    rho = float(np.sum(np.where(h > 0, lip * h, 0.0)) / 2)
+    pos = partner.positions(q, (partner.distal, partner.tip))
+    return _Grid(shape, q, pos[partner.tip], unit_directions(pos[partner.distal], pos[partner.tip]),
+                 h / 2, rho)
+
+
+def _check(pb: _Problem, rows: np.ndarray, q: np.ndarray, span: np.ndarray) -> np.ndarray:
+    """The tip-pinch conditions at partner configurations ``q`` for samples ``rows``, with the
+    distance within ``tol`` of ``span`` (at span 0 only the distance and the non-parallel test)."""
+    if rows.size == 0:
+        return np.zeros(0, dtype=bool)
+    part = pb.partner
+    pos = part.positions(q, (part.distal, part.tip))
+    tip_b, v_b = pos[part.tip], unit_directions(pos[part.distal], pos[part.tip])
+    tip_a, v_a = pb.tip[rows], pb.direction[rows]
+    p_et, p_ef = (tip_a, tip_b) if pb.sign > 0 else (tip_b, tip_a)
+    inside = np.all((q >= pb.lower[rows]) & (q <= pb.upper[rows]), axis=1)
+    posture = (p_et[:, 1] >= p_ef[:, 1]) & (p_ef[:, 2] >= p_et[:, 2]) | (span == 0)
+    return (inside & posture & (1.0 - np.abs(dot3(v_a, v_b)) > 0)
+            & (np.abs(norm3(p_et - p_ef) - span) <= pb.tol))
+
+
+def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, seed_q: np.ndarray,
+               spans: np.ndarray, *, sample_is_thumb: bool, contact_tol: float,
+               partner_lower: np.ndarray | None = None, partner_upper: np.ndarray | None = None,
+               progress: Callable[[int], None] | None = None, seeds: int = 4,
+               hint_q: np.ndarray | None = None) -> SpanSearch:
+    """Tip pinches of each sample of ``sample`` with some configuration of ``partner``, per span.
+
+    What is proven. ``proven[i, n]`` holds only if ``partner_q[i, n]`` lies in the partner's box
+    and in the row's bounds, and there (as evaluated in float64, by the same expressions as
+    ``handpinch.detect.tip``) ``p_et.y >= p_ef.y``, ``p_ef.z >= p_et.z``, ``1 - |v_t . v_f| > 0``
+    and ``| |p_et - p_ef| - s | <= contact_tol`` (at span 0 only the distance and the non-parallel
+    test: touching tips meet the y/z conditions with equality, to within ``contact_tol``). For a
+    grid-edge detection the distance moreover equals ``s`` exactly at some point of the edge within
+    ``2**-40`` of the edge's length of ``partner_q`` (intermediate value theorem).
+
+    What is excluded. ``possible[i, n]`` is False only if no configuration of the box within the
+    row's bounds is within ``contact_tol`` of span ``s`` while meeting the y/z conditions: every box
+    point ``q`` lies in the cell of a node ``c`` (``|q_j - c_j| <= h_j / 2``), where the partner's
+    tip is within ``rho = sum_j L_j h_j / 2`` of its node's (``L = partner.point_lipschitz``), so
+    a cell whose node misses the shell or a posture half-space by more than ``rho`` (plus
+    ``contact_tol`` and the rounding of the screen) holds no partner. The non-parallel condition
+    is not used to exclude.
+
+    Parameters
+    ----------
+    sample_q : (N, kA) configurations of ``sample``.
+    sample, partner : the two digits; one is the thumb (``sample_is_thumb`` says which).
+    seed_q : (M, kB) the partner's grid (``grid_samples(JointGrid...).angles``), a full Cartesian
+        product; it only seeds the search and sizes the cells of the upper bound.
+    spans : (S,) spans in model units, >= 0.
+    contact_tol : model units; the distance must be within it of the span.
+    partner_lower, partner_upper : (N, kB) per-row partner bounds inside its box (pinned shared
+        drivers), or None. Grid edges outside them are not used; the solvers get them as bounds.
+    progress : called with the number of samples done.
+    seeds : starts per sample and span for the solvers.
+    hint_q : (S, N, kB) partner configurations to try first (e.g. ``partner_q`` of a search on a
+        coarser grid, so refining the grid never loses a detection), NaN where none.
+
+    Returns
+    -------
+    SpanSearch
+    """
+    sample_q = np.atleast_2d(np.asarray(sample_q, dtype=float))
+    spans = np.asarray(spans, dtype=float).reshape(-1)
+    if not np.all(np.isfinite(spans)) or np.any(spans < 0):
+        raise OptionError("spans", f"spans must be finite and >= 0, got {spans}")
+    if not contact_tol > 0:
+        raise OptionError("contact_tol", f"must be positive, got {contact_tol}")
+    n, k = sample_q.shape[0], partner.dof
+    lower = np.broadcast_to(partner.lower if partner_lower is None else partner_lower, (n, k))
+    upper = np.broadcast_to(partner.upper if partner_upper is None else partner_upper, (n, k))
+    lower, upper = np.maximum(lower, partner.lower), np.minimum(upper, partner.upper)
+    pos = sample.positions(sample_q, (sample.distal, sample.tip))
+    pb = _Problem(partner, pos[sample.tip], unit_directions(pos[sample.distal], pos[sample.tip]),
+                  1.0 if sample_is_thumb else -1.0, lower, upper, float(contact_tol))
+    grid = _grid(partner, seed_q)
+    bounded = partner_lower is not None or partner_upper is not None
+    order = np.argsort(spans, kind="stable")
+    ss = spans[order]
+    proven = np.zeros((ss.size, n), dtype=bool)
+    possible = np.zeros((ss.size, n), dtype=bool)
+    method = np.zeros((ss.size, n), dtype=np.int8)
+    found = np.full((ss.size, n, k), np.nan)
+    tree = cKDTree(grid.tip)
+    sp = _Spans.make(ss)
+    for start in range(0, n, _BLOCK):
+        rows = np.arange(start, min(start + _BLOCK, n))
+        out = (proven[:, rows], possible[:, rows], method[:, rows], found[:, rows])
+        hints = None if hint_q is None else np.asarray(hint_q, dtype=float)[order][:, rows]
+        _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out)
+        proven[:, rows], possible[:, rows], method[:, rows], found[:, rows] = out
+        if progress is not None:
+            progress(int(rows[-1]) + 1)
+    assert not np.any(proven & ~possible), "a proven partner outside every possible cell"
+    back = np.empty_like(order)
+    back[order] = np.arange(order.size)
+    return SpanSearch(spans, proven[back], possible[back], found[back], {"method": method[back]})
+
+
+def _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out) -> None:
+    """Search one block of samples; fill ``out = (proven, possible, method, found)`` in place."""
+    proven, possible, method, found = out
+    ss = sp.values
+    m = grid.q.shape[0]
+    per = 96 if not bounded else 96 + 2 * grid.q.shape[1]
+    # Chunks of a few hundred thousand sample-node pairs stay in cache; 64 MB bounds them.
+    chunk = max(1, min(_WORK_BYTES // (m * per), _PAIRS // m))
+    edges_a, edges_b = [], []
+    starts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    for c0 in range(0, rows.size, chunk):
+        local = np.arange(c0, min(c0 + chunk, rows.size))
+        ea, eb, st = _screen(pb, grid, rows[local], sp, bounded, seeds, possible, local)
+        edges_a.append(ea)
+        edges_b.append(eb)
+        starts.append(st)
+
+    def accept(li, si, q, how):
+        proven[si, li], found[si, li], method[si, li] = True, q, how
+
+    if hints is not None:
+        si, li = np.nonzero(np.isfinite(hints).all(axis=2))
+        ok = _check(pb, rows[li], hints[si, li], ss[si])
+        accept(li[ok], si[ok], hints[si[ok], li[ok]], HINT)
+    zero = np.flatnonzero(ss == 0)
+    for z in zero:
+        li = np.flatnonzero(possible[z] & ~proven[z])
+        q, _ = _touch(pb.tip[rows[li]], pb.partner, grid, tree, pb.lower[rows[li]],
+                      pb.upper[rows[li]], seeds, pb.tol)
+        ok = _check(pb, rows[li], q, np.zeros(li.size))
+        accept(li[ok], np.full(ok.sum(), z), q[ok], TOUCH)
+    failed = []
+    for edges in (np.concatenate(edges_a), np.concatenate(edges_b)):
+        todo = edges[~proven[edges[:, 1], edges[:, 0]]]
+        q, ok = _bisect(pb, grid, rows, ss, todo)
+        accept(todo[ok, 0], todo[ok, 1], q[ok], EDGE)
+        failed.append((todo[~ok, 0], todo[~ok, 1], q[~ok]))
+    li = np.concatenate([f[0] for f in failed] + [s[0] for s in starts])
+    si = np.concatenate([f[1] for f in failed] + [s[1] for s in starts])
+    q0 = np.concatenate([f[2] for f in failed] + [s[2] for s in starts])
+    keep = possible[si, li] & ~proven[si, li] & (ss[si] > 0)
+    li, si, q0 = li[keep], si[keep], q0[keep]
+    q, ok = _refine(pb, rows[li], ss[si], q0)
+    accept(li[ok], si[ok], q[ok], REFINED)
+
+
+def _screen(pb, grid, rows, ss, bounded, seeds, possible, local):
+    """Grid screen of a chunk of samples: possible cells, bracketing edges, refinement starts.
+
+    Returns two edge candidates ``(local, span, code)`` per bracketed (sample, span) (code =
+    ``axis * M + node``), and ``(local, span, q0)`` solver starts for the possible (sample, span)
+    pairs that no edge brackets.
+    """
+    n, s_count = rows.size, ss.size
+    a = pb.tip[rows]
+    dy = grid.tip[None, :, 1] - a[:, 1, None]
+    dz = grid.tip[None, :, 2] - a[:, 2, None]
+    viol = np.maximum(pb.sign * dy, -pb.sign * dz)
+    d = grid.tip[None, :, 0] - a[:, 0, None]
+    d *= d
+    dy *= dy
+    dz *= dz
+    d += dy
+    d += dz
+    del dy, dz
+    np.sqrt(d, out=d)
+    # The distance is computed coordinate-wise, so its rounding is a few ulps of the positions.
+    scale = float(np.max(np.abs(a), initial=0.0) + np.max(np.abs(grid.tip), initial=0.0))
+    reach = grid.rho + pb.tol + 1e-12 * (1.0 + scale)
+    ok = viol <= 0
+    near = viol <= reach
+    if bounded:
+        lo, hi = pb.lower[rows][:, None], pb.upper[rows][:, None]
+        ok &= np.all((grid.q[None] >= lo) & (grid.q[None] <= hi), axis=2)
+        near &= np.all((grid.q[None] >= lo - grid.half) & (grid.q[None] <= hi + grid.half), axis=2)
+    # Upper bound: a node covers the spans i with |d - s_i| <= reach, indices [first, last).
+    first, last = ss.cover(d, reach)
+    width = s_count + 2
+    base = (np.arange(n) * width)[:, None]
+    dump = n * width  # the bin of nodes outside every possible cell
+    first += base
+    last += base
+    first[~near] = dump
+    last[~near] = dump
+    cover = (np.bincount(first.reshape(-1), minlength=dump + 1)
+             - np.bincount(last.reshape(-1), minlength=dump + 1))[:dump]
+    poss = np.cumsum(cover.reshape(n, width), axis=1)[:, :s_count] > 0
+    possible[:, local] = poss.T
+    del first, last, near, cover
+    # Lower bound: an edge brackets span i when i is in [min(c), max(c)) of its ends, c the number
+    # of spans below the node's distance.
+    c = ss.below(d)
+    cand_a = np.full(n * s_count, -1, dtype=np.int64)
+    cand_b = np.full(n * s_count, -1, dtype=np.int64)
+    inner = 1
+    for j in reversed(range(len(grid.shape))):
+        if grid.shape[j] > 1:
+            _edges(c, ok, grid.shape, j, inner, s_count, cand_a, cand_b)
+        inner *= grid.shape[j]
+    starts = _starts(d, viol, grid, ss.values, poss, cand_a.reshape(n, s_count) >= 0, seeds)
+    out = []
+    for cand in (cand_a, cand_b):
+        key = np.flatnonzero(cand >= 0)
+        out.append(np.column_stack([local[key // s_count], key % s_count, cand[key]]))
+    return out[0], out[1], (local[starts[0]], starts[1], starts[2])
+
+
+def _edges(c, ok, shape, j, inner, s_count, cand_a, cand_b) -> None:
+    """Record the bracketing edges along axis ``j`` (stride ``inner`` in the flat grid)."""
+    n, m = c.shape
+    cc, oo = c.reshape((n, *shape)), ok.reshape((n, *shape))
+    lo = [slice(None)] * cc.ndim
+    hi = list(lo)
+    lo[j + 1], hi[j + 1] = slice(0, -1), slice(1, None)
+    valid = cc[tuple(lo)] != cc[tuple(hi)]
+    valid &= oo[tuple(lo)]
+    valid &= oo[tuple(hi)]
+    flat = np.flatnonzero(valid)
+    if flat.size == 0:
+        return
+    per = valid[0].size
+    r, e = np.divmod(flat, per)
+    node = e + (e // (inner * (shape[j] - 1))) * inner  # the edge's low end in the full grid
+    at = r * m + node
+    c_lo, c_hi = c.reshape(-1)[at], c.reshape(-1)[at + inner]
+    low = np.minimum(c_lo, c_hi).astype(np.int64)
+    span_w = np.abs(c_hi.astype(np.int64) - c_lo)
+    code = j * m + node
+    for w in range(int(span_w.max())):
+        sel = span_w > w
+        key = r[sel] * s_count + low[sel] + w
+        cand_a[key] = code[sel]
+        fresh = cand_b[key] < 0
+        cand_b[key[fresh][::-1]] = code[sel][fresh][::-1]
+
+
+def _starts(d, viol, grid, ss, poss, bracketed, seeds):
+    """Solver starts for possible (sample, span > 0) pairs that no edge brackets: the ``seeds``
+    nodes with the smallest residual ``(d - s)^2 + max(0, posture violation)^2``."""
+    hinge2 = np.square(np.maximum(viol, 0.0))
+    ls, ss_, qs = [], [], []
+    for i, s in enumerate(ss):
+        if s == 0:
+            continue
+        li = np.flatnonzero(poss[:, i] & ~bracketed[:, i])
+        if li.size == 0:
+            continue
+        res = np.square(d[li] - s) + hinge2[li]
+        kk = min(seeds, res.shape[1])
+        best = np.argpartition(res, kk - 1, axis=1)[:, :kk] if kk < res.shape[1] else np.tile(
+            np.arange(res.shape[1]), (li.size, 1))
+        ls.append(np.repeat(li, kk))
+        ss_.append(np.full(li.size * kk, i))
+        qs.append(grid.q[best.reshape(-1)])
+    if not ls:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, grid.q.shape[1]))
+    return np.concatenate(ls), np.concatenate(ss_), np.concatenate(qs)
+
+
+def _bisect(pb, grid, rows, ss, edges):
+    """Bisect the edges ``(local, span, code)``; the end of the final bracket that passes every
+    check (distance within ``tol``), and whether one did."""
+    k = grid.q.shape[1]
+    if edges.shape[0] == 0:
+        return np.zeros((0, k)), np.zeros(0, dtype=bool)
+    li, si, code = edges[:, 0], edges[:, 1], edges[:, 2]
+    m = grid.q.shape[0]
+    axis, node = code // m, code % m
+    stride = np.array([int(np.prod(grid.shape[j + 1:])) for j in range(k)])
+    q_lo, q_hi = grid.q[node], grid.q[node + stride[axis]]
+    r, s = rows[li], ss[si]
+    part = pb.partner
+
+    def f(t):
+        q = q_lo + t[:, None] * (q_hi - q_lo)
+        np.clip(q, q_lo, q_hi, out=q)
+        return norm3(pb.tip[r] - part.positions(q, (part.tip,))[part.tip]) - s, q
+
+    ta, tb = np.zeros(li.size), np.ones(li.size)
+    fa, _ = f(ta)
+    for _ in range(_HALVINGS):
+        mid = 0.5 * (ta + tb)
+        fm, _ = f(mid)
+        same = np.sign(fm) == np.sign(fa)
+        ta, fa = np.where(same, mid, ta), np.where(same, fm, fa)
+        tb = np.where(same, tb, mid)
+    _, qa = f(ta)
+    _, qb = f(tb)
+    ok_a, ok_b = _check(pb, r, qa, s), _check(pb, r, qb, s)
+    return np.where(ok_a[:, None], qa, qb), ok_a | ok_b
+
+
+def _refine(pb, rows, s, q0):
+    """Levenberg-Marquardt on ``[d - s, hinges of the y/z conditions]`` from ``q0``; rows are
+    (sample, span) problems. Accepted points pass every check; the hinge terms carry a margin of
+    ``tol`` so that a residual below ``tol / 2`` means the posture holds strictly."""
+    if rows.size == 0:
+        return q0, np.zeros(0, dtype=bool)
+    part, sign, tol = pb.partner, pb.sign, pb.tol
+
+    def fun(q, live):
+        a = pb.tip[rows[live]]
+        pos, jac = part.jacobians(q, (part.tip,))
+        b, jb = pos[part.tip], jac[part.tip]
+        diff = b - a
+        dist = np.maximum(norm3(diff), 1e-300)
+        r0 = dist - s[live]
+        j0 = np.einsum("ni,nik->nk", diff / dist[:, None], jb)
+        hy = sign * (b[:, 1] - a[:, 1]) + tol
+        hz = sign * (a[:, 2] - b[:, 2]) + tol
+        jy = np.where((hy > 0)[:, None], sign * jb[:, 1], 0.0)
+        jz = np.where((hz > 0)[:, None], -sign * jb[:, 2], 0.0)
+        res = np.stack([r0, np.maximum(hy, 0.0), np.maximum(hz, 0.0)], axis=1)
+        return res, np.stack([j0, jy, jz], axis=1)
+
+    sol = box_least_squares(fun, q0, pb.lower[rows], pb.upper[rows], tol=tol / 2, max_iter=40)
+    return sol.q, _check(pb, rows, sol.q, s)
+
+
+def _touch(target, partner, grid, tree, lower, upper, seeds, tol):
+    """Minimise ``|p_tip(q) - target|`` over the box ``[lower, upper]`` (per row) from the ``seeds``
+    grid tips nearest each target. Returns the best ``q`` (n, k) and its distance (n,)."""
+    n, k = target.shape[0], grid.q.shape[1]
+    if n == 0:
+        return np.zeros((0, k)), np.zeros(0)
+    kk = min(seeds, grid.q.shape[0])
+    _, near = tree.query(target, k=kk)
+    near = np.asarray(near).reshape(n, kk)
+    rep = np.repeat(np.arange(n), kk)
+
+    def fun(q, live):
+        pos, jac = partner.jacobians(q, (partner.tip,))
+        return pos[partner.tip] - target[rep[live]], jac[partner.tip]
+
+    sol = box_least_squares(fun, grid.q[near.reshape(-1)], lower[rep], upper[rep], tol=tol / 2)
+    cost = sol.cost.reshape(n, kk)
+    best = np.argmin(cost, axis=1)
+    return sol.q.reshape(n, kk, k)[np.arange(n), best], cost[np.arange(n), best]

@@ -1,0 +1,191 @@
+"""Converged tip pinch: found partners re-checked from positions, the dense twin's proofs found,
+the upper bound rigorous, and refining the seed grid never losing a detection."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.spatial import cKDTree
+
+from handpinch.errors import OptionError
+from handpinch.grid import JointGrid
+from handpinch.measure import tip as mtip
+from handpinch.measure.chain import ChainModel, chain_model
+from handpinch.measure.samples import grid_samples, sobol_samples
+from handpinch.measure.tip import SpanSearch, search_tip
+from reference.converged_tip import dense_tip_reference
+
+SPANS = np.round(np.arange(13) * 0.1, 10)
+TOL = 1e-9
+
+
+def seeds(hand, digit: str, step: float) -> np.ndarray:
+    return grid_samples(JointGrid.for_digit(hand.digit(digit), step_deg=step)).angles
+
+
+def setup(hand, sample: str, partner: str, n: int, seed: int = 0):
+    a, b = chain_model(hand, sample), chain_model(hand, partner)
+    return a, b, sobol_samples(a.lower, a.upper, n, seed=seed, replicates=4).angles
+
+
+def recheck(result: SpanSearch, q_a: np.ndarray, a: ChainModel, b: ChainModel, thumb: bool,
+            lower=None, upper=None) -> None:
+    """Every proven (span, sample) re-evaluated from ChainModel.positions: all conditions hold."""
+    spans_i, rows = np.nonzero(result.proven)
+    q_b = result.partner_q[spans_i, rows]
+    assert np.all(np.isfinite(q_b))
+    assert np.all(np.isnan(result.partner_q[~result.proven]))
+    lo = b.lower if lower is None else lower[rows]
+    hi = b.upper if upper is None else upper[rows]
+    assert np.all((q_b >= lo) & (q_b <= hi) & (q_b >= b.lower) & (q_b <= b.upper))
+    pa = a.positions(q_a[rows], (a.distal, a.tip))
+    pb = b.positions(q_b, (b.distal, b.tip))
+    va = pa[a.tip] - pa[a.distal]
+    vb = pb[b.tip] - pb[b.distal]
+    va /= np.linalg.norm(va, axis=1, keepdims=True)
+    vb /= np.linalg.norm(vb, axis=1, keepdims=True)
+    p_et, p_ef = (pa[a.tip], pb[b.tip]) if thumb else (pb[b.tip], pa[a.tip])
+    s = result.spans[spans_i]
+    assert np.all(1.0 - np.abs(np.sum(va * vb, axis=1)) > 0)
+    assert np.all(np.abs(np.linalg.norm(p_et - p_ef, axis=1) - s) <= TOL)
+    touching = s == 0
+    assert np.all((p_et[:, 1] >= p_ef[:, 1])[~touching])
+    assert np.all((p_ef[:, 2] >= p_et[:, 2])[~touching])
+    assert not np.any(result.proven & ~result.possible)
+
+
+@pytest.mark.parametrize("sample, partner", [("thumb", "index"), ("middle", "thumb")])
+def test_found_partners_pass_every_condition(case4, sample, partner):
+    a, b, q = setup(case4, sample, partner, 128)
+    result = search_tip(q, a, b, seeds(case4, partner, 30), SPANS, sample_is_thumb=sample == "thumb",
+                        contact_tol=TOL)
+    assert result.proven.shape == result.possible.shape == (SPANS.size, 128)
+    assert result.partner_q.shape == (SPANS.size, 128, b.dof)
+    # Something is found at the middle spans and something is excluded at the ends, or the
+    # test would prove nothing.
+    assert result.proven[3:8].mean() > 0.5
+    assert not result.possible[-1].all() or not result.possible[0].all()
+    recheck(result, q, a, b, sample == "thumb")
+
+
+@pytest.mark.parametrize("case, sample, partner, dense_step",
+                         [("case4", "thumb", "index", 6.0), ("case1", "index", "thumb", 10.0)])
+def test_every_dense_twin_proof_is_found_from_a_coarse_grid(paper_hands, case, sample, partner,
+                                                            dense_step):
+    hand = paper_hands[case]
+    a, b, q = setup(hand, sample, partner, 64, seed=3)
+    thumb = sample == "thumb"
+    twin = dense_tip_reference(q, a, b, JointGrid.for_digit(hand.digit(partner), step_deg=dense_step),
+                               SPANS, sample_is_thumb=thumb)
+    fast = search_tip(q, a, b, seeds(hand, partner, 30), SPANS, sample_is_thumb=thumb, contact_tol=TOL)
+    assert twin.sum() > 100  # the twin proves plenty, so the containment below has teeth
+    # The twin's margin keeps its proofs away from the edges of the shell, where a coarse grid
+    # and a solver could miss a sliver; no band beyond that margin is needed.
+    missed = twin & ~fast.proven
+    assert not missed.any(), f"missed {np.argwhere(missed)[:5].tolist()}"
+    assert not np.any(twin & ~fast.possible)
+    recheck(fast, q, a, b, thumb)
+
+
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**16), pin=st.integers(0, 3), width=st.floats(0.0, 1.0))
+def test_partner_stays_inside_per_row_bounds(case4, seed, pin, width):
+    a, b, q = setup(case4, "thumb", "index", 24, seed=seed)
+    rng = np.random.default_rng(seed)
+    centre = b.lower + rng.random((24, b.dof)) * (b.upper - b.lower)
+    half = np.full(b.dof, np.inf)
+    half[pin] = width * (b.upper[pin] - b.lower[pin]) / 2
+    lower = np.clip(centre - half, b.lower, b.upper)
+    upper = np.clip(centre + half, b.lower, b.upper)
+    result = search_tip(q, a, b, seeds(case4, "index", 30), SPANS, sample_is_thumb=True,
+                        contact_tol=TOL, partner_lower=lower, partner_upper=upper)
+    recheck(result, q, a, b, True, lower, upper)
+    free = search_tip(q, a, b, seeds(case4, "index", 30), SPANS, sample_is_thumb=True, contact_tol=TOL)
+    # Bounds can only take partners away: never more proven, never more possible.
+    assert not np.any(result.proven & ~free.possible)
+    assert not np.any(result.possible & ~free.possible)
+
+
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**16), sample=st.sampled_from(["thumb", "ring"]))
+def test_a_finer_seed_grid_keeps_every_detection(case4, seed, sample):
+    partner = "index" if sample == "thumb" else "thumb"
+    a, b, q = setup(case4, sample, partner, 64, seed=seed)
+    thumb = sample == "thumb"
+    coarse = search_tip(q, a, b, seeds(case4, partner, 30), SPANS, sample_is_thumb=thumb,
+                        contact_tol=TOL)
+    fine = search_tip(q, a, b, seeds(case4, partner, 15), SPANS, sample_is_thumb=thumb,
+                      contact_tol=TOL)
+    # Alone, the finer search may miss a sliver the coarser one hit: at most 2 of 64 per span.
+    assert np.all(fine.proven.sum(axis=1) >= coarse.proven.sum(axis=1) - 2)
+    # Given the coarser partners as hints it keeps every one of them (strictly).
+    hinted = search_tip(q, a, b, seeds(case4, partner, 15), SPANS, sample_is_thumb=thumb,
+                        contact_tol=TOL, hint_q=coarse.partner_q)
+    assert not np.any(coarse.proven & ~hinted.proven)
+    assert np.all(hinted.proven >= fine.proven)
+    recheck(hinted, q, a, b, thumb)
+
+
+@pytest.mark.parametrize("sample, partner", [("thumb", "ring"), ("little", "thumb")])
+def test_a_random_partner_in_posture_makes_its_own_span_possible(case4, sample, partner):
+    """Give each sample the span of a random partner configuration in posture: an exact pinch
+    exists there, so the upper bound may not exclude it (and the search should find one)."""
+    a, b, q = setup(case4, sample, partner, 32, seed=7)
+    thumb = sample == "thumb"
+    rng = np.random.default_rng(2)
+    q_b = b.lower + rng.random((4000, b.dof)) * (b.upper - b.lower)
+    pb = b.positions(q_b, (b.distal, b.tip))
+    pa = a.positions(q, (a.distal, a.tip))
+    spans = np.empty(32)
+    for n in range(32):
+        p_et, p_ef = (pa[a.tip][n], pb[b.tip]) if thumb else (pb[b.tip], pa[a.tip][n])
+        ok = np.flatnonzero((p_et[..., 1] >= p_ef[..., 1]) & (p_ef[..., 2] >= p_et[..., 2]))
+        assert ok.size, "no posture among 4000 random partners"
+        spans[n] = np.linalg.norm(pa[a.tip][n] - pb[b.tip][ok[0]])
+    result = search_tip(q, a, b, seeds(case4, partner, 30), spans, sample_is_thumb=thumb,
+                        contact_tol=TOL)
+    own = np.arange(32)
+    assert result.possible[own, own].all()
+    assert result.proven[own, own].mean() >= 0.9
+    recheck(result, q, a, b, thumb)
+
+
+def test_span_zero_a_finger_reaches_its_own_tips(case4):
+    finger = chain_model(case4, "middle")
+    q = sobol_samples(finger.lower, finger.upper, 128, seed=5, replicates=4).angles
+    target = finger.positions(q, (finger.tip,))[finger.tip]
+    grid = mtip._grid(finger, seeds(case4, "middle", 30))
+    lo = np.broadcast_to(finger.lower, q.shape)
+    hi = np.broadcast_to(finger.upper, q.shape)
+    found, dist = mtip._touch(target, finger, grid, cKDTree(grid.tip), lo, hi, 4, TOL)
+    assert np.all(dist < TOL)
+    again = finger.positions(found, (finger.tip,))[finger.tip]
+    assert np.all(np.linalg.norm(again - target, axis=1) < TOL)
+    assert np.all((found >= finger.lower) & (found <= finger.upper))
+
+
+def test_spans_in_any_order_and_progress(case4):
+    a, b, q = setup(case4, "thumb", "index", 32)
+    grid = seeds(case4, "index", 30)
+    done: list[int] = []
+    ordered = search_tip(q, a, b, grid, SPANS, sample_is_thumb=True, contact_tol=TOL,
+                         progress=done.append)
+    perm = np.random.default_rng(0).permutation(SPANS.size)
+    shuffled = search_tip(q, a, b, grid, SPANS[perm], sample_is_thumb=True, contact_tol=TOL)
+    np.testing.assert_array_equal(shuffled.proven, ordered.proven[perm])
+    np.testing.assert_array_equal(shuffled.possible, ordered.possible[perm])
+    np.testing.assert_array_equal(shuffled.spans, SPANS[perm])
+    assert done[-1] == 32
+
+
+def test_bad_arguments_name_the_option(case4):
+    a, b, q = setup(case4, "thumb", "index", 8)
+    grid = seeds(case4, "index", 30)
+    with pytest.raises(OptionError, match="spans"):
+        search_tip(q, a, b, grid, np.array([-0.1]), sample_is_thumb=True, contact_tol=TOL)
+    with pytest.raises(OptionError, match="contact_tol"):
+        search_tip(q, a, b, grid, SPANS, sample_is_thumb=True, contact_tol=0.0)
+    with pytest.raises(OptionError, match="seed_q"):
+        search_tip(q, a, b, grid[:-1], SPANS, sample_is_thumb=True, contact_tol=TOL)
