@@ -6,6 +6,7 @@ the thumb's grid, spans 0, 0.1, ..., 1.2 HL, and prints one line per direction::
 
     measure: converged tip caseC: T s, N samples, peak M MB (...)
 
+T is wall time (CPU time in the brackets: on a shared machine it is the steadier figure);
 "peak" is the largest memory numpy and Python held during the searches (``tracemalloc``), so
 it leaves out the interpreter and the loaded hand.
 
@@ -50,15 +51,16 @@ def bench(case: str, n: int, res: str) -> None:
     for label, pairs in (("thumb samples, finger grids", [("thumb", f) for f in FINGERS]),
                          ("finger samples, thumb grid", [(f, "thumb") for f in FINGERS])):
         tracemalloc.start()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         proven = []
         for a, b in pairs:
             proven.append(_search(hand, a, b, n, res, spans).proven.mean())
-        dt = time.perf_counter() - t0
+        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
         peak = tracemalloc.get_traced_memory()[1] / 2**20
         tracemalloc.stop()
         print(f"measure: converged tip {case}: {dt:.1f} s, {n} samples, peak {peak:.0f} MB "
-              f"({label} at {res}, {len(pairs)} searches, mean proven {100 * np.mean(proven):.1f}%)")
+              f"({label} at {res}, {len(pairs)} searches, CPU {cpu:.1f} s, "
+              f"mean proven {100 * np.mean(proven):.1f}%)")
 
 
 def convergence(n: int) -> None:

@@ -37,6 +37,7 @@ _WORK_BYTES = 64 * 2**20  # work arrays per chunk of samples
 _PAIRS = 2**18  # sample-node pairs per chunk, for speed
 _BLOCK = 1024  # samples per block: candidates are bisected and refined block by block
 _HALVINGS = 40
+_ITERATIONS, _PROBE, _PROGRESS = 40, 8, 0.8  # solver iterations; see _solve
 # How a (span, sample) was proven, in ``extra["method"]``.
 NONE, EDGE, REFINED, TOUCH, HINT = 0, 1, 2, 3, 4
 
@@ -225,6 +226,8 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
         raise OptionError("spans", f"spans must be finite and >= 0, got {spans}")
     if not contact_tol > 0:
         raise OptionError("contact_tol", f"must be positive, got {contact_tol}")
+    if seeds < 1:
+        raise OptionError("seeds", f"need at least one start per sample, got {seeds}")
     n, k = sample_q.shape[0], partner.dof
     lower = np.broadcast_to(partner.lower if partner_lower is None else partner_lower, (n, k))
     upper = np.broadcast_to(partner.upper if partner_upper is None else partner_upper, (n, k))
@@ -234,6 +237,10 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
                   1.0 if sample_is_thumb else -1.0, lower, upper, float(contact_tol))
     grid = _grid(partner, seed_q)
     bounded = partner_lower is not None or partner_upper is not None
+    if spans.size == 0 or n == 0:
+        return SpanSearch(spans, np.zeros((spans.size, n), dtype=bool),
+                          np.zeros((spans.size, n), dtype=bool), np.full((spans.size, n, k), np.nan),
+                          {"method": np.zeros((spans.size, n), dtype=np.int8)})
     order = np.argsort(spans, kind="stable")
     ss = spans[order]
     proven = np.zeros((ss.size, n), dtype=bool)
@@ -393,9 +400,19 @@ def _edges(c, ok, shape, j, inner, s_count, cand_a, cand_b) -> None:
 
 
 def _starts(d, viol, grid, ss, poss, bracketed, seeds):
-    """Solver starts for possible (sample, span > 0) pairs that no edge brackets: the ``seeds``
-    nodes with the smallest residual ``(d - s)^2 + max(0, posture violation)^2``."""
-    hinge2 = np.square(np.maximum(viol, 0.0))
+    """Solver starts for possible (sample, span > 0) pairs that no edge brackets.
+
+    The residual ``(d - s)^2 + max(0, posture violation)^2`` (float32: it only ranks) is
+    minimised over each slab of one grid joint (the first with at least ``seeds`` values), and
+    the ``seeds`` best slabs give the starts: good nodes spread over that joint rather than
+    crowded in one place.
+    """
+    d32 = d.astype(np.float32)
+    hinge2 = np.square(np.maximum(viol, 0.0), dtype=np.float32)
+    shape = grid.shape or (1,)
+    j = next((j for j, v in enumerate(shape) if v >= seeds), int(np.argmax(shape)))
+    before, slabs, after = int(np.prod(shape[:j])), shape[j], int(np.prod(shape[j + 1:]))
+    kk = min(seeds, slabs)
     ls, ss_, qs = [], [], []
     for i, s in enumerate(ss):
         if s == 0:
@@ -403,10 +420,14 @@ def _starts(d, viol, grid, ss, poss, bracketed, seeds):
         li = np.flatnonzero(poss[:, i] & ~bracketed[:, i])
         if li.size == 0:
             continue
-        res = np.square(d[li] - s) + hinge2[li]
-        kk = min(seeds, res.shape[1])
-        best = np.argpartition(res, kk - 1, axis=1)[:, :kk] if kk < res.shape[1] else np.tile(
-            np.arange(res.shape[1]), (li.size, 1))
+        res = np.square(d32[li] - np.float32(s))
+        res += hinge2[li]
+        res = res.reshape(li.size, before, slabs, after).transpose(0, 2, 1, 3).reshape(li.size, slabs, -1)
+        inside = np.argmin(res, axis=2)
+        value = np.take_along_axis(res, inside[:, :, None], axis=2)[:, :, 0]
+        pick = np.argsort(value, axis=1)[:, :kk]
+        w = np.take_along_axis(inside, pick, axis=1)
+        best = (w // after) * (slabs * after) + pick * after + w % after
         ls.append(np.repeat(li, kk))
         ss_.append(np.full(li.size * kk, i))
         qs.append(grid.q[best.reshape(-1)])
@@ -471,8 +492,8 @@ def _refine(pb, rows, s, q0):
         res = np.stack([r0, np.maximum(hy, 0.0), np.maximum(hz, 0.0)], axis=1)
         return res, np.stack([j0, jy, jz], axis=1)
 
-    sol = box_least_squares(fun, q0, pb.lower[rows], pb.upper[rows], tol=tol / 2, max_iter=40)
-    return sol.q, _check(pb, rows, sol.q, s)
+    q, _ = _solve(fun, q0, pb.lower[rows], pb.upper[rows], tol / 2)
+    return q, _check(pb, rows, q, s)
 
 
 def _touch(target, partner, grid, tree, lower, upper, seeds, tol):
@@ -490,7 +511,23 @@ def _touch(target, partner, grid, tree, lower, upper, seeds, tol):
         pos, jac = partner.jacobians(q, (partner.tip,))
         return pos[partner.tip] - target[rep[live]], jac[partner.tip]
 
-    sol = box_least_squares(fun, grid.q[near.reshape(-1)], lower[rep], upper[rep], tol=tol / 2)
-    cost = sol.cost.reshape(n, kk)
+    q, cost = _solve(fun, grid.q[near.reshape(-1)], lower[rep], upper[rep], tol / 2)
+    cost = cost.reshape(n, kk)
     best = np.argmin(cost, axis=1)
-    return sol.q.reshape(n, kk, k)[np.arange(n), best], cost[np.arange(n), best]
+    return q.reshape(n, kk, k)[np.arange(n), best], cost[np.arange(n), best]
+
+
+def _solve(fun, q0, lower, upper, tol):
+    """``box_least_squares`` in two stages: after ``_PROBE`` iterations only the starts that have
+    cut their residual by at least ``1 - _PROGRESS`` go on. Most starts lead nowhere (their
+    sample has no partner at that span), and they would otherwise take all the iterations."""
+    q0 = np.clip(q0, lower, upper)
+    start = np.linalg.norm(fun(q0, np.arange(q0.shape[0]))[0], axis=1)
+    first = box_least_squares(fun, q0, lower, upper, tol=tol, max_iter=_PROBE)
+    go = np.flatnonzero((first.cost >= tol) & (first.cost <= _PROGRESS * start))
+    q, cost = first.q, first.cost
+    if go.size:
+        more = box_least_squares(lambda x, live: fun(x, go[live]), q[go], lower[go], upper[go],
+                                 tol=tol, max_iter=_ITERATIONS - _PROBE)
+        q[go], cost[go] = more.q, more.cost
+    return q, cost
