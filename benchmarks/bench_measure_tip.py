@@ -6,9 +6,9 @@ the thumb's grid, spans 0, 0.1, ..., 1.2 HL, and prints one line per direction::
 
     measure: converged tip caseC: T s, N samples, peak M MB (...)
 
-T is wall time (CPU time in the brackets: on a shared machine it is the steadier figure);
-"peak" is the largest memory numpy and Python held during the searches (``tracemalloc``), so
-it leaves out the interpreter and the loaded hand.
+Each direction runs in a fresh process. T is wall time (CPU time in the brackets: on a shared
+machine it is the steadier figure); "peak" is that process's peak resident set size
+(``getrusage``), so it includes the interpreter (~60 MB with numpy) and the loaded hand.
 
 ``--convergence`` instead prints, for the thumb of case1 (finger grids Res 1 and Res 3) and
 case4 (Res 1 and Res 2), the proven fraction at spans 0, 0.5 and 1.0 HL per finger and with any
@@ -18,9 +18,11 @@ finger, and the largest difference between the two grids in points; it takes min
 from __future__ import annotations
 
 import argparse
+import concurrent.futures as cf
+import multiprocessing as mp
+import resource
 import sys
 import time
-import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -45,22 +47,25 @@ def _search(hand, sample_digit, partner_digit, n, res, spans_hl):
                       sample_is_thumb=sample_digit == "thumb", contact_tol=1e-9 * hand.hand_length)
 
 
-def bench(case: str, n: int, res: str) -> None:
+def _timed(case: str, n: int, res: str, pairs: list[tuple[str, str]]) -> tuple[float, float, float, float]:
+    """In a fresh process: wall and CPU seconds of the searches, peak RSS (MB), mean proven."""
     hand = load_hand(case)
     spans = np.round(np.arange(13) * 0.1, 10)
+    t0, c0 = time.perf_counter(), time.process_time()
+    proven = [_search(hand, a, b, n, res, spans).proven.mean() for a, b in pairs]
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return dt, cpu, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, float(np.mean(proven))
+
+
+def bench(case: str, n: int, res: str) -> None:
+    context = mp.get_context("spawn")
     for label, pairs in (("thumb samples, finger grids", [("thumb", f) for f in FINGERS]),
                          ("finger samples, thumb grid", [(f, "thumb") for f in FINGERS])):
-        tracemalloc.start()
-        t0, c0 = time.perf_counter(), time.process_time()
-        proven = []
-        for a, b in pairs:
-            proven.append(_search(hand, a, b, n, res, spans).proven.mean())
-        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
-        peak = tracemalloc.get_traced_memory()[1] / 2**20
-        tracemalloc.stop()
+        with cf.ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+            dt, cpu, peak, proven = pool.submit(_timed, case, n, res, pairs).result()
         print(f"measure: converged tip {case}: {dt:.1f} s, {n} samples, peak {peak:.0f} MB "
               f"({label} at {res}, {len(pairs)} searches, CPU {cpu:.1f} s, "
-              f"mean proven {100 * np.mean(proven):.1f}%)")
+              f"mean proven {100 * proven:.1f}%)")
 
 
 def convergence(n: int) -> None:

@@ -189,3 +189,11 @@ def test_bad_arguments_name_the_option(case4):
         search_tip(q, a, b, grid, SPANS, sample_is_thumb=True, contact_tol=0.0)
     with pytest.raises(OptionError, match="seed_q"):
         search_tip(q, a, b, grid[:-1], SPANS, sample_is_thumb=True, contact_tol=TOL)
+    with pytest.raises(OptionError, match="partner_lower"):
+        search_tip(q, a, b, grid, SPANS, sample_is_thumb=True, contact_tol=TOL,
+                   partner_lower=np.zeros((3, b.dof)))
+    with pytest.raises(OptionError, match="hint_q"):
+        search_tip(q, a, b, grid, SPANS, sample_is_thumb=True, contact_tol=TOL,
+                   hint_q=np.zeros((2, 8, b.dof)))
+    empty = search_tip(q[:0], a, b, grid, SPANS, sample_is_thumb=True, contact_tol=TOL)
+    assert empty.proven.shape == (SPANS.size, 0) and empty.partner_q.shape == (SPANS.size, 0, b.dof)

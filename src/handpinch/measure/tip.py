@@ -162,6 +162,14 @@ def _grid(partner: ChainModel, seed_q: np.ndarray) -> _Grid:
                  h / 2, rho)
 
 
+def _rows(option: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    try:
+        return np.broadcast_to(a, shape)
+    except ValueError:
+        raise OptionError(option, f"needs shape {shape}, got {a.shape}") from None
+
+
 def _check(pb: _Problem, rows: np.ndarray, q: np.ndarray, span: np.ndarray) -> np.ndarray:
     """The tip-pinch conditions at partner configurations ``q`` for samples ``rows``, with the
     distance within ``tol`` of ``span`` (at span 0 only the distance and the non-parallel test)."""
@@ -229,9 +237,11 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
     if seeds < 1:
         raise OptionError("seeds", f"need at least one start per sample, got {seeds}")
     n, k = sample_q.shape[0], partner.dof
-    lower = np.broadcast_to(partner.lower if partner_lower is None else partner_lower, (n, k))
-    upper = np.broadcast_to(partner.upper if partner_upper is None else partner_upper, (n, k))
+    lower = _rows("partner_lower", partner.lower if partner_lower is None else partner_lower, (n, k))
+    upper = _rows("partner_upper", partner.upper if partner_upper is None else partner_upper, (n, k))
     lower, upper = np.maximum(lower, partner.lower), np.minimum(upper, partner.upper)
+    if hint_q is not None:
+        hint_q = _rows("hint_q", hint_q, (spans.size, n, k))
     pos = sample.positions(sample_q, (sample.distal, sample.tip))
     pb = _Problem(partner, pos[sample.tip], unit_directions(pos[sample.distal], pos[sample.tip]),
                   1.0 if sample_is_thumb else -1.0, lower, upper, float(contact_tol))
