@@ -413,14 +413,14 @@ def _starts(d, viol, grid, ss, poss, bracketed, seeds):
     """Solver starts for possible (sample, span > 0) pairs that no edge brackets.
 
     The residual ``(d - s)^2 + max(0, posture violation)^2`` (float32: it only ranks) is
-    minimised over each slab of one grid joint (the first with at least ``seeds`` values), and
+    minimised over each slab of the grid joint with the most values, and
     the ``seeds`` best slabs give the starts: good nodes spread over that joint rather than
     crowded in one place.
     """
     d32 = d.astype(np.float32)
     hinge2 = np.square(np.maximum(viol, 0.0), dtype=np.float32)
     shape = grid.shape or (1,)
-    j = next((j for j, v in enumerate(shape) if v >= seeds), int(np.argmax(shape)))
+    j = int(np.argmax(shape))
     before, slabs, after = int(np.prod(shape[:j])), shape[j], int(np.prod(shape[j + 1:]))
     kk = min(seeds, slabs)
     ls, ss_, qs = [], [], []
