@@ -37,6 +37,11 @@ _WORK_BYTES = 64 * 2**20  # work arrays per chunk of samples
 _PAIRS = 2**18  # sample-node pairs per chunk, for speed
 _BLOCK = 1024  # samples per block: candidates are bisected and refined block by block
 _HALVINGS = 40
+# Refinement starts are ranked by (d - s)^2 + W * (posture violation)^2: with W large, a node in
+# posture near the shell ranks first (the solver then only has to move along the shell), and a
+# violating node only where none is in posture. W = 1 loses samples whose shell barely reaches
+# the posture region.
+_HINGE_WEIGHT = 100.0
 _ITERATIONS, _PROBE, _PROGRESS = 40, 8, 0.8  # solver iterations; see _solve
 # How a (span, sample) was proven, in ``extra["method"]``.
 NONE, EDGE, REFINED, TOUCH, HINT = 0, 1, 2, 3, 4
@@ -412,13 +417,13 @@ def _edges(c, ok, shape, j, inner, s_count, cand_a, cand_b) -> None:
 def _starts(d, viol, grid, ss, poss, bracketed, seeds):
     """Solver starts for possible (sample, span > 0) pairs that no edge brackets.
 
-    The residual ``(d - s)^2 + max(0, posture violation)^2`` (float32: it only ranks) is
-    minimised over each slab of the grid joint with the most values, and
-    the ``seeds`` best slabs give the starts: good nodes spread over that joint rather than
-    crowded in one place.
+    The residual ``(d - s)^2 + W max(0, posture violation)^2`` (``_HINGE_WEIGHT``; float32: it
+    only ranks) is minimised over each slab of the grid joint with the most values, and the
+    ``seeds`` best slabs give the starts: good nodes spread over that joint rather than crowded
+    in one place.
     """
     d32 = d.astype(np.float32)
-    hinge2 = np.square(np.maximum(viol, 0.0), dtype=np.float32)
+    hinge2 = np.square(np.maximum(viol, 0.0), dtype=np.float32) * np.float32(_HINGE_WEIGHT)
     shape = grid.shape or (1,)
     j = int(np.argmax(shape))
     before, slabs, after = int(np.prod(shape[:j])), shape[j], int(np.prod(shape[j + 1:]))
