@@ -372,10 +372,21 @@ def _screen(pb, grid, rows, ss, bounded, seeds, possible, local):
     c = ss.below(d)
     cand_a = np.full(n * s_count, -1, dtype=np.int64)
     cand_b = np.full(n * s_count, -1, dtype=np.int64)
+    # A bracketing edge needs posture nodes on both sides of the shell, so a pair (sample, i)
+    # can only be bracketed when min(c) <= i < max(c) over the sample's posture nodes. Axes are
+    # searched in turn, each only for the samples that still have such a pair unbracketed.
+    low_c = np.where(ok, c, s_count + 1).min(axis=1)
+    high_c = np.where(ok, c, -1).max(axis=1)
+    span_i = np.arange(s_count)
+    wanted = ((low_c[:, None] <= span_i) & (span_i < high_c[:, None]) & poss
+              & (ss.values > 0)[None, :])
     inner = 1
     for j in reversed(range(len(grid.shape))):
+        sub = np.flatnonzero((wanted & (cand_a.reshape(n, s_count) < 0)).any(axis=1))
+        if sub.size == 0:
+            break
         if grid.shape[j] > 1:
-            _edges(c, ok, grid.shape, j, inner, s_count, cand_a, cand_b)
+            _edges(c[sub], ok[sub], sub, grid.shape, j, inner, s_count, cand_a, cand_b)
         inner *= grid.shape[j]
     starts = _starts(d, viol, grid, ss.values, poss, cand_a.reshape(n, s_count) >= 0, seeds)
     out = []
@@ -385,8 +396,9 @@ def _screen(pb, grid, rows, ss, bounded, seeds, possible, local):
     return out[0], out[1], (local[starts[0]], starts[1], starts[2])
 
 
-def _edges(c, ok, shape, j, inner, s_count, cand_a, cand_b) -> None:
-    """Record the bracketing edges along axis ``j`` (stride ``inner`` in the flat grid)."""
+def _edges(c, ok, sub, shape, j, inner, s_count, cand_a, cand_b) -> None:
+    """Record the bracketing edges along axis ``j`` (stride ``inner`` in the flat grid) of the
+    chunk's samples ``sub`` (whose rows ``c`` and ``ok`` hold)."""
     n, m = c.shape
     cc, oo = c.reshape((n, *shape)), ok.reshape((n, *shape))
     lo = [slice(None)] * cc.ndim
@@ -402,6 +414,7 @@ def _edges(c, ok, shape, j, inner, s_count, cand_a, cand_b) -> None:
     r, e = np.divmod(flat, per)
     node = e + (e // (inner * (shape[j] - 1))) * inner  # the edge's low end in the full grid
     at = r * m + node
+    r = sub[r]
     c_lo, c_hi = c.reshape(-1)[at], c.reshape(-1)[at + inner]
     low = np.minimum(c_lo, c_hi).astype(np.int64)
     span_w = np.abs(c_hi.astype(np.int64) - c_lo)
