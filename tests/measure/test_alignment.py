@@ -10,9 +10,10 @@ from hypothesis import strategies as st
 
 from handpinch.grid import JointGrid
 from handpinch.kinematics import frame_positions
-from handpinch.measure.alignment import cell_halfwidths, search_alignment
+from handpinch.measure.alignment import search_alignment
 from handpinch.measure.chain import chain_model
 from handpinch.measure.samples import grid_samples, sobol_samples
+from handpinch.measure.search import cell_halfwidths
 
 TOL = 1e-6
 

@@ -11,8 +11,9 @@ from handpinch.errors import OptionError
 from handpinch.grid import JointGrid
 from handpinch.measure._lateral_polygon import Segs, intervals
 from handpinch.measure.chain import ChainModel, chain_model
-from handpinch.measure.lateral import SpanSearch, lateral_holds, search_lateral
+from handpinch.measure.lateral import lateral_holds, search_lateral
 from handpinch.measure.samples import grid_samples, sobol_samples
+from handpinch.measure.search import SpanSearch
 from reference.converged_lateral import converged_lateral_reference
 
 SPANS = np.array([0.0, 0.1, 0.2, 0.3, 0.5, 0.7])

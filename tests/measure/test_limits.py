@@ -9,7 +9,8 @@ import numpy as np
 from handpinch.evaluate import evaluate
 from handpinch.grid import JointGrid
 from handpinch.kinematics import sample_digit
-from handpinch.measure.limits import grid_halfwidths, sampling_check
+from handpinch.measure.limits import sampling_check
+from handpinch.measure.search import halfwidths
 from handpinch.results_io import load_results, save_results
 from handpinch.settings import Settings
 
@@ -40,7 +41,7 @@ def test_the_grid_error_bounds_what_neighbouring_nodes_show(case1):
     for axis in range(len(grid.shape)):
         step = np.linalg.norm(np.diff(v, axis=axis), axis=-1).max(initial=0.0)
         assert step <= 2 * check.grid_error + 1e-12
-    assert np.all(grid_halfwidths(grid, d.lower, d.upper) > 0)
+    assert np.all(halfwidths(grid.values, d.lower, d.upper) > 0)
 
 
 def test_the_flag_survives_a_results_file(case1, tmp_path):

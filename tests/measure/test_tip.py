@@ -14,7 +14,8 @@ from handpinch.grid import JointGrid
 from handpinch.measure import tip as mtip
 from handpinch.measure.chain import ChainModel, chain_model
 from handpinch.measure.samples import grid_samples, sobol_samples
-from handpinch.measure.tip import SpanSearch, search_tip
+from handpinch.measure.search import SpanSearch
+from handpinch.measure.tip import search_tip
 from reference.converged_tip import dense_tip_reference
 
 SPANS = np.round(np.arange(13) * 0.1, 10)

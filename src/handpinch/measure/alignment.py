@@ -33,6 +33,7 @@ from scipy.spatial import cKDTree
 from ..detect.geometry import OVERLAPS
 from ..errors import OptionError
 from .chain import ChainModel, unit_direction
+from .search import cell_halfwidths
 from .solve import box_least_squares
 
 #: Seeds tried per sample come from this many nearest grid directions, ranked.
@@ -62,20 +63,6 @@ class AlignmentSearch:
     partner_q: np.ndarray
     angle: np.ndarray
     overlap: np.ndarray
-
-
-def cell_halfwidths(seed_q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """(k,) the farthest any point of the box can be from the grid, per joint.
-
-    ``seed_q`` is a Cartesian grid's configurations; per joint this is half the largest gap
-    between its values, or the distance from a box end to the nearest value if that is larger.
-    """
-    out = np.zeros(seed_q.shape[1])
-    for j in range(seed_q.shape[1]):
-        values = np.unique(seed_q[:, j])
-        gaps = np.diff(values)
-        out[j] = max(gaps.max(initial=0.0) / 2.0, values[0] - lower[j], upper[j] - values[-1], 0.0)
-    return out
 
 
 def search_alignment(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, seed_q: np.ndarray, *,
@@ -109,7 +96,9 @@ def search_alignment(sample_q: np.ndarray, sample: ChainModel, partner: ChainMod
     good = np.flatnonzero(np.isfinite(v_nodes).all(axis=1))
     tree = cKDTree(v_nodes[good])
     chord_tol = 2.0 * np.sin(angle_tol / 2.0)
-    reach = float(partner.direction_lipschitz() @ cell_halfwidths(seed_q, partner.lower, partner.upper))
+    half = cell_halfwidths(seed_q, partner.lower, partner.upper)
+    # Seeds that are not a grid cover nothing provably: then no sample is excluded.
+    reach = np.inf if half is None else float(partner.direction_lipschitz() @ half)
     out = AlignmentSearch(np.zeros(n, bool), np.zeros(n, bool), np.full((n, partner.dof), np.nan),
                           np.full(n, np.inf), np.full(n, np.nan))
     for start in range(0, n, _BATCH):

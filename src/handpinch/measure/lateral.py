@@ -39,7 +39,7 @@ through the nodes; ``known`` carries an earlier run's proofs over, so a finer gr
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -47,32 +47,13 @@ from ..errors import OptionError
 from ._lateral_polygon import Segs, lateral_holds, prove, segs
 from ._lateral_search import Open, Problem, scan
 from .chain import ChainModel
+from .search import SpanSearch, cell_halfwidths
 from .solve import box_least_squares
 
-__all__ = ["SpanSearch", "lateral_holds", "search_lateral"]
+__all__ = ["lateral_holds", "search_lateral"]
 
 _ROWS = 256  # samples per progress step
 _QUICK, _LONG = 15, 30  # least-squares iterations: every start, then those still improving
-
-
-@dataclass(frozen=True, eq=False)
-class SpanSearch:
-    """Proofs and exclusions per span (and, for lateral pinch, per index phalanx).
-
-    Attributes
-    ----------
-    spans : (S,) model units.
-    proven : (S, K, N) bool, a partner configuration was found (lower bound).
-    possible : (S, K, N) bool, not excluded (upper bound); proven implies possible.
-    partner_q : (S, K, N, kB) the partner configuration of each proof, NaN where not proven.
-    extra : ``s1``, ``s2`` (S, K, N): the segment parameters of each proof, NaN where not proven.
-    """
-
-    spans: np.ndarray
-    proven: np.ndarray
-    possible: np.ndarray
-    partner_q: np.ndarray
-    extra: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -189,19 +170,6 @@ def _distinct(segs: Segs) -> np.ndarray:
     return np.sort(np.unique(bits, axis=0, return_index=True)[1])
 
 
-def _covering(nodes: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
-    """(kB,) per joint, the farthest a configuration of the box can be from the nearest node value,
-    when the nodes are a product grid; None otherwise (the nodes then cover nothing provably)."""
-    values = [np.unique(nodes[:, j]) for j in range(nodes.shape[1])]
-    if nodes.shape[0] != np.prod([v.size for v in values]):
-        return None
-    out = np.zeros(len(values))
-    for j, v in enumerate(values):
-        gaps = np.diff(v)
-        out[j] = max(v[0] - lower[j], upper[j] - v[-1], gaps.max() / 2 if gaps.size else 0.0)
-    return out
-
-
 def _rows_box(bound, default: np.ndarray, n: int, name: str) -> np.ndarray:
     if bound is None:
         return np.broadcast_to(default, (n, default.size))
@@ -284,7 +252,7 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
     for g, box in enumerate(boxes):
         lower, upper = box[:kb], box[kb:]
         nodes = np.unique(np.clip(seeds, lower, upper), axis=0)
-        cover = _covering(nodes, lower, upper)
+        cover = cell_halfwidths(nodes, lower, upper)
         problems = _problems(partner, [segment_frames[k] if sample_is_thumb else thumb_frames
                                        for k in range(k_count)], nodes, box, cover,
                              sample_is_thumb, d, tol)

@@ -12,25 +12,15 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 
-import numpy as np
-
 from ..grid import JointGrid
 from ..hand import Hand
 from ..results import SamplingCheck
 from ..settings import Settings
 from .chain import chain_model
+from .search import halfwidths
 
 #: A tolerance below this fraction of the grid error is flagged.
 LIMITED_BELOW = 0.1
-
-
-def grid_halfwidths(grid: JointGrid, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """(k,) per joint, the farthest a point of the joint box can be from the grid's values."""
-    out = np.zeros(len(grid.values))
-    for j, values in enumerate(grid.values):
-        v = np.sort(np.asarray(values, dtype=float))
-        out[j] = max(np.diff(v).max(initial=0.0) / 2.0, v[0] - lower[j], upper[j] - v[-1], 0.0)
-    return out
 
 
 def sampling_check(hand: Hand, pinch: str, digits: Iterable[str], settings: Settings) -> SamplingCheck:
@@ -44,8 +34,8 @@ def sampling_check(hand: Hand, pinch: str, digits: Iterable[str], settings: Sett
     errors = []
     for name in digits:
         model = chain_model(hand, name)
-        half = grid_halfwidths(JointGrid.for_digit(hand.digit(name), g.resolution, step_deg=g.step_deg),
-                               model.lower, model.upper)
+        grid = JointGrid.for_digit(hand.digit(name), g.resolution, step_deg=g.step_deg)
+        half = halfwidths(grid.values, model.lower, model.upper)
         if pinch in ("alignment", "no_thumb"):
             errors.append(float(model.direction_lipschitz() @ half))
         else:

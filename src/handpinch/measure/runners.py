@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import OptionError
 from ..grid import JointGrid
@@ -77,11 +78,11 @@ class Workspace:
         return lo, hi
 
 
-def _digit_result(ws: Workspace, digit: str, mask: np.ndarray, possible: np.ndarray, **extra) -> DigitResult:
+def _digit_result(ws: Workspace, digit: str, mask: ArrayLike, possible: ArrayLike, **extra) -> DigitResult:
     s = ws.sample_set(digit)
-    return DigitResult(digit, ws.grid(digit), mask, s.size,
+    return DigitResult(digit, ws.grid(digit), np.asarray(mask, dtype=bool), s.size,
                        samples=None if s.kind == "grid" else s.angles, replicate=s.replicate,
-                       possible=possible, **extra)
+                       possible=np.asarray(possible, dtype=bool), **extra)
 
 
 def _bar(progress: Progress, label: str, total: int) -> tuple[Callable[[int], None] | None, Callable[[], None]]:

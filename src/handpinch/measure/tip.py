@@ -21,7 +21,7 @@ The partner's grid seeds three searches, all vectorised over samples and grid no
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -29,9 +29,10 @@ from scipy.spatial import cKDTree
 from ..detect.geometry import dot3, norm3, unit_directions
 from ..errors import OptionError
 from .chain import ChainModel
+from .search import SpanSearch, halfwidths
 from .solve import box_least_squares
 
-__all__ = ["SpanSearch", "search_tip"]
+__all__ = ["search_tip"]
 
 _WORK_BYTES = 64 * 2**20  # work arrays per chunk of samples
 _PAIRS = 2**18  # sample-node pairs per chunk, for speed
@@ -45,27 +46,6 @@ _HINGE_WEIGHT = 100.0
 _ITERATIONS, _PROBE, _PROGRESS = 40, 8, 0.8  # solver iterations; see _solve
 # How a (span, sample) was proven, in ``extra["method"]``.
 NONE, EDGE, REFINED, TOUCH, HINT = 0, 1, 2, 3, 4
-
-
-@dataclass(frozen=True, eq=False)
-class SpanSearch:
-    """Result of a span search (tip: arrays over spans and samples).
-
-    Attributes
-    ----------
-    spans : (S,) model units.
-    proven : (S, N) bool, a partner configuration was found (lower bound).
-    possible : (S, N) bool, not excluded (upper bound); ``proven`` implies ``possible``.
-    partner_q : (S, N, kB) the partner configuration found, NaN where not proven.
-    extra : more arrays; here ``method`` (S, N) int8: 0 none, 1 grid edge, 2 refined,
-        3 touching tips (span 0), 4 a given hint.
-    """
-
-    spans: np.ndarray
-    proven: np.ndarray
-    possible: np.ndarray
-    partner_q: np.ndarray
-    extra: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True, eq=False)
@@ -156,10 +136,7 @@ def _grid(partner: ChainModel, seed_q: np.ndarray) -> _Grid:
         raise OptionError("seed_q", f"the seeds of {partner.digit} must be a full Cartesian grid "
                                     f"({flat.size} nodes for {'x'.join(map(str, shape))} values)")
     q = q[np.argsort(flat)]
-    # Every box point must be within h_j / 2 of a node: gaps between values, and twice the gap
-    # to a box end the grid does not reach.
-    h = np.array([max(np.diff(v).max(initial=0.0), 2 * (v[0] - lo), 2 * (hi - v[-1]))
-                  for v, lo, hi in zip(values, partner.lower, partner.upper, strict=True)])
+    h = 2.0 * halfwidths(values, partner.lower, partner.upper)  # every box point within h_j / 2
     lip = partner.point_lipschitz(partner.tip)
     rho = float(np.sum(np.where(h > 0, lip * h, 0.0)) / 2)
     pos = partner.positions(q, (partner.distal, partner.tip))
