@@ -11,7 +11,7 @@ from scipy.spatial import cKDTree
 
 from handpinch.errors import OptionError
 from handpinch.grid import JointGrid
-from handpinch.measure import tip as mtip
+from handpinch.measure import _tip_parts as parts
 from handpinch.measure.chain import ChainModel, chain_model
 from handpinch.measure.samples import grid_samples, sobol_samples
 from handpinch.measure.search import SpanSearch
@@ -157,10 +157,10 @@ def test_span_zero_a_finger_reaches_its_own_tips(case4):
     finger = chain_model(case4, "middle")
     q = sobol_samples(finger.lower, finger.upper, 128, seed=5, replicates=4).angles
     target = finger.positions(q, (finger.tip,))[finger.tip]
-    grid = mtip._grid(finger, seeds(case4, "middle", 30))
+    grid = parts.partner_grid(finger, seeds(case4, "middle", 30))
     lo = np.broadcast_to(finger.lower, q.shape)
     hi = np.broadcast_to(finger.upper, q.shape)
-    found, dist = mtip._touch(target, finger, grid, cKDTree(grid.tip), lo, hi, 4, TOL)
+    found, dist = parts.touch(target, finger, grid, cKDTree(grid.tip), lo, hi, 4, TOL)
     assert np.all(dist < TOL)
     again = finger.positions(found, (finger.tip,))[finger.tip]
     assert np.all(np.linalg.norm(again - target, axis=1) < TOL)

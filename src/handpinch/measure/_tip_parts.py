@@ -1,0 +1,236 @@
+"""The parts of the converged tip-pinch search that work on one block of (sample, partner) pairs:
+the partner's grid as the search sees it, the posture test, bisection along a grid edge, and the
+Levenberg-Marquardt refinements (``handpinch.measure.tip`` drives them)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..detect.geometry import dot3, norm3, unit_directions
+from ..errors import OptionError
+from .chain import ChainModel
+from .search import halfwidths
+from .solve import box_least_squares
+
+HALVINGS = 40
+ITERATIONS, PROBE, PROGRESS = 40, 8, 0.8  # solver iterations; see _solve
+
+
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """The partner's seed grid in C order, its tips and directions, and its cell half-widths."""
+
+    shape: tuple[int, ...]
+    q: np.ndarray  # (M, k)
+    tip: np.ndarray  # (M, 3)
+    direction: np.ndarray  # (M, 3)
+    half: np.ndarray  # (k,) h_j / 2
+    rho: float  # sum_j L_j h_j / 2
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """Everything a check needs: the samples' tips and directions, the partner and the rules."""
+
+    partner: ChainModel
+    tip: np.ndarray  # (N, 3) sample tips
+    direction: np.ndarray  # (N, 3)
+    sign: float  # +1 when the sample is the thumb
+    lower: np.ndarray  # (N, kB) partner bounds per row
+    upper: np.ndarray
+    tol: float
+
+
+@dataclass(frozen=True, eq=False)
+class Spans:
+    """Sorted spans, with the arithmetic of evenly spaced ones (the usual case) to bucket
+    distances without a binary search."""
+
+    values: np.ndarray
+    start: float
+    step: float  # 0 when the spans are not evenly spaced
+    slack: float  # how far a span may be from start + i * step, plus rounding
+
+    @classmethod
+    def make(cls, values: np.ndarray) -> Spans:
+        s = values.size
+        step = (values[-1] - values[0]) / (s - 1) if s > 1 else 0.0
+        dev = float(np.max(np.abs(values - (values[0] + step * np.arange(s))))) if s > 1 else 0.0
+        even = step > 0 and dev <= 1e-9 * step
+        return cls(values, float(values[0]) if s else 0.0, float(step) if even else 0.0,
+                   dev + 1e-12 * (1.0 + float(np.max(values, initial=0.0))))
+
+    @property
+    def size(self) -> int:
+        return int(self.values.size)
+
+    def below(self, d: np.ndarray) -> np.ndarray:
+        """The number of spans below each distance (off by one right at a span: it only picks
+        edges to bisect, which are checked)."""
+        if self.step == 0:
+            return np.searchsorted(self.values * self.values, d * d, "left").astype(np.int16)
+        t = np.subtract(d, self.start)
+        t *= 1.0 / self.step
+        np.ceil(t, out=t)
+        np.clip(t, 0, self.size, out=t)
+        return t.astype(np.int16)
+
+    def cover(self, d: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """Indices ``[first, last)`` of the spans within ``reach`` of each distance, or a superset."""
+        r = reach + self.slack
+        if self.step == 0:
+            return (np.searchsorted(self.values, d - r, "left").astype(np.int64),
+                    np.searchsorted(self.values, d + r, "right").astype(np.int64))
+        out = []
+        for shift, rnd, add in ((-r, np.ceil, 0), (r, np.floor, 1)):
+            t = np.subtract(d, self.start - shift)
+            t *= 1.0 / self.step
+            rnd(t, out=t)
+            t += add
+            np.clip(t, 0, self.size, out=t)
+            out.append(t.astype(np.int64))
+        return out[0], out[1]
+
+
+def partner_grid(partner: ChainModel, seed_q: np.ndarray) -> Grid:
+    q = np.clip(np.asarray(seed_q, dtype=float), partner.lower, partner.upper)
+    if q.ndim != 2 or q.shape[1] != partner.dof or q.shape[0] == 0:
+        raise OptionError("seed_q", f"need an (M, {partner.dof}) grid of {partner.digit}, got {q.shape}")
+    values = [np.unique(q[:, j]) for j in range(partner.dof)]
+    shape = tuple(v.size for v in values)
+    multi = tuple(np.searchsorted(v, q[:, j]) for j, v in enumerate(values))
+    flat = np.ravel_multi_index(multi, shape) if shape else np.zeros(1, dtype=np.intp)
+    if flat.size != int(np.prod(shape)) or np.unique(flat).size != flat.size:
+        raise OptionError("seed_q", f"the seeds of {partner.digit} must be a full Cartesian grid "
+                                    f"({flat.size} nodes for {'x'.join(map(str, shape))} values)")
+    q = q[np.argsort(flat)]
+    h = 2.0 * halfwidths(values, partner.lower, partner.upper)  # every box point within h_j / 2
+    lip = partner.point_lipschitz(partner.tip)
+    rho = float(np.sum(np.where(h > 0, lip * h, 0.0)) / 2)
+    pos = partner.positions(q, (partner.distal, partner.tip))
+    return Grid(shape, q, pos[partner.tip], unit_directions(pos[partner.distal], pos[partner.tip]),
+                 h / 2, rho)
+
+
+def row_bounds(option: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    try:
+        return np.broadcast_to(a, shape)
+    except ValueError:
+        raise OptionError(option, f"needs shape {shape}, got {a.shape}") from None
+
+
+def holds(pb: Problem, rows: np.ndarray, q: np.ndarray, span: np.ndarray) -> np.ndarray:
+    """The tip-pinch conditions at partner configurations ``q`` for samples ``rows``, with the
+    distance within ``tol`` of ``span`` (at span 0 only the distance and the non-parallel test)."""
+    if rows.size == 0:
+        return np.zeros(0, dtype=bool)
+    part = pb.partner
+    pos = part.positions(q, (part.distal, part.tip))
+    tip_b, v_b = pos[part.tip], unit_directions(pos[part.distal], pos[part.tip])
+    tip_a, v_a = pb.tip[rows], pb.direction[rows]
+    p_et, p_ef = (tip_a, tip_b) if pb.sign > 0 else (tip_b, tip_a)
+    inside = np.all((q >= pb.lower[rows]) & (q <= pb.upper[rows]), axis=1)
+    posture = (p_et[:, 1] >= p_ef[:, 1]) & (p_ef[:, 2] >= p_et[:, 2]) | (span == 0)
+    return (inside & posture & (1.0 - np.abs(dot3(v_a, v_b)) > 0)
+            & (np.abs(norm3(p_et - p_ef) - span) <= pb.tol))
+
+
+
+def bisect(pb, grid, rows, ss, edges):
+    """Bisect the edges ``(local, span, code)``; the end of the final bracket that passes every
+    check (distance within ``tol``), and whether one did."""
+    k = grid.q.shape[1]
+    if edges.shape[0] == 0:
+        return np.zeros((0, k)), np.zeros(0, dtype=bool)
+    li, si, code = edges[:, 0], edges[:, 1], edges[:, 2]
+    m = grid.q.shape[0]
+    axis, node = code // m, code % m
+    stride = np.array([int(np.prod(grid.shape[j + 1:])) for j in range(k)])
+    q_lo, q_hi = grid.q[node], grid.q[node + stride[axis]]
+    r, s = rows[li], ss[si]
+    part = pb.partner
+
+    def f(t):
+        q = q_lo + t[:, None] * (q_hi - q_lo)
+        np.clip(q, q_lo, q_hi, out=q)
+        return norm3(pb.tip[r] - part.positions(q, (part.tip,))[part.tip]) - s, q
+
+    ta, tb = np.zeros(li.size), np.ones(li.size)
+    fa, _ = f(ta)
+    for _ in range(HALVINGS):
+        mid = 0.5 * (ta + tb)
+        fm, _ = f(mid)
+        same = np.sign(fm) == np.sign(fa)
+        ta, fa = np.where(same, mid, ta), np.where(same, fm, fa)
+        tb = np.where(same, tb, mid)
+    _, qa = f(ta)
+    _, qb = f(tb)
+    ok_a, ok_b = holds(pb, r, qa, s), holds(pb, r, qb, s)
+    return np.where(ok_a[:, None], qa, qb), ok_a | ok_b
+
+
+def refine(pb, rows, s, q0):
+    """Levenberg-Marquardt on ``[d - s, hinges of the y/z conditions]`` from ``q0``; rows are
+    (sample, span) problems. Accepted points pass every check; the hinge terms carry a margin of
+    ``tol`` so that a residual below ``tol / 2`` means the posture holds strictly."""
+    if rows.size == 0:
+        return q0, np.zeros(0, dtype=bool)
+    part, sign, tol = pb.partner, pb.sign, pb.tol
+
+    def fun(q, live):
+        a = pb.tip[rows[live]]
+        pos, jac = part.jacobians(q, (part.tip,))
+        b, jb = pos[part.tip], jac[part.tip]
+        diff = b - a
+        dist = np.maximum(norm3(diff), 1e-300)
+        r0 = dist - s[live]
+        j0 = np.einsum("ni,nik->nk", diff / dist[:, None], jb)
+        hy = sign * (b[:, 1] - a[:, 1]) + tol
+        hz = sign * (a[:, 2] - b[:, 2]) + tol
+        jy = np.where((hy > 0)[:, None], sign * jb[:, 1], 0.0)
+        jz = np.where((hz > 0)[:, None], -sign * jb[:, 2], 0.0)
+        res = np.stack([r0, np.maximum(hy, 0.0), np.maximum(hz, 0.0)], axis=1)
+        return res, np.stack([j0, jy, jz], axis=1)
+
+    q, _ = _solve(fun, q0, pb.lower[rows], pb.upper[rows], tol / 2)
+    return q, holds(pb, rows, q, s)
+
+
+def touch(target, partner, grid, tree, lower, upper, seeds, tol):
+    """Minimise ``|p_tip(q) - target|`` over the box ``[lower, upper]`` (per row) from the ``seeds``
+    grid tips nearest each target. Returns the best ``q`` (n, k) and its distance (n,)."""
+    n, k = target.shape[0], grid.q.shape[1]
+    if n == 0:
+        return np.zeros((0, k)), np.zeros(0)
+    kk = min(seeds, grid.q.shape[0])
+    _, near = tree.query(target, k=kk)
+    near = np.asarray(near).reshape(n, kk)
+    rep = np.repeat(np.arange(n), kk)
+
+    def fun(q, live):
+        pos, jac = partner.jacobians(q, (partner.tip,))
+        return pos[partner.tip] - target[rep[live]], jac[partner.tip]
+
+    q, cost = _solve(fun, grid.q[near.reshape(-1)], lower[rep], upper[rep], tol / 2)
+    cost = cost.reshape(n, kk)
+    best = np.argmin(cost, axis=1)
+    return q.reshape(n, kk, k)[np.arange(n), best], cost[np.arange(n), best]
+
+
+def _solve(fun, q0, lower, upper, tol):
+    """``box_least_squares`` in two stages: after ``PROBE`` iterations only the starts that have
+    cut their residual by at least ``1 - PROGRESS`` go on. Most starts lead nowhere (their
+    sample has no partner at that span), and they would otherwise take all the iterations."""
+    q0 = np.clip(q0, lower, upper)
+    start = np.linalg.norm(fun(q0, np.arange(q0.shape[0]))[0], axis=1)
+    first = box_least_squares(fun, q0, lower, upper, tol=tol, max_iter=PROBE)
+    go = np.flatnonzero((first.cost >= tol) & (first.cost <= PROGRESS * start))
+    q, cost = first.q, first.cost
+    if go.size:
+        more = box_least_squares(lambda x, live: fun(x, go[live]), q[go], lower[go], upper[go],
+                                 tol=tol, max_iter=ITERATIONS - PROBE)
+        q[go], cost[go] = more.q, more.cost
+    return q, cost
