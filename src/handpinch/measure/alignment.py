@@ -94,13 +94,15 @@ def search_alignment(sample_q: np.ndarray, sample: ChainModel, partner: ChainMod
     nodes = partner.positions(seed_q, (partner.distal, partner.tip))
     v_nodes = _unit(nodes[partner.tip] - nodes[partner.distal])
     good = np.flatnonzero(np.isfinite(v_nodes).all(axis=1))
+    out = AlignmentSearch(np.zeros(n, bool), np.zeros(n, bool), np.full((n, partner.dof), np.nan),
+                          np.full(n, np.inf), np.full(n, np.nan))
+    if good.size == 0:  # a distal segment of zero length has no direction: it aligns with nothing
+        return out
     tree = cKDTree(v_nodes[good])
     chord_tol = 2.0 * np.sin(angle_tol / 2.0)
     half = cell_halfwidths(seed_q, partner.lower, partner.upper)
     # Seeds that are not a grid cover nothing provably: then no sample is excluded.
     reach = np.inf if half is None else float(partner.direction_lipschitz() @ half)
-    out = AlignmentSearch(np.zeros(n, bool), np.zeros(n, bool), np.full((n, partner.dof), np.nan),
-                          np.full(n, np.inf), np.full(n, np.nan))
     for start in range(0, n, _BATCH):
         rows = np.arange(start, min(n, start + _BATCH))
         _search_batch(rows, sample_q, sample, partner, tree, good, seed_q, nodes, lo, hi,
