@@ -143,17 +143,22 @@ def _evaluate_json(args: list[str], capsys) -> dict:
 
 
 @needs_shared
+@pytest.mark.parametrize("measure", [["--measure", "paper"], ["--samples", "128"]], ids=["paper", "converged"])
 @pytest.mark.parametrize("name", sorted(SHARED))
-def test_cli_evaluate_every_pinch(name, capsys):
-    """Every pinch runs on every real hand (a coarse step keeps it fast; the paper's Res 1 also works)."""
+def test_cli_evaluate_every_pinch(name, measure, capsys):
+    """Every pinch runs on every real hand under both measures (a coarse step and few samples keep
+    it fast; the paper's Res 1 and the default sample counts also work)."""
     rel = SHARED[name][0]
-    d = _evaluate_json([str(HANDS / rel), "--package-dir", str(HANDS / rel.split("/")[0])], capsys)
+    d = _evaluate_json([str(HANDS / rel), "--package-dir", str(HANDS / rel.split("/")[0]), *measure], capsys)
     assert set(d["results"]) == {"alignment", "no_thumb", "lateral", "tip"}
     fingers = [f for f in SHARED[name][2] if f != "thumb"]
     assert set(d["results"]["tip"]) == {"thumb", *fingers}
     for pinch in d["results"].values():
         for cell in pinch.values():
             assert 0 <= cell["detected"] <= cell["evaluated"]
+            if "ratio_high" in cell:
+                assert cell["ratio_low"] == cell["ratio"] <= cell["ratio_high"] <= 1
+                assert cell["stderr"] is None or cell["stderr"] >= 0
 
 
 def test_cli_evaluate_example_robot_data_allegro(capsys):
@@ -161,6 +166,6 @@ def test_cli_evaluate_example_robot_data_allegro(capsys):
     if found is None:
         pytest.skip("example-robot-data is not installed")
     urdf, share = found
-    d = _evaluate_json([str(urdf), "--package-dir", str(share)], capsys)
+    d = _evaluate_json([str(urdf), "--package-dir", str(share), "--measure", "paper"], capsys)
     assert set(d["results"]["alignment"]) == {"thumb", "index", "middle", "ring"}
     assert d["results"]["lateral"]["index"]["evaluated"] == d["hand"]["digits"]["index"]["samples"]
