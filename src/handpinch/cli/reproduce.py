@@ -23,8 +23,8 @@ def run(args: argparse.Namespace) -> int:
             print(msg, file=sys.stderr, flush=True)
 
     t = time.perf_counter()
-    rep = reproduce(quick=args.quick, progress=tqdm_progress(not args.quiet), log=log)
-    for table in rep.tables.values():
+    rep = reproduce(quick=args.quick, progress=tqdm_progress(not args.quiet), log=log, full=args.full)
+    for table in [*rep.tables.values(), *(rep.converged.tables.values() if rep.converged else ())]:
         print(table.to_text())
         print()
     for line in summary_lines(rep):

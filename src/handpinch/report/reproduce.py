@@ -20,6 +20,7 @@ from ..hand import Hand
 from ..load import load_hand
 from ..results import Evaluation
 from ..settings import Settings
+from .converged import Converged, ConvergedConfig, config_for, converged_section, summary_line
 from .tables import Table, comparison_table
 
 Log = Callable[[str], None]
@@ -36,6 +37,7 @@ class Reproduction:
     data : plain data for ``results.json``.
     hands, evaluations : the hands and Evaluations behind the tables (for figures).
     timing_s : seconds per stage.
+    converged : the section "converged measures" (``handpinch.report.converged``), or None.
     """
 
     quick: bool
@@ -44,6 +46,7 @@ class Reproduction:
     hands: dict[str, Hand] = field(default_factory=dict)
     evaluations: dict[str, dict[Any, Evaluation]] = field(default_factory=dict)
     timing_s: dict[str, float] = field(default_factory=dict)
+    converged: Converged | None = None
 
 
 def _key(case: str) -> str:
@@ -54,14 +57,18 @@ def _paper_cases(table: dict) -> dict[str, dict[str, float]]:
     return {f"case{k}": v for k, v in table.items() if k.isdigit()}
 
 
-def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log: Log | None = None) -> Reproduction:
-    """Compute Tables 11-15 and the data of Figs. 6, 8 and 10-13.
+def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log: Log | None = None, *,
+              full: bool = False, converged: ConvergedConfig | bool = True) -> Reproduction:
+    """Compute Tables 11-15 and the data of Figs. 6, 8 and 10-13, then the converged measures.
 
     Parameters
     ----------
     quick : run alignment at Res 1 (seconds) instead of Res 3 (minutes).
     progress : optional progress factory passed to ``evaluate``.
     log : optional callable receiving one line per finished stage.
+    full : the converged section's resolution figure goes on to Res 4 (about 80 s more).
+    converged : True: the section as ``config_for(quick, full)``; False: no section; a
+        ``ConvergedConfig``: that configuration (e.g. fewer samples).
     """
     say = log or (lambda _msg: None)
     pub = paper.published()
@@ -73,6 +80,11 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
     align = _tables12_13(rep, pub, align_res, progress, say)
     _fig8(rep, pub, align, align_res, progress, say)
     _tables14_15(rep, pub, progress, say)
+    if converged is not False:
+        t = time.perf_counter()
+        cfg = config_for(quick, full) if converged is True else converged
+        rep.converged = converged_section(rep, cfg, progress, say)
+        rep.timing_s["converged"] = time.perf_counter() - t
     return rep
 
 
@@ -218,5 +230,7 @@ def summary_lines(rep: Reproduction) -> list[str]:
     for name, table in rep.tables.items():
         total = len(table.rows)
         lines.append(f"{name}: {total - len(table.mismatches)}/{total} cells match the paper")
+    if rep.converged is not None:
+        lines.append(summary_line(rep.converged))
     lines.append("time: " + ", ".join(f"{k} {v:.1f} s" for k, v in rep.timing_s.items()))
     return lines

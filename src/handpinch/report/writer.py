@@ -63,7 +63,37 @@ def render_figures(rep: Reproduction) -> dict[str, Figure]:
         "table15_comparison.png": F.paper_comparison(rep.data["table15"]["ours"], rep.data["table15"]["paper"],
                                                      title="Table 15: tip pinch", unit="%"),
     }
+    out.update(converged_figures(rep))
     return out
+
+
+def converged_figures(rep: Reproduction) -> dict[str, Figure]:
+    """The figures of the section "converged measures" (none without the section)."""
+    if rep.converged is None:
+        return {}
+    from . import figures_converged as C
+
+    data = rep.converged.data
+    out: dict[str, Figure] = {}
+    if "resolution_sweep" in data:
+        out[C.RESOLUTION_FIGURE] = C.alignment_vs_resolution(data["resolution_sweep"])
+    if "tip_spans" in data:
+        out[C.SPAN_FIGURE] = C.tip_spans(data["tip_spans"])
+    return out
+
+
+def _captions(rep: Reproduction) -> dict[str, str]:
+    """Every figure's caption: the paper's figures', then the converged section's."""
+    if rep.converged is None:
+        return dict(CAPTIONS)
+    from .figures_converged import captions
+
+    data = rep.converged.data
+    return {**CAPTIONS, **captions(data.get("resolution_sweep"), data.get("tip_spans"), rep.converged.config.samples)}
+
+
+def _is_converged(name: str) -> bool:
+    return name.startswith("converged_")
 
 
 def write_report(rep: Reproduction, out_dir: str | Path, figures: Mapping[str, Figure] | None = None) -> list[Path]:
@@ -86,6 +116,8 @@ def write_report(rep: Reproduction, out_dir: str | Path, figures: Mapping[str, F
         "quick": rep.quick,
     }
     results = {"meta": meta, "tables": rep.data, "timing_s": rep.timing_s}
+    if rep.converged is not None:
+        results["converged"] = {**rep.converged.data, "timing_s": rep.converged.timing_s}
     (out / "results.json").write_text(json.dumps(_plain(results), indent=2), encoding="utf-8")
     written.append(out / "results.json")
     (out / "report.md").write_text(_markdown(rep, meta, pngs), encoding="utf-8")
@@ -104,25 +136,57 @@ def _intro(rep: Reproduction) -> str:
             "docs/reproduction.md.")
 
 
+_CONVERGED_INTRO = (
+    "Beyond the paper: the converged measure (docs/measures.md) is the fraction of a digit's continuous "
+    "joint box (scrambled-Sobol samples) from which the pinch can be formed with some configuration of the "
+    "partner in its continuous box; the partner's grid only seeds the search. Each value is ratio ± standard "
+    "error [lower, upper]: the ratio is the lower bound (a partner configuration was found), the upper bound "
+    "counts the samples not excluded by a Lipschitz bound over the seed grid. The paper's measure and "
+    "Tables 11-15 above are unchanged.")
+
+
 def _markdown(rep: Reproduction, meta: dict, pngs: dict[str, Path]) -> str:
+    caps = _captions(rep)
     parts = ["# handpinch: reproduction of Kang et al. (IEEE Access 2026)", "", _intro(rep), "",
              "## Summary", "", *[f"- {line}" for line in summary_lines(rep)], "", "## Tables", ""]
     parts += [t.to_markdown() for t in rep.tables.values()]
     parts += ["## Figures", ""]
     for name in pngs:
-        parts += [f"![{CAPTIONS.get(name, name)}](figures/{name})", "", f"*{CAPTIONS.get(name, name)}*", ""]
-    parts += ["## Run", "", "```", f"handpinch reproduce{' --quick' if rep.quick else ''}", "```", "",
+        if not _is_converged(name):
+            parts += [f"![{caps.get(name, name)}](figures/{name})", "", f"*{caps.get(name, name)}*", ""]
+    if rep.converged is not None:
+        parts += ["## Converged measures", "", _CONVERGED_INTRO, ""]
+        parts += [t.to_markdown() for t in rep.converged.tables.values()]
+        for name in filter(_is_converged, pngs):
+            parts += [f"![{caps.get(name, name)}](figures/{name})", "", f"*{caps.get(name, name)}*", ""]
+    parts += ["## Run", "", "```", _command(rep), "```", "",
               "```", json.dumps(meta, indent=2), "```", ""]
     return "\n".join(parts)
 
 
-def _html(rep: Reproduction, meta: dict, pngs: dict[str, Path]) -> str:
-    tables = "".join(t.to_html() for t in rep.tables.values())
+def _command(rep: Reproduction) -> str:
+    full = rep.converged is not None and "res4" in rep.converged.config.sweep_resolutions and not rep.quick
+    return f"handpinch reproduce{' --quick' if rep.quick else ''}{' --full' if full else ''}"
+
+
+def _html_figures(pngs: Mapping[str, Path], caps: Mapping[str, str]) -> str:
     figs = []
     for name, path in pngs.items():
         data = base64.b64encode(path.read_bytes()).decode("ascii")
-        cap = html.escape(CAPTIONS.get(name, name))
+        cap = html.escape(caps.get(name, name))
         figs.append(f"<figure><img alt='{cap}' src='data:image/png;base64,{data}'><figcaption>{cap}</figcaption></figure>")
+    return "".join(figs)
+
+
+def _html(rep: Reproduction, meta: dict, pngs: dict[str, Path]) -> str:
+    caps = _captions(rep)
+    tables = "".join(t.to_html() for t in rep.tables.values())
+    figs = _html_figures({k: v for k, v in pngs.items() if not _is_converged(k)}, caps)
+    converged = ""
+    if rep.converged is not None:
+        converged = (f"<h2>Converged measures</h2><p>{html.escape(_CONVERGED_INTRO)}</p>"
+                     + "".join(t.to_html() for t in rep.converged.tables.values())
+                     + _html_figures({k: v for k, v in pngs.items() if _is_converged(k)}, caps))
     summary = "".join(f"<li>{html.escape(line)}</li>" for line in summary_lines(rep))
     return (
         "<!doctype html><html lang='en'><head><meta charset='utf-8'>"
@@ -131,6 +195,6 @@ def _html(rep: Reproduction, meta: dict, pngs: dict[str, Path]) -> str:
         "<h1>handpinch: reproduction of Kang et al. (IEEE Access 2026)</h1>"
         f"<p>{html.escape(_intro(rep))}</p><h2>Summary</h2><ul>{summary}</ul>"
         f"<h2>Tables</h2><p class='note'>Rows that differ from the paper are shaded.</p>{tables}"
-        f"<h2>Figures</h2>{''.join(figs)}"
+        f"<h2>Figures</h2>{figs}{converged}"
         f"<h2>Run</h2><pre>{html.escape(json.dumps(meta, indent=2))}</pre></body></html>"
     )
