@@ -152,3 +152,54 @@ def test_figures_and_results_written(rep, tmp_path):
     md = (tmp_path / "report.md").read_text()
     assert "## Converged measures" in md and C.RESOLUTION_FIGURE in md.split("## Converged measures")[1]
     assert "docs/measures.md" in md
+
+
+def _fake_tip(hand, settings, *, pinches, progress=None):
+    """What the converged tip search returns, with random masks: the section's tip code path."""
+    from handpinch.grid import JointGrid
+    from handpinch.results import DigitResult, Evaluation, PinchResult
+
+    assert tuple(pinches) == ("tip",) and settings.measure.kind == "converged"
+    spans = np.asarray(settings.tip.spans_hl, dtype=float)
+    n = settings.measure.samples
+    rng = np.random.default_rng(len(spans))
+    digits = {}
+    for d in hand.digits:
+        by_span = rng.random((spans.size, n)) < 0.3
+        possible = by_span | (rng.random((spans.size, n)) < 0.3)
+        digits[d] = DigitResult(d, JointGrid.for_digit(hand.digit(d), "res1"), by_span.any(axis=0), n,
+                                by_span=by_span, possible_by_span=possible, possible=possible.any(axis=0),
+                                replicate=(np.arange(n) % settings.measure.replicates).astype(np.int16),
+                                samples=np.zeros((n, 1)))
+    pr = PinchResult("tip", settings.tip, digits, spans=spans, measure="converged")
+    return Evaluation(hand.name, {}, settings, {"tip": pr})
+
+
+def test_tip_section_on_fake_searches(paper_hands, monkeypatch, tmp_path):
+    from handpinch.report import converged as module
+
+    monkeypatch.setattr(module, "evaluate", _fake_tip)
+    r = Reproduction(quick=True, hands=dict(paper_hands))
+    case = SMALL.span_case
+    r.evaluations["tip_model_ranges"] = {case: evaluate(paper_hands[case], resolution="res1", pinches=("tip",))}
+    out = module.Converged(SMALL)
+    module._tip(r, out, None, lambda _m: None)
+    table = out.data["tip"]["cases"]
+    assert set(table) == set(paper.CASES)
+    for case_data in table.values():
+        for cells in case_data.values():
+            assert list(cells) == ["0", "0.5", "1"]
+            for c in cells.values():
+                assert 0 <= c["low"] <= c["high"] <= 100 and c["stderr"] >= 0
+    curves = out.data["tip_spans"]
+    assert len(curves["spans_hl"]) == len(paper.TIP.spans_hl)
+    tip = out.evaluations["tip"][case].pinches["tip"].digits["thumb"]
+    assert curves["converged"]["thumb"]["ratio"] == pytest.approx(100 * tip.by_span.mean(axis=1))
+    expected = r.evaluations["tip_model_ranges"][case].pinches["tip"].digits["index"]
+    assert curves["paper_measure"]["index"] == pytest.approx(100 * expected.by_span.mean(axis=1))
+    assert len(out.tables["tip"].rows) == sum(len(h.digits) for h in paper_hands.values())
+    r.converged = out
+    fig = C.tip_spans(curves)
+    fig.savefig(tmp_path / "tip.png")
+    assert (tmp_path / "tip.png").stat().st_size > 10_000
+    assert C.SPAN_FIGURE in converged_figures(r)

@@ -66,7 +66,9 @@ def alignment_vs_resolution(sweep: Mapping[str, Any]) -> Figure:
         ax.set_visible(False)
     for ax in axes[::3]:
         ax.set_ylabel("alignment ratio (%)")
-    axes[0].legend(fontsize=7, loc="upper left", frameon=False)
+    for ax in axes[3:]:
+        ax.set_xlabel("partner grid resolution")
+    axes[0].legend(fontsize=7, loc="upper right", frameon=False)
     fig.suptitle(f"{case_label(sweep['case'])} alignment vs partner grid resolution: "
                  "converged (fixed Sobol samples) beside the paper measure", fontsize=10)
     return fig
@@ -105,8 +107,10 @@ def tip_spans(curves: Mapping[str, Any]) -> Figure:
         ax.set_visible(False)
     for ax in axes[::3]:
         ax.set_ylabel("tip pinch ratio (%)")
-    for ax in axes[3:]:
-        ax.set_xlabel("object width (span, HL)")
+    for i, ax in enumerate(axes[:len(names)]):
+        if i + 3 >= len(names):  # the lowest panel of its column: shared x ticks shown here
+            ax.tick_params(labelbottom=True)
+            ax.set_xlabel("object width (span, HL)")
     axes[0].legend(fontsize=7, loc="upper right", frameon=False)
     fig.suptitle(f"{case_label(curves['case'])} tip pinch per object width: converged beside the paper measure",
                  fontsize=10)
