@@ -134,8 +134,11 @@ def captions(sweep: Mapping[str, Any] | None, curves: Mapping[str, Any] | None,
     out = {}
     if sweep is not None:
         res = [resolution_label(k) for k in sweep["resolutions"]]
-        extra = ("" if "res4" in sweep["resolutions"] else
-                 " Res 4 is left to `handpinch reproduce --full` (about 70 s of CPU for the converged search).")
+        extra = ""
+        if "res3" not in sweep["resolutions"]:
+            extra = " --quick stops at Res 2; the default run goes on to Res 3, --full to Res 4."
+        elif "res4" not in sweep["resolutions"]:
+            extra = " Res 4 is left to `handpinch reproduce --full` (about 70 s of CPU for the converged search)."
         out[RESOLUTION_FIGURE] = (
             f"{case_label(sweep['case'])} alignment ratio per digit against the partner grid, {res[0]} -> "
             f"{res[-1]}: the paper measure (both digits' grids at that resolution, eps 1e-5) and the "
