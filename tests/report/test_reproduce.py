@@ -45,3 +45,27 @@ def test_table11_exact(report):
     res1 = published()["evaluated_points_res1"]
     assert data["evaluated_points_res1"]["case1"] == {"thumb": res1["thumb_4dof"], "finger": res1["finger_3dof"]}
     assert data["evaluated_points_res1"]["case4"] == {"thumb": res1["thumb_5dof"], "finger": res1["finger_4dof"]}
+
+
+def test_converged_section_of_quick_run(report):
+    from handpinch.report.converged import QUICK_SAMPLES, QUICK_SWEEP_RESOLUTIONS
+
+    data = json.loads((report / "results.json").read_text())
+    conv = data["converged"]
+    assert conv["settings"]["samples"] == QUICK_SAMPLES
+    assert set(conv["alignment"]["cases"]) == {"case1", "case2", "case3", "case4"}
+    assert conv["resolution_sweep"]["resolutions"] == list(QUICK_SWEEP_RESOLUTIONS)
+    assert "converged" in data["timing_s"]
+    assert (report / "figures" / "converged_alignment_vs_resolution.png").stat().st_size > 0
+    md = (report / "report.md").read_text()
+    # The paper's tables come before the section, which has its own tables and figures.
+    assert md.index("## Tables") < md.index("## Converged measures")
+    assert "Converged alignment beside Table 12" in md.split("## Converged measures")[1]
+    assert "<h2>Converged measures</h2>" in (report / "report.html").read_text()
+
+
+def test_full_flag_parses():
+    from handpinch.cli.parser import parser
+
+    assert parser().parse_args(["reproduce", "--full"]).full
+    assert not parser().parse_args(["reproduce"]).full
