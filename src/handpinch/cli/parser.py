@@ -113,7 +113,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="report", help="report folder (default report/)")
     p.add_argument("--quick", action="store_true", help="alignment at Res 1 instead of Res 3 (about half a minute)")
     p.add_argument("--full", action="store_true",
-                   help="the converged section's resolution figure goes on to Res 4 (about 80 s more)")
+                   help="the converged section's resolution figure goes on to Res 4 (about 80 s more CPU time)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
     _add_view(sub)
