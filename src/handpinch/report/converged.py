@@ -19,20 +19,26 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from .. import paper
 from ..evaluate import ProgressFactory, evaluate
+from ..hand import Hand
 from ..results import DigitResult, Evaluation, replicate_stderr
 from ..settings import Settings
 from .tables import Table, fmt_bounds, fmt_percent
 
-if TYPE_CHECKING:
-    from .reproduce import Reproduction
-
 Log = Callable[[str], None]
+
+
+class Reproduction(Protocol):
+    """What the section reads of ``handpinch.report.reproduce.Reproduction``."""
+
+    hands: dict[str, Hand]
+    evaluations: dict[str, dict[Any, Evaluation]]
+    data: dict[str, Any]
 
 #: Sobol samples per digit of the tables: standard errors of 0.2-0.5 points on the paper's hands
 #: for about 40 s of CPU over the four cases.
