@@ -14,12 +14,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import OptionError
 from ..grid import JointGrid
 from ..hand import Hand
 from ..results import DigitResult, PinchResult
-from ..settings import Settings
+from ..settings import AlignmentSettings, Settings
 from .alignment import search_alignment
 from .chain import ChainModel, chain_model
 from .samples import SampleSet, grid_samples, sobol_samples
@@ -77,11 +78,11 @@ class Workspace:
         return lo, hi
 
 
-def _digit_result(ws: Workspace, digit: str, mask: np.ndarray, possible: np.ndarray, **extra) -> DigitResult:
+def _digit_result(ws: Workspace, digit: str, mask: ArrayLike, possible: ArrayLike, **extra) -> DigitResult:
     s = ws.sample_set(digit)
-    return DigitResult(digit, ws.grid(digit), mask, s.size,
+    return DigitResult(digit, ws.grid(digit), np.asarray(mask, dtype=bool), s.size,
                        samples=None if s.kind == "grid" else s.angles, replicate=s.replicate,
-                       possible=possible, **extra)
+                       possible=np.asarray(possible, dtype=bool), **extra)
 
 
 def _bar(progress: Progress, label: str, total: int) -> tuple[Callable[[int], None] | None, Callable[[], None]]:
@@ -110,6 +111,7 @@ def alignment(pinch: str, ws: Workspace, reference: str, partners: tuple[str, ..
     """Alignment (reference: the thumb) or no-thumb pinch (reference: the index)."""
     m, hand = ws.settings.measure, ws.hand
     opts = ws.settings.for_pinch(pinch)
+    assert isinstance(opts, AlignmentSettings)  # alignment and no-thumb pinch
     ref_n = ws.sample_set(reference).size
     total = len(partners) * ref_n + sum(ws.sample_set(f).size for f in partners)
     advance, close = _bar(progress, f"{hand.name} {pinch.replace('_', '-')} (converged)", total)
@@ -161,13 +163,14 @@ def tip(ws: Workspace, fingers: tuple[str, ...], progress: Progress) -> PinchRes
             lo, hi = ws.pinned("thumb", f)
             found = search_tip(ws.sample_set("thumb").angles, ws.model("thumb"), ws.model(f),
                                grid_samples(ws.grid(f)).angles, hand.span_m(spans), sample_is_thumb=True,
-                               contact_tol=tol, partner_lower=lo, partner_upper=hi, progress=step(thumb_n))
+                               contact_tol=tol, partner_lower=lo, partner_upper=hi, progress=step(thumb_n),
+                               seeds=m.seeds)
             per_finger[f], possible[f], thumb_q[f] = found.proven, found.possible, found.partner_q
             lo, hi = ws.pinned(f, "thumb")
             back = search_tip(ws.sample_set(f).angles, ws.model(f), ws.model("thumb"),
                               grid_samples(ws.grid("thumb")).angles, hand.span_m(spans), sample_is_thumb=False,
                               contact_tol=tol, partner_lower=lo, partner_upper=hi,
-                              progress=step(ws.sample_set(f).size))
+                              progress=step(ws.sample_set(f).size), seeds=m.seeds)
             digits[f] = _digit_result(ws, f, back.proven.any(axis=0), back.possible.any(axis=0),
                                       by_partner={"thumb": back.proven.any(axis=0)}, by_span=back.proven,
                                       possible_by_span=back.possible, partner_q={"thumb": back.partner_q})
@@ -185,7 +188,7 @@ def lateral(ws: Workspace, index: str, progress: Progress) -> PinchResult:
     """Lateral pinch per span and index phalanx: the thumb's distal segment against the index."""
     from .lateral import search_lateral
 
-    opts, hand = ws.settings.lateral, ws.hand
+    opts, m, hand = ws.settings.lateral, ws.settings.measure, ws.hand
     spans = np.asarray(opts.spans_hl, dtype=float)
     thumb_n, index_n = ws.sample_set("thumb").size, ws.sample_set(index).size
     advance, close = _bar(progress, f"{hand.name} lateral (converged)", thumb_n + index_n)
@@ -197,12 +200,13 @@ def lateral(ws: Workspace, index: str, progress: Progress) -> PinchResult:
             found = search_lateral(ws.sample_set(digit).angles, ws.model(digit), ws.model(partner),
                                    grid_samples(ws.grid(partner)).angles, hand.span_m(spans),
                                    sample_is_thumb=is_thumb, partner_lower=lo, partner_upper=hi,
-                                   progress=step(n))
+                                   progress=step(n), contact_tol=hand.span_m(m.contact_tol_hl), starts=m.seeds)
             proven, possible = found.proven, found.possible  # (S, K, N)
             first = np.argmax(proven, axis=1)  # the first phalanx proving each (span, sample)
             q = np.take_along_axis(found.partner_q, first[:, None, :, None], axis=1)[:, 0]
-            digits[digit] = _digit_result(ws, digit, proven.any(axis=(0, 1)), possible.any(axis=(0, 1)),
-                                          by_partner={partner: proven.any(axis=(0, 1))},
+            mask = np.asarray(proven.any(axis=(0, 1)))
+            digits[digit] = _digit_result(ws, digit, mask, np.asarray(possible.any(axis=(0, 1))),
+                                          by_partner={partner: mask},
                                           by_span=proven.any(axis=1), by_segment=proven.any(axis=0),
                                           possible_by_span=possible.any(axis=1),
                                           possible_by_segment=possible.any(axis=0), partner_q={partner: q})
