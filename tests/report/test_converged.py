@@ -22,7 +22,7 @@ from handpinch.report.converged import (
 from handpinch.report.reproduce import Reproduction
 from handpinch.report.writer import converged_figures, write_report
 
-SMALL = ConvergedConfig(samples=64, replicates=4, sweep_resolutions=("res1", "res2"))
+SMALL = ConvergedConfig(samples=64, replicates=4, sweep_resolutions=("res1", "res2"), tip_samples=32)
 
 
 @pytest.fixture(scope="module")
@@ -194,6 +194,7 @@ def test_tip_section_on_fake_searches(paper_hands, monkeypatch, tmp_path):
     curves = out.data["tip_spans"]
     assert len(curves["spans_hl"]) == len(paper.TIP.spans_hl)
     tip = out.evaluations["tip"][case].pinches["tip"].digits["thumb"]
+    assert tip.evaluated == SMALL.tip_samples
     assert curves["converged"]["thumb"]["ratio"] == pytest.approx(100 * tip.by_span.mean(axis=1))
     expected = r.evaluations["tip_model_ranges"][case].pinches["tip"].digits["index"]
     assert curves["paper_measure"]["index"] == pytest.approx(100 * expected.by_span.mean(axis=1))

@@ -61,6 +61,10 @@ QUICK_SWEEP_RESOLUTIONS = ("res1", "res2")
 #: paper's spans (``paper.TIP``).
 TIP_TABLE_SPANS = (0.0, 0.5, 1.0)
 SPAN_CASE = "case4"
+#: Samples per digit of the tip searches: a tip search costs several alignment searches (Case 4
+#: over 13 spans: about 17 s of CPU at 1,024 samples), so tip pinch gets a quarter of the samples.
+TIP_SAMPLES = 1024
+QUICK_TIP_SAMPLES = 256
 
 
 @dataclass(frozen=True)
@@ -74,6 +78,7 @@ class ConvergedConfig:
     cases : paper cases of the tables.
     sweep_case, sweep_resolutions : the hand and partner grids of the resolution figure.
     span_case : the hand whose tip ratio is drawn per span (all of ``paper.TIP``'s spans).
+    tip_samples : Sobol samples per digit of the tip searches.
     """
 
     samples: int = SAMPLES
@@ -84,24 +89,27 @@ class ConvergedConfig:
     sweep_case: str = SWEEP_CASE
     sweep_resolutions: tuple[str, ...] = SWEEP_RESOLUTIONS
     span_case: str = SPAN_CASE
+    tip_samples: int = TIP_SAMPLES
 
-    def settings(self, resolution: str) -> Settings:
-        """Converged-measure settings with the partner grid at ``resolution``."""
-        return Settings(resolution=resolution, measure="converged", samples=self.samples, seed=self.seed,
-                        replicates=self.replicates)
+    def settings(self, resolution: str, samples: int | None = None) -> Settings:
+        """Converged-measure settings with the partner grid at ``resolution`` (``samples`` per digit)."""
+        return Settings(resolution=resolution, measure="converged", samples=samples or self.samples,
+                        seed=self.seed, replicates=self.replicates)
 
     def as_dict(self) -> dict[str, Any]:
         return {"samples": self.samples, "seed": self.seed, "replicates": self.replicates,
                 "seed_resolution": self.seed_resolution, "cases": list(self.cases),
                 "sweep_case": self.sweep_case, "sweep_resolutions": list(self.sweep_resolutions),
                 "span_case": self.span_case, "tip_table_spans_hl": list(TIP_TABLE_SPANS),
+                "tip_samples": self.tip_samples,
                 "angle_tol": paper.CONVERGED_ANGLE_TOL, "contact_tol_hl": paper.CONVERGED_CONTACT_TOL_HL}
 
 
 def config_for(quick: bool = False, full: bool = False) -> ConvergedConfig:
     """The section's configuration for ``handpinch reproduce [--quick] [--full]``."""
     if quick:
-        return ConvergedConfig(samples=QUICK_SAMPLES, sweep_resolutions=QUICK_SWEEP_RESOLUTIONS)
+        return ConvergedConfig(samples=QUICK_SAMPLES, sweep_resolutions=QUICK_SWEEP_RESOLUTIONS,
+                               tip_samples=QUICK_TIP_SAMPLES)
     return ConvergedConfig(sweep_resolutions=FULL_SWEEP_RESOLUTIONS if full else SWEEP_RESOLUTIONS)
 
 
@@ -274,9 +282,10 @@ def _tip(rep: Reproduction, out: Converged, progress: ProgressFactory | None, sa
     for case in cfg.cases:
         tc = time.perf_counter()
         spans = all_spans if case == cfg.span_case else TIP_TABLE_SPANS
-        evs[case] = evaluate(rep.hands[case], cfg.settings(cfg.seed_resolution).with_options(tip_spans=spans),
-                             pinches=("tip",), progress=progress)
-        say(f"converged tip {case} ({len(spans)} spans): {time.perf_counter() - tc:.1f} s")
+        settings = cfg.settings(cfg.seed_resolution, cfg.tip_samples).with_options(tip_spans=spans)
+        evs[case] = evaluate(rep.hands[case], settings, pinches=("tip",), progress=progress)
+        say(f"converged tip {case} ({len(spans)} spans, {cfg.tip_samples} samples): "
+            f"{time.perf_counter() - tc:.1f} s")
     out.evaluations["tip"] = evs
     table: dict[str, Any] = {}
     rows: list[list[str]] = []
@@ -292,7 +301,7 @@ def _tip(rep: Reproduction, out: Converged, progress: ProgressFactory | None, sa
             rows.append([case, digit, *(_fmt(c) for c in cells)])
     out.data["tip"] = {"spans_hl": list(TIP_TABLE_SPANS), "cases": table}
     out.tables["tip"] = Table(
-        f"Converged tip pinch per span ({cfg.samples:,} Sobol samples per digit)",
+        f"Converged tip pinch per span ({cfg.tip_samples:,} Sobol samples per digit)",
         ["case", "digit", *(f"{s:g} HL (%)" for s in TIP_TABLE_SPANS)], rows,
         f"Fraction of the digit's joint box from which some partner configuration puts the tips at "
         f"that span (contact tol {paper.CONVERGED_CONTACT_TOL_HL:g} HL), the Table 9 finger ranges; "

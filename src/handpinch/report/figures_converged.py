@@ -129,7 +129,7 @@ def _converged(ax: Axes, x: np.ndarray, cells: Sequence[Mapping[str, float]], co
 
 
 def captions(sweep: Mapping[str, Any] | None, curves: Mapping[str, Any] | None,
-             samples: int) -> dict[str, str]:
+             samples: int, tip_samples: int) -> dict[str, str]:
     """The section's figure captions, naming what was run (resolutions, samples)."""
     out = {}
     if sweep is not None:
@@ -146,7 +146,7 @@ def captions(sweep: Mapping[str, Any] | None, curves: Mapping[str, Any] | None,
             f"search; error bars: standard error over 16 scrambles; band: [lower, upper] bound).{extra}")
     if curves is not None:
         out[SPAN_FIGURE] = (
-            f"{case_label(curves['case'])} tip pinch ratio per object width: converged ({samples:,} Sobol "
+            f"{case_label(curves['case'])} tip pinch ratio per object width: converged ({tip_samples:,} Sobol "
             "samples per digit; error bars: standard error per span; band: [lower, upper]) beside the paper "
             "measure's per-span ratios (Res 1, eps 1e-5, Table 9 finger ranges).")
     return out

@@ -89,7 +89,8 @@ def _captions(rep: Reproduction) -> dict[str, str]:
     from .figures_converged import captions
 
     data = rep.converged.data
-    return {**CAPTIONS, **captions(data.get("resolution_sweep"), data.get("tip_spans"), rep.converged.config.samples)}
+    cfg = rep.converged.config
+    return {**CAPTIONS, **captions(data.get("resolution_sweep"), data.get("tip_spans"), cfg.samples, cfg.tip_samples)}
 
 
 def _is_converged(name: str) -> bool:
