@@ -107,14 +107,26 @@ def tip_spans(curves: Mapping[str, Any]) -> Figure:
         ax.set_visible(False)
     for ax in axes[::3]:
         ax.set_ylabel("tip pinch ratio (%)")
+    _legend(axes, len(names))
     for i, ax in enumerate(axes[:len(names)]):
         if i + 3 >= len(names):  # the lowest panel of its column: shared x ticks shown here
             ax.tick_params(labelbottom=True)
             ax.set_xlabel("object width (span, HL)")
-    axes[0].legend(fontsize=7, loc="upper right", frameon=False)
     fig.suptitle(f"{case_label(curves['case'])} tip pinch per object width: converged beside the paper measure",
                  fontsize=10)
     return fig
+
+
+def _legend(axes: np.ndarray, used: int) -> None:
+    """The legend in the first unused panel (kept clear of the curves), else in the first panel."""
+    handles, labels = axes[0].get_legend_handles_labels()
+    if used < axes.size:
+        spare = axes[used]
+        spare.set_visible(True)
+        spare.axis("off")
+        spare.legend(handles, labels, fontsize=8, loc="center", frameon=False)
+    else:
+        axes[0].legend(fontsize=7, loc="upper right", frameon=False)
 
 
 def _converged(ax: Axes, x: np.ndarray, cells: Sequence[Mapping[str, float]], colour: str) -> None:
