@@ -26,7 +26,9 @@ CASES = {
     "empty values": (GOOD.replace("[0.1, 0.12]", "[]"), "parameters.finger_a4.values"),
     "undeclared parameter": (GOOD.replace("finger_a4:", "finger_a9:"), "parameters.finger_a9"),
     "missing file in a list": (f"model: [{XACRO}, nowhere.urdf]\n", "model[1]"),
-    "measure not available": (GOOD.replace("step: 45", "step: 45, measure: converged"), "evaluate.measure"),
+    "unknown measure": (GOOD.replace("step: 45", "step: 45, measure: exact"), "evaluate.measure"),
+    "converged option under the paper measure": (GOOD.replace("step: 45", "step: 45, measure: paper, samples: 64"),
+                                                 "evaluate.samples"),
     "bad option value": (GOOD.replace("step: 45", "step: -3"), "evaluate.step"),
     "bad pinch": (GOOD.replace("[tip]", "[grip]"), "evaluate.pinches"),
     "grid range without samples": (GOOD.replace(", samples: 3", ""), "parameters.finger_a3.samples"),
@@ -46,8 +48,8 @@ def test_a_malformed_sweep_file_is_one_line_and_writes_nothing(name, tmp_path, c
     assert str(path) in err and f"{key}:" in err, err
     assert "Traceback" not in err
     assert not out.exists()
-    if name == "measure not available":
-        assert "not available yet" in err
+    if name == "unknown measure":
+        assert "valid: paper, converged" in err
 
 
 def test_not_yaml_and_a_missing_file_are_one_line(tmp_path, capsys):
@@ -81,7 +83,7 @@ def test_a_good_file_reads_with_its_defaults(tmp_path):
     spec = read_sweep(path)
     assert [p.name for p in spec.parameters] == ["finger_a3", "finger_a4"]
     assert spec.design == "grid" and spec.pinches == ("tip",)
-    assert spec.options == {"step_deg": 45, "resolution": None}
+    assert spec.options == {"step_deg": 45, "resolution": None, "measure": "paper"}
     assert [o.name for o in spec.objectives] == ["tip"]  # by default each pinch's thumb ratio
     assert len(candidates(spec)) == 3 * 2
 

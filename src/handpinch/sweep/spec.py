@@ -32,6 +32,8 @@ EVALUATE_OPTIONS = {"resolution": "resolution", "step": "step_deg", "eps": "eps"
                     "seed": "seed", "replicates": "replicates", "angle_tol": "angle_tol",
                     "contact_tol": "contact_tol"}
 EVALUATE_KEYS = ("pinches", "measure", "spec", *EVALUATE_OPTIONS)
+#: ``evaluate:`` keys that only the converged measure reads.
+CONVERGED_ONLY = ("samples", "seed", "replicates", "angle_tol", "contact_tol")
 MODEL_SUFFIXES = {".xacro": "xacro", ".urdf": "urdf", ".xml": "mjcf"}
 #: Objective ``digit:`` value meaning the mean over the hand's fingers.
 FINGERS = "fingers"
@@ -309,6 +311,9 @@ def _evaluate(path: Path, value: dict) -> tuple[tuple[str, ...], dict[str, Any],
     for p in pinches:
         if p not in PINCHES:
             raise SpecError(path, "evaluate.pinches", f"no pinch type {p!r}; valid: {', '.join(PINCHES)}")
+    for key in CONVERGED_ONLY:
+        if key in value and measure != "converged":
+            raise SpecError(path, f"evaluate.{key}", f"is an option of the converged measure, not of '{measure}'")
     options = {EVALUATE_OPTIONS[k]: value[k] for k in EVALUATE_OPTIONS if k in value}
     for key, option in EVALUATE_OPTIONS.items():
         if key in value:
