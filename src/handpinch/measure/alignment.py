@@ -68,6 +68,7 @@ class AlignmentSearch:
 def search_alignment(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, seed_q: np.ndarray, *,
                      angle_tol: float, seeds: int = 4, overlap: str = "open",
                      partner_lower: np.ndarray | None = None, partner_upper: np.ndarray | None = None,
+                     seed_points: tuple[np.ndarray, np.ndarray] | None = None,
                      progress: Callable[[int], None] | None = None) -> AlignmentSearch:
     """Search the partner's box for a configuration aligned with each sample of digit A.
 
@@ -82,6 +83,8 @@ def search_alignment(sample_q: np.ndarray, sample: ChainModel, partner: ChainMod
     overlap : ``open`` (L > 0) or ``closed`` (L >= 0).
     partner_lower, partner_upper : (N, kB) per-sample partner bounds (joints pinned to a
         value the sample shares through a coupling), or None for the partner's box.
+    seed_points : the partner's distal-joint and tip positions at ``seed_q``, (M, 3) each, when
+        the caller has them (``handpinch.kinematics.sample_digit`` composes a grid fastest).
     progress : called with the number of samples done.
     """
     if overlap not in OVERLAPS:
@@ -91,7 +94,10 @@ def search_alignment(sample_q: np.ndarray, sample: ChainModel, partner: ChainMod
     n = sample_q.shape[0]
     lo = partner.lower if partner_lower is None else np.asarray(partner_lower, dtype=float)
     hi = partner.upper if partner_upper is None else np.asarray(partner_upper, dtype=float)
-    nodes = partner.positions(seed_q, (partner.distal, partner.tip))
+    if seed_points is None:
+        nodes = partner.positions(seed_q, (partner.distal, partner.tip))
+    else:
+        nodes = {partner.distal: seed_points[0], partner.tip: seed_points[1]}
     v_nodes = _unit(nodes[partner.tip] - nodes[partner.distal])
     good = np.flatnonzero(np.isfinite(v_nodes).all(axis=1))
     out = AlignmentSearch(np.zeros(n, bool), np.zeros(n, bool), np.full((n, partner.dof), np.nan),

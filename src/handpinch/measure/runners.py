@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 from ..errors import OptionError
 from ..grid import JointGrid
 from ..hand import Hand
+from ..kinematics import sample_digit
 from ..results import DigitResult, PinchResult
 from ..settings import AlignmentSettings, Settings
 from .alignment import search_alignment
@@ -38,6 +39,8 @@ class Workspace:
     models: dict[str, ChainModel] = field(default_factory=dict)
     grids: dict[str, JointGrid] = field(default_factory=dict)
     samples: dict[str, SampleSet] = field(default_factory=dict)
+    seed_q: dict[str, np.ndarray] = field(default_factory=dict)
+    points: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     def model(self, digit: str) -> ChainModel:
         if digit not in self.models:
@@ -63,6 +66,20 @@ class Workspace:
                 self.samples[digit] = sobol_samples(model.lower, model.upper, int(m.samples),
                                                     seed=seed, replicates=int(m.replicates))
         return self.samples[digit]
+
+    def seeds(self, digit: str) -> np.ndarray:
+        """The digit's grid configurations, which seed the searches of its partners."""
+        if digit not in self.seed_q:
+            self.seed_q[digit] = grid_samples(self.grid(digit)).angles
+        return self.seed_q[digit]
+
+    def seed_points(self, digit: str) -> tuple[np.ndarray, np.ndarray]:
+        """Distal-joint and tip positions over the digit's grid, composed once."""
+        if digit not in self.points:
+            s = sample_digit(self.hand, digit, self.grid(digit), frames=[self.hand.digit(digit).distal,
+                                                                           self.hand.digit(digit).tip])
+            self.points[digit] = (s.distal, s.tip)
+        return self.points[digit]
 
     def pinned(self, sample: str, partner: str) -> tuple[np.ndarray | None, np.ndarray | None]:
         """Per-sample partner bounds pinning the joints both digits share (cross-branch drivers)."""
@@ -122,15 +139,15 @@ def alignment(pinch: str, ws: Workspace, reference: str, partners: tuple[str, ..
         for f in partners:
             lo, hi = ws.pinned(reference, f)
             found = search_alignment(ws.sample_set(reference).angles, ws.model(reference), ws.model(f),
-                                     grid_samples(ws.grid(f)).angles, angle_tol=m.angle_tol, seeds=m.seeds,
+                                     ws.seeds(f), angle_tol=m.angle_tol, seeds=m.seeds,
                                      overlap=opts.overlap, partner_lower=lo, partner_upper=hi,
-                                     progress=step(ref_n))
+                                     seed_points=ws.seed_points(f), progress=step(ref_n))
             ref_masks[f], ref_possible[f], ref_q[f] = found.proven, found.possible, found.partner_q
             lo, hi = ws.pinned(f, reference)
             back = search_alignment(ws.sample_set(f).angles, ws.model(f), ws.model(reference),
-                                    grid_samples(ws.grid(reference)).angles, angle_tol=m.angle_tol,
+                                    ws.seeds(reference), angle_tol=m.angle_tol,
                                     seeds=m.seeds, overlap=opts.overlap, partner_lower=lo, partner_upper=hi,
-                                    progress=step(ws.sample_set(f).size))
+                                    seed_points=ws.seed_points(reference), progress=step(ws.sample_set(f).size))
             digits[f] = _digit_result(ws, f, back.proven, back.possible, by_partner={reference: back.proven},
                                       partner_q={reference: back.partner_q})
         mask = np.logical_or.reduce(list(ref_masks.values()))
@@ -162,13 +179,13 @@ def tip(ws: Workspace, fingers: tuple[str, ...], progress: Progress) -> PinchRes
         for f in fingers:
             lo, hi = ws.pinned("thumb", f)
             found = search_tip(ws.sample_set("thumb").angles, ws.model("thumb"), ws.model(f),
-                               grid_samples(ws.grid(f)).angles, hand.span_m(spans), sample_is_thumb=True,
+                               ws.seeds(f), hand.span_m(spans), sample_is_thumb=True,
                                contact_tol=tol, partner_lower=lo, partner_upper=hi, progress=step(thumb_n),
                                seeds=m.seeds)
             per_finger[f], possible[f], thumb_q[f] = found.proven, found.possible, found.partner_q
             lo, hi = ws.pinned(f, "thumb")
             back = search_tip(ws.sample_set(f).angles, ws.model(f), ws.model("thumb"),
-                              grid_samples(ws.grid("thumb")).angles, hand.span_m(spans), sample_is_thumb=False,
+                              ws.seeds("thumb"), hand.span_m(spans), sample_is_thumb=False,
                               contact_tol=tol, partner_lower=lo, partner_upper=hi,
                               progress=step(ws.sample_set(f).size), seeds=m.seeds)
             digits[f] = _digit_result(ws, f, back.proven.any(axis=0), back.possible.any(axis=0),
@@ -198,7 +215,7 @@ def lateral(ws: Workspace, index: str, progress: Progress) -> PinchResult:
         for digit, partner, is_thumb, n in (("thumb", index, True, thumb_n), (index, "thumb", False, index_n)):
             lo, hi = ws.pinned(digit, partner)
             found = search_lateral(ws.sample_set(digit).angles, ws.model(digit), ws.model(partner),
-                                   grid_samples(ws.grid(partner)).angles, hand.span_m(spans),
+                                   ws.seeds(partner), hand.span_m(spans),
                                    sample_is_thumb=is_thumb, partner_lower=lo, partner_upper=hi,
                                    progress=step(n), contact_tol=hand.span_m(m.contact_tol_hl), starts=m.seeds)
             proven, possible = found.proven, found.possible  # (S, K, N)
