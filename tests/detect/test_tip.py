@@ -169,3 +169,29 @@ def test_span_screen_keeps_every_pair_near_a_span_and_splits_large_blocks():
     assert near.sum() >= 100
     assert set(zip(*np.nonzero(near), strict=True)) <= kept
     assert len(kept) < 0.01 * d.size  # and it is a screen, not a pass-through
+
+
+@pytest.mark.parametrize("eps", [1e-5, 0.03])
+def test_fast_equals_twin_across_tiles_fingers_and_missing_tips(eps):
+    # More finger columns than one screened tile holds, several fingers interleaved in y, NaN
+    # tips on both sides; the wide tolerance makes the screen pass most pairs, so the exact test
+    # runs on several batches.
+    from handpinch.detect import tip as tip_module
+
+    rng = np.random.default_rng(11)
+
+    def digit_cloud(n, lo, hi):
+        tips = np.round(rng.uniform(lo, hi, (n, 3)), 1)
+        tips[rng.random(n) < 0.02] = np.nan
+        return tips - rng.normal(size=(n, 3)) * 0.1, tips
+
+    thumb = digit_cloud(260, -0.6, 0.6)
+    fingers = {name: digit_cloud(1700, -0.6 + k * 0.1, 0.6) for k, name in enumerate(["index", "middle", "ring"])}
+    assert sum(f[1].shape[0] for f in fingers.values()) > tip_module._COLS
+    fast = detect_tip(*thumb, fingers, eps=eps)
+    twin = detect_tip_reference(*thumb, fingers, eps=eps)
+    assert all(twin.finger[name].any() for name in fingers)
+    assert_same(fast, twin)
+    for name, finger in fingers.items():
+        for t, f in tip_pairs(*thumb, *finger, span=0.5, eps=eps, limit=6):
+            assert twin.thumb[name][5, t] and twin.finger[name][5, f]

@@ -9,10 +9,23 @@ A thumb configuration ``t`` and a finger configuration ``f`` form a tip pinch at
 * ``|d_f - d| < eps`` with ``d_f = |p_et - p_ef|``.
 
 Only about one pair in ten thousand has a distance within ``eps`` of a span, so the pairs are
-screened first: a matrix product gives every squared distance of a block (``_SpanScreen``, in
+screened first: a matrix product gives every squared distance of a tile (``_SpanScreen``, in
 ``handpinch.detect._screen``), a bound on its rounding error keeps every pair that could pass,
 and the exact test above, written with the same expressions as ``tests/reference/tip.py``,
 decides on the few survivors. The masks are therefore identical to the plain loops, bit for bit.
+
+The screen touches every pair in posture, so its cost per pair is the detector's cost:
+
+* every finger's tips are one array sorted by y, so the thumb is lifted and walked once for
+  all fingers, and ``p_et[1] >= p_ef[1]`` leaves each block of thumb tips (sorted by y) a
+  prefix of the columns, screened in tiles of ``_ROWS`` x ``_COLS`` pairs whose work arrays
+  stay in cache and whose product runs on one BLAS thread;
+* the survivors of many tiles are tested together (up to ``_BATCH``), every span in one
+  broadcast comparison, so the per-call cost of numpy is paid per batch, not per tile.
+
+Pruning by distance does not pay here: at Res 1 the tips lie about 2 cm apart against spans
+10 cm apart, so the distance ranges of even small boxes of tips meet a span's shell for most
+box pairs (four tips per box still keep 43 % of the pairs on Case 4).
 """
 
 from __future__ import annotations
@@ -24,13 +37,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handpinch import paper
-from handpinch.detect._screen import _TARGET, _check_points, _check_spans, _max_norm, _SpanScreen
+from handpinch.detect._screen import _check_points, _check_spans, _max_norm, _SpanScreen
 from handpinch.detect.geometry import dot3, norm3, unit_directions
 from handpinch.detect.geometry import spans as make_spans
 
 __all__ = ["TipResult", "detect_tip", "tip_pairs"]
 
 _CHUNK = 8192  # thumb configurations per progress step
+_BATCH = 1 << 18  # screened pairs per exact test, at most (plus one tile)
+_ROWS = 12  # thumb configurations per screened tile
+_COLS = 4096  # finger configurations per screened tile: 12 x 4096 pairs stay in cache
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,62 +80,95 @@ class TipResult:
 
 
 @dataclass(frozen=True)
-class _Partner:
-    """A finger prepared for screening: finite tips sorted by y, lifted for the screen."""
+class _Partners:
+    """Every finger's finite tips in one array sorted by y, lifted for the screen.
 
-    distal: np.ndarray
+    One array for all fingers means one screened tile covers several fingers' columns, so the
+    thumb is lifted and walked once, not once per finger. Column ``c`` is configuration
+    ``index[c]`` of finger ``finger[c]``.
+    """
+
     tip: np.ndarray
     direction: np.ndarray
-    order: np.ndarray
+    finger: np.ndarray
+    index: np.ndarray
     lifted: np.ndarray
 
 
-def _partner(distal: np.ndarray, tip: np.ndarray, screen: _SpanScreen) -> _Partner:
-    good = np.flatnonzero(np.isfinite(tip).all(axis=1))
-    # Sorted by y, the posture p_et.y >= p_ef.y selects a prefix of the partners per block.
-    good = good[np.argsort(tip[good, 1], kind="stable")]
-    return _Partner(distal, tip, unit_directions(distal, tip), good, screen.lift_q(tip[good]))
+def _partners(fingers: list[tuple[np.ndarray, np.ndarray]], screen: _SpanScreen) -> _Partners:
+    goods = [np.flatnonzero(np.isfinite(tip).all(axis=1)) for _, tip in fingers]
+    tip = np.concatenate([np.zeros((0, 3))] + [t[g] for (_, t), g in zip(fingers, goods, strict=True)])
+    direction = np.concatenate([np.zeros((0, 3))] + [
+        unit_directions(d, t)[g] for (d, t), g in zip(fingers, goods, strict=True)])
+    finger = np.repeat(np.arange(len(fingers)), [g.size for g in goods])
+    index = np.concatenate([np.zeros(0, dtype=np.intp), *goods])
+    # Sorted by y, the posture p_et.y >= p_ef.y selects a prefix of the columns per thumb block.
+    order = np.argsort(tip[:, 1], kind="stable")
+    return _Partners(tip[order], direction[order], finger[order], index[order], screen.lift_q(tip[order]))
 
 
-def _chunk_hits(
+def _thumb_order(thumb_tip: np.ndarray) -> np.ndarray:
+    """The thumb configurations with a finite tip, sorted by y."""
+    good = np.flatnonzero(np.isfinite(thumb_tip).all(axis=1))
+    return good[np.argsort(thumb_tip[good, 1], kind="stable")]
+
+
+def _screened(
+    lifted_t: np.ndarray, rows_y: np.ndarray, f: _Partners, screen: _SpanScreen
+) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+    """Yield ``(done, rows, columns)``: the screened pairs of the next thumb rows (positions in
+    the y order of ``rows_y``), at least every ``_CHUNK`` rows and ``_BATCH`` pairs, so the
+    exact test's arrays stay small whatever the tolerance; ``done`` rows are screened."""
+    f_y = f.tip[:, 1]
+    found_r: list[np.ndarray] = []
+    found_c: list[np.ndarray] = []
+    count, last = 0, 0
+    for r0 in range(0, rows_y.size, _ROWS):
+        r1 = min(r0 + _ROWS, rows_y.size)
+        end = int(np.searchsorted(f_y, rows_y[r1 - 1], side="right"))
+        lp = lifted_t[r0:r1]
+        for c0 in range(0, end, _COLS):
+            pi, qi = screen.pairs(lp, f.lifted[:, c0 : min(c0 + _COLS, end)])
+            if pi.size:
+                found_r.append(pi + r0)
+                found_c.append(qi + c0)
+                count += pi.size
+        if count >= _BATCH or r1 - last >= _CHUNK or r1 == rows_y.size:
+            empty = np.zeros(0, dtype=np.intp)
+            yield (r1, np.concatenate(found_r) if found_r else empty,
+                   np.concatenate(found_c) if found_c else empty)
+            found_r, found_c, count, last = [], [], 0, r1
+
+
+def _exact(thumb_tip: np.ndarray, v_t: np.ndarray, p: np.ndarray, q: np.ndarray, f: _Partners,
+           spans: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The contract's test on the screened pairs (thumb ``p``, column ``q``), with the
+    reference's expressions: ``(thumb_ids, columns, span_ids)`` of the hits."""
+    t_tip, f_tip = thumb_tip[p], f.tip[q]
+    posture = (
+        (1.0 - np.abs(dot3(v_t[p], f.direction[q])) > 0)
+        & (t_tip[:, 1] >= f_tip[:, 1])
+        & (f_tip[:, 2] >= t_tip[:, 2])
+    )
+    d_f = norm3(t_tip - f_tip)
+    hit, s = np.nonzero((np.abs(d_f[:, None] - spans) < eps) & posture[:, None])
+    return p[hit], q[hit], s
+
+
+def _hits(
     thumb_tip: np.ndarray,
     v_t: np.ndarray,
-    ids: np.ndarray,
-    f: _Partner,
+    f: _Partners,
     screen: _SpanScreen,
     spans: np.ndarray,
     eps: float,
-) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Yield ``(thumb_ids, finger_ids, span_ids)`` of the hits of thumb configurations ``ids``."""
-    ids = ids[np.isfinite(thumb_tip[ids]).all(axis=1)]
-    # Slabs in y, each sorted by z, so that a block's y and z ranges are both narrow.
-    ids = ids[np.argsort(thumb_tip[ids, 1], kind="stable")]
-    ids = ids[np.lexsort((thumb_tip[ids, 2], np.arange(ids.size) // 512))]
-    lifted_t = screen.lift_p(thumb_tip[ids])
-    f_y, f_z = f.tip[f.order, 1], f.tip[f.order, 2]
-    pos, block = 0, 64
-    while pos < ids.size:
-        sel = slice(pos, pos + block)
-        rows = ids[sel]
-        end = np.searchsorted(f_y, thumb_tip[rows, 1].max(), side="right")
-        cand = np.flatnonzero(f_z[:end] >= thumb_tip[rows, 2].min())
-        pi, qi = screen.pairs(lifted_t[sel], f.lifted[:, cand])
-        pos += rows.size
-        block = int(np.clip(_TARGET // max(cand.size, 1), 16, 256))
-        if pi.size == 0:
-            continue
-        p, q = rows[pi], f.order[cand[qi]]
-        # The contract's test, with the reference's expressions.
-        posture = (
-            (1.0 - np.abs(dot3(v_t[p], f.direction[q])) > 0)
-            & (thumb_tip[p, 1] >= f.tip[q, 1])
-            & (f.tip[q, 2] >= thumb_tip[p, 2])
-        )
-        d_f = norm3(thumb_tip[p] - f.tip[q])
-        for s, d in enumerate(spans):
-            hit = posture & (np.abs(d_f - d) < eps)
-            if hit.any():
-                yield p[hit], q[hit], np.full(int(hit.sum()), s)
+) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+    """Yield ``(done, thumb_ids, columns, span_ids)``: the hits of the next thumb configurations,
+    taken in y order, and how many of them are done."""
+    order = _thumb_order(thumb_tip)
+    lifted_t = screen.lift_p(thumb_tip[order])
+    for done, r, c in _screened(lifted_t, thumb_tip[order, 1], f, screen):
+        yield (done, *_exact(thumb_tip, v_t, order[r], c, f, spans, eps))
 
 
 def _validate(thumb_distal, thumb_tip, fingers):
@@ -170,20 +219,23 @@ def detect_tip(
     thumb_distal, thumb_tip, fingers = _validate(thumb_distal, thumb_tip, fingers)
     values = _check_spans(spans, make_spans(paper.TIP.span_max_hl, paper.TIP.span_step_hl), eps)
     n = thumb_tip.shape[0]
-    thumb = {name: np.zeros((values.size, n), dtype=bool) for name in fingers}
+    names = list(fingers)
+    thumb = {name: np.zeros((values.size, n), dtype=bool) for name in names}
     finger = {name: np.zeros((values.size, f[1].shape[0]), dtype=bool) for name, f in fingers.items()}
     radius = _max_norm(thumb_tip) + max((_max_norm(f[1]) for f in fingers.values()), default=0.0)
     screen = _SpanScreen(values, eps, radius)
-    partners = {name: _partner(distal, tip, screen) for name, (distal, tip) in fingers.items()}
+    partners = _partners([fingers[name] for name in names], screen)
     v_t = unit_directions(thumb_distal, thumb_tip)
-    for start in range(0, n, _CHUNK):
-        ids = np.arange(start, min(start + _CHUNK, n))
-        for name, f in partners.items():
-            for p, q, s in _chunk_hits(thumb_tip, v_t, ids, f, screen, values, eps):
-                thumb[name][s, p] = True
-                finger[name][s, q] = True
-        if progress is not None:
-            progress(int(ids[-1]) + 1)
+    for done, p, c, s in _hits(thumb_tip, v_t, partners, screen, values, eps):
+        which, q = partners.finger[c], partners.index[c]
+        for k, name in enumerate(names):
+            sel = which == k
+            thumb[name][s[sel], p[sel]] = True
+            finger[name][s[sel], q[sel]] = True
+        if progress is not None and done < n:
+            progress(done)
+    if progress is not None:
+        progress(n)
     return TipResult(spans=values, thumb=thumb, finger=finger)
 
 
@@ -211,15 +263,13 @@ def tip_pairs(
     values = _check_spans(np.array([span], dtype=float), np.zeros(1), eps)
     distal, tip = checked["finger"]
     screen = _SpanScreen(values, eps, _max_norm(thumb_tip) + _max_norm(tip))
-    f = _partner(distal, tip, screen)
+    f = _partners([(distal, tip)], screen)
     v_t = unit_directions(thumb_distal, thumb_tip)
     found: list[np.ndarray] = []
     total = 0
-    for start in range(0, thumb_tip.shape[0], _CHUNK):
-        ids = np.arange(start, min(start + _CHUNK, thumb_tip.shape[0]))
-        for p, q, _ in _chunk_hits(thumb_tip, v_t, ids, f, screen, values, eps):
-            found.append(np.column_stack([p, q]))
-            total += p.size
-            if total >= limit:
-                return np.concatenate(found)[:limit]
+    for _, p, c, _ in _hits(thumb_tip, v_t, f, screen, values, eps):
+        found.append(np.column_stack([p, f.index[c]]))
+        total += p.size
+        if total >= limit:
+            break
     return np.concatenate(found)[:limit] if found else np.zeros((0, 2), dtype=np.intp)
