@@ -35,6 +35,18 @@ from .task import Task, candidate_key, one_line, run_task
 #: Seconds to wait for an existing scheduler to answer.
 CONNECT_TIMEOUT_S = 20
 
+#: The environment of the embedded cluster's workers, set before each is spawned. Two worker
+#: processes share the cores, so each numpy library gets one thread (Dask's defaults say so
+#: too, but a user's Dask config may replace them). Dask sets MALLOC_TRIM_THRESHOLD_, which
+#: turns off glibc's adaptive mmap threshold: every large temporary array of the detectors is
+#: then mapped and unmapped afresh (about 0.2 s of system time per Res 1 candidate), so the
+#: workers keep glibc's default.
+_WORKER_ENVIRON = {
+    **{f"distributed.nanny.pre-spawn-environ.{name}": 1
+       for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")},
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+}
+
 
 @dataclass(frozen=True)
 class Planned:
@@ -200,12 +212,9 @@ def _connect(distributed, scheduler: str | None, workers: int | None):
     # (an ignored signal stays ignored in a spawned child), so this process alone handles it
     # and shuts them down, instead of every worker printing its own traceback.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
-    # Dask sets MALLOC_TRIM_THRESHOLD_ in its workers, which turns off glibc's adaptive mmap
-    # threshold: every large temporary array of the detectors is then mapped and unmapped
-    # afresh (about 0.2 s of system time per Res 1 candidate). Workers here keep the default.
     dask = require("dask", "sweep")
     try:
-        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        with dask.config.set(_WORKER_ENVIRON):
             cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                host="127.0.0.1", scheduler_port=0,
                                                dashboard_address="127.0.0.1:0", silence_logs=silence)
