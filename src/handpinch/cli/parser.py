@@ -49,7 +49,7 @@ def _add_evaluate(sub) -> None:
 
 def _add_view(sub) -> None:
     p = sub.add_parser("view", help="look at hands, their pinch detections and postures in the browser")
-    _add_hand_arguments(p, nargs="+")  # two or more hands are drawn side by side
+    _add_hand_arguments(p, nargs="*")  # two or more hands are drawn side by side; none with --sweep
     p.add_argument("--results", metavar="FILE", action="append", default=[],
                    help="results.npz written by 'handpinch evaluate --out'; once per HAND, in the same order")
     p.add_argument("--static", metavar="FILE.html", help="write a self-contained HTML scene and exit")
@@ -63,6 +63,10 @@ def _add_view(sub) -> None:
     p.add_argument("--span", type=float, metavar="HL", help="posture browser: only this span in hand lengths (default: every span)")
     p.add_argument("--frame", type=int, default=0, metavar="K",
                    help="frame the page opens at when its URL gives no #frame=K (default 0)")
+    # A candidate of a finished sweep instead of HAND.
+    p.add_argument("--sweep", metavar="DIR", help="a sweep's output folder: with --key, show that candidate; "
+                                                 "without, list the best candidates and their keys")
+    p.add_argument("--key", metavar="KEY", help="the candidate's key in --sweep DIR (a unique prefix will do)")
 
 
 def parser() -> argparse.ArgumentParser:

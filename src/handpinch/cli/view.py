@@ -8,6 +8,10 @@ posture browser: an animation through up to N detected pairs of ``--pinch`` (opt
 ``--partner`` and one ``--span``). Two or more hands are drawn side by side. ``--static``
 writes a self-contained page and exits; otherwise the scene is served on 127.0.0.1 until
 Ctrl-C, and the server process is stopped on the way out.
+
+``handpinch view --sweep DIR --key KEY`` shows one candidate of a finished sweep instead, its
+hand rebuilt from its record (``handpinch.sweep.candidate``); ``--sweep DIR`` alone lists the
+best candidates with their keys.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -61,6 +66,8 @@ def _hands_of(args: argparse.Namespace) -> list[str]:
 
 def _check_options(args: argparse.Namespace) -> tuple[Path | None, list[Path], int]:
     static = check_output_file("--static", args.static)
+    if not _hands_of(args) and getattr(args, "sweep", None) is None:
+        raise OptionError("HAND", "give at least one hand (or --sweep DIR --key KEY for a sweep's candidate)")
     results = [Path(r) for r in (getattr(args, "results", None) or [])]
     if isinstance(getattr(args, "results", None), str):
         results = [Path(args.results)]
@@ -107,8 +114,68 @@ def _one_hand(args, hand, results, cap):
     return viewer
 
 
+def _check_sweep(args: argparse.Namespace) -> None:
+    """``--sweep DIR [--key KEY]``: the candidate comes from the sweep's record, so options that
+    name another hand, spec or results are refused."""
+    if args.sweep is None:
+        raise OptionError("--key", "needs --sweep DIR, the sweep's output folder")
+    if not Path(args.sweep).is_dir():
+        raise OptionError("--sweep", f"{args.sweep}: no such folder")
+    if _hands_of(args):
+        raise OptionError("--sweep", f"shows a sweep's candidate: give no HAND (got {' '.join(_hands_of(args))})")
+    for flag, value in (("--results", getattr(args, "results", None)), ("--spec", args.spec),
+                        ("--root", args.root), ("--xacro-arg", args.xacro_arg)):
+        if value:
+            raise OptionError(flag, "does not apply with --sweep: the candidate's record gives its model and spec")
+    if getattr(args, "postures", None) is not None:
+        raise OptionError("--postures", "needs masks; a sweep's records hold ratios only")
+
+
+def _list_best(out: Path) -> int:
+    """Print the sweep's best candidates (the report's ranking) with their keys."""
+    from ..sweep.candidate import keys, ranking, sweep_file
+    from ..sweep.report import BEST_SHOWN
+    from ..sweep.table import objective_value
+
+    goals, ranked = ranking(out)
+    varied = sweep_file(out)[1]
+    total = len(keys(out))
+    by = f"by {goals[0].name} ({goals[0].goal})" if goals else "by index"
+    print(f"{out}: {total} candidates, {len(ranked)} evaluated; the best {by}:")
+    for c in ranked[:BEST_SHOWN]:
+        values = "  ".join(f"{o.name}={objective_value(c.record, o):.4g}" for o in goals)
+        print(f"  {c.label(varied)}  {values}")
+    print(f"open one with: handpinch view --sweep {out} --key KEY [--static FILE.html]")
+    return 0
+
+
+def _sweep_viewer(args: argparse.Namespace, folder: Path, cap: int):
+    """The viewer of the candidate ``--key`` of ``--sweep``, its hand rebuilt in ``folder``."""
+    from ..sweep.candidate import find_candidate, ratio_notes, rebuild, sweep_file
+    from ..viz import hand_viewer
+
+    candidate = find_candidate(args.sweep, args.key)
+    hand = rebuild(candidate, folder)
+    print(f"handpinch: {candidate.key}: the sweep's record holds ratios, not masks: drawing the hand and "
+          "its reachable clouds, the ratios as notes", file=sys.stderr)
+    viewer = hand_viewer(hand, None, max_points=cap)
+    viewer.note(f"sweep candidate {candidate.label(sweep_file(Path(args.sweep))[1])}")
+    for line in ratio_notes(candidate):
+        viewer.note(line)
+    return hand, viewer
+
+
 def run(args: argparse.Namespace) -> int:
     """Build the scene from the parsed arguments, then write it (``--static``) or serve it."""
+    if getattr(args, "sweep", None) is not None or getattr(args, "key", None) is not None:
+        _check_sweep(args)
+        if args.key is None:
+            return _list_best(Path(args.sweep))
+        static, _, cap = _check_options(args)
+        require("meshcat", "viz")
+        with tempfile.TemporaryDirectory(prefix="handpinch-view-") as tmp:
+            hand, viewer = _sweep_viewer(args, Path(tmp), cap)
+            return _show(args, viewer, [hand], viewer.layers, len(viewer.examples), [], static, cap)
     static, results_paths, cap = _check_options(args)
     require("meshcat", "viz")
     from ..viz import compare_viewer
@@ -128,6 +195,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         viewer = compare_viewer(hands, results or None, max_points=cap, xacro_args=xacro_args(args.xacro_arg or []))
         layers, examples, frames = [x for v in viewer.viewers for x in v.layers], 0, []
+    return _show(args, viewer, hands, layers, examples, frames, static, cap)
+
+
+def _show(args, viewer, hands, layers, examples: int, frames: list, static: Path | None, cap: int) -> int:
+    """Say what the scene holds, then write it (``--static``) or serve it until Ctrl-C."""
     shown = sum(x.shown for x in layers)
     names = ", ".join(h.name for h in hands)
     print(f"{names}: {len(layers)} point clouds, {shown:,} points (at most {cap:,} per cloud), "

@@ -179,21 +179,23 @@ def _compute(client, spec: SweepSpec, out: Path, todo: dict[str, Planned], outco
     from distributed import as_completed
 
     done = as_completed(loop=client.loop)
+    tasks: dict[str, Task] = {}
     for p in todo.values():
         task = _task(spec, out, p)
         if isinstance(task, dict):  # the model could not even be expanded
             _keep(out, p, task, outcome, on_record)
             continue
+        tasks[p.key] = task
         future = client.submit(run_task, task, key=f"handpinch-candidate-{p.key}", pure=False)
         futures.append(future)
         done.add(future)
     for future in done:
-        p = todo[future.key.removeprefix("handpinch-candidate-")]
+        key = future.key.removeprefix("handpinch-candidate-")
         if future.status != "finished":
             outcome.lost += 1
             outcome.first_lost_error = outcome.first_lost_error or _future_error(future)
             continue
-        _keep(out, p, future.result(), outcome, on_record)
+        _keep(out, todo[key], future.result(), outcome, on_record, tasks[key])
         future.release()
 
 
@@ -287,8 +289,11 @@ def _model_text(model: Path, args: dict[str, str]) -> tuple[str, str]:
     return model.read_text(encoding="utf-8"), suffix
 
 
-def _keep(out: Path, p: Planned, record: dict[str, Any], outcome: Outcome, on_record) -> None:
-    record = {**record, "model": p.candidate.model.name, "args": p.args}
+def _keep(out: Path, p: Planned, record: dict[str, Any], outcome: Outcome, on_record,
+          task: Task | None = None) -> None:
+    record = {**record, "index": p.candidate.index, "model": p.candidate.model.name, "args": p.args}
+    if task is not None:  # what `handpinch view --sweep DIR --key KEY` rebuilds the hand from
+        record.update(model_file=task.name, model_text=task.model_text, spec_text=task.spec_text)
     write_atomic(record_path(out, p.key), json.dumps(record, indent=1, allow_nan=False))
     outcome.computed += 1
     outcome.failed += record["status"] != "ok"

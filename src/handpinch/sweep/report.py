@@ -142,7 +142,8 @@ def _best_table(ok: list[dict], spec: SweepSpec, front_keys: set[str]) -> str:
         "<tr>" + "".join(f"<td>{html.escape(_cell(r.get(c)))}</td>" for c in cols)
         + f"<td>{'yes' if r['key'] in front_keys else ''}</td></tr>" for r in best)
     return (f"<h2>Best candidates by {html.escape(first.name)}</h2>"
-            f"<p>Open a candidate's hand with <code>handpinch view DIR/models/KEY.urdf</code>.</p>"
+            f"<p>Open a candidate with <code>handpinch view --sweep DIR --key KEY</code> (a unique prefix of "
+            f"its key will do).</p>"
             f"<table><tr>{head}</tr>{body}</table>")
 
 

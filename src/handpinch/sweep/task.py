@@ -25,7 +25,8 @@ from .._version import __version__
 from ..errors import HandpinchError
 
 #: Version of a candidate record; part of every key, so a change of layout recomputes.
-RECORD_VERSION = 1
+#: 2: records hold the candidate's index, model text and hand spec text.
+RECORD_VERSION = 2
 
 
 @dataclass(frozen=True)
