@@ -169,6 +169,12 @@ def test_span_screen_keeps_every_pair_near_a_span_and_splits_large_blocks():
     assert near.sum() >= 100
     assert set(zip(*np.nonzero(near), strict=True)) <= kept
     assert len(kept) < 0.01 * d.size  # and it is a screen, not a pass-through
+    # The tiled prefix screen keeps the same pairs among the first `width` columns.
+    width = 437
+    rows, cols = screen.prefix(screen.lift_p(p[:40]), screen.lift_q(q), width, 100)
+    tiled = set(zip(rows.tolist(), cols.tolist(), strict=True))
+    assert tiled == {(i, j) for i, j in kept if i < 40 and j < width}
+    assert set(zip(*np.nonzero(near[:40, :width]), strict=True)) <= tiled
 
 
 @pytest.mark.parametrize("eps", [1e-5, 0.03])

@@ -93,6 +93,41 @@ class _SpanScreen:
         return (np.concatenate([p + i for (p, _), i in zip(parts, range(0, n, rows), strict=True)]),
                 np.concatenate([q for _, q in parts]))
 
+    def prefix(self, lp: np.ndarray, lq: np.ndarray, width: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+        """Row and column indices of the pairs that may be a span apart, of rows ``lp``
+        against the first ``width`` columns of ``lq``, screened ``cols`` columns at a time.
+
+        The tiles are small enough to stay in cache and for the product to run on one BLAS
+        thread (``len(lp) * cols * 5`` up to ``_BLAS_SINGLE``); the detector that walks many
+        row blocks pays numpy's per-call costs once per tile, with no split or merge on top.
+        """
+        n = lp.shape[0]
+        if self._buffer.size < n * cols:
+            self._buffer = np.empty(n * cols, dtype=self._dtype)
+            self._bins = np.empty(n * cols, dtype=np.intp)
+            self._keep = np.empty(n * cols, dtype=bool)
+        found_p: list[np.ndarray] = []
+        found_q: list[np.ndarray] = []
+        with np.errstate(invalid="ignore"):  # see _pairs
+            for c0 in range(0, width, cols):
+                w = min(cols, width - c0)
+                r = self._buffer[: n * w].reshape(n, w)
+                bins = self._bins[: n * w].reshape(n, w)
+                keep = self._keep[: n * w]
+                np.matmul(lp, lq[:, c0 : c0 + w], out=r)
+                np.copyto(bins, r, casting="unsafe")
+                np.take(self._table, bins, mode="clip", out=keep.reshape(n, w))
+                flat = keep.nonzero()[0]
+                if flat.size:
+                    found_p.append(flat // w)
+                    found_q.append(flat % w + c0)
+        if len(found_p) == 1:
+            return found_p[0], found_q[0]
+        if not found_p:
+            empty = np.zeros(0, dtype=np.intp)
+            return empty, empty
+        return np.concatenate(found_p), np.concatenate(found_q)
+
     def _pairs(self, lp: np.ndarray, lq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n, m = lp.shape[0], lq.shape[1]
         if n * m == 0:

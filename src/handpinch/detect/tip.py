@@ -119,20 +119,17 @@ def _screened(
     """Yield ``(done, rows, columns)``: the screened pairs of the next thumb rows (positions in
     the y order of ``rows_y``), at least every ``_CHUNK`` rows and ``_BATCH`` pairs, so the
     exact test's arrays stay small whatever the tolerance; ``done`` rows are screened."""
-    f_y = f.tip[:, 1]
+    ends = np.searchsorted(f.tip[:, 1], rows_y, side="right")
     found_r: list[np.ndarray] = []
     found_c: list[np.ndarray] = []
     count, last = 0, 0
     for r0 in range(0, rows_y.size, _ROWS):
         r1 = min(r0 + _ROWS, rows_y.size)
-        end = int(np.searchsorted(f_y, rows_y[r1 - 1], side="right"))
-        lp = lifted_t[r0:r1]
-        for c0 in range(0, end, _COLS):
-            pi, qi = screen.pairs(lp, f.lifted[:, c0 : min(c0 + _COLS, end)])
-            if pi.size:
-                found_r.append(pi + r0)
-                found_c.append(qi + c0)
-                count += pi.size
+        pi, qi = screen.prefix(lifted_t[r0:r1], f.lifted, int(ends[r1 - 1]), _COLS)
+        if pi.size:
+            found_r.append(pi + r0)
+            found_c.append(qi)
+            count += pi.size
         if count >= _BATCH or r1 - last >= _CHUNK or r1 == rows_y.size:
             empty = np.zeros(0, dtype=np.intp)
             yield (r1, np.concatenate(found_r) if found_r else empty,
