@@ -165,55 +165,73 @@ viewer.notebook_html(height=480)"""),
 
 COMPARE = [
     new_markdown_cell("""\
-# Comparing designs: link lengths of the fingers
+# Comparing designs: a sweep over the fingers' link ratios
 
 `xacro/hand.xacro` builds the paper's hands from arguments: DoF, link lengths (in hand lengths)
-and joint ranges. Here the proximal phalanx of the fingers (`finger_a3`) is varied for the
-Case 1 structure (3-DoF fingers, 4-DoF thumb), and the pinch ratios are compared."""),
+and joint ranges. A **sweep file** says which arguments vary and what ranks the candidates;
+`handpinch.sweep.sweep` evaluates every candidate on a local Dask cluster (one process per
+core), keeps each record as it arrives, and writes a results table and a report with the
+Pareto front of two objectives (`docs/sweeps.md`). Here the proximal and middle phalanges of the
+fingers (`finger_a3`, `finger_a4`) vary for the Case 1 structure (3-DoF fingers, 4-DoF thumb):
+six candidates at Res 1 with the paper's measure."""),
     new_code_cell(SETUP),
     new_code_cell("""\
 import tempfile
 from pathlib import Path
-from handpinch.build import render_xacro
 from handpinch.paper import data_dir
+from handpinch.sweep import sweep
 
-xacro = data_dir("xacro") / "hand.xacro"
 workdir = Path(tempfile.mkdtemp(prefix="handpinch-designs-"))
+# The paper's normalised hand length on every candidate, so spans mean the same on each.
+(workdir / "hand_length.yaml").write_text("hand_length: 1.0\\n", encoding="utf-8")
+(workdir / "link_ratios.yaml").write_text(f\"\"\"
+model: {data_dir("xacro") / "hand.xacro"}
+args: {{finger_dof: 3, thumb_dof: 4}}
+parameters:
+  finger_a3: {{values: [0.18, 0.23, 0.28]}}
+  finger_a4: {{values: [0.18, 0.22]}}
+design: grid
+evaluate:
+  pinches: [alignment, tip]
+  measure: paper
+  resolution: res1
+  spec: hand_length.yaml
+objectives:
+  alignment_fingers: {{pinch: alignment, digit: fingers, goal: max}}
+  tip_thumb_half_hl: {{pinch: tip, digit: thumb, span: 0.5, goal: max}}
+pareto: [alignment_fingers, tip_thumb_half_hl]
+\"\"\", encoding="utf-8")
+out = workdir / "link_ratios"
+outcome = sweep(workdir / "link_ratios.yaml", out, workers=2)
+print(f"{outcome.total} candidates: {outcome.computed} computed, {outcome.failed} failed, "
+      f"{outcome.seconds:.1f} s")"""),
+    new_markdown_cell("One row per candidate in `results.parquet`; the objectives are computed from the records:"),
+    new_code_cell("""\
+import pandas as pd
 
-def design(**args):
-    \"\"\"Load the hand built by hand.xacro with these arguments (all as strings).\"\"\"
-    args = {"finger_dof": "3", "thumb_dof": "4", **{k: str(v) for k, v in args.items()}}
-    name = "_".join(f"{k.removeprefix('finger_')}-{v}" for k, v in sorted(args.items()) if k.startswith("finger_a"))
-    path = workdir / f"design_{name or 'base'}.urdf"
-    path.write_text(render_xacro(xacro, args), encoding="utf-8")
-    return handpinch.load_hand(path, handpinch.HandSpec(digits=handpinch.load_hand("case1").spec.digits,
-                                                        hand_length=1.0, name=path.stem))
+df = pd.read_parquet(out / "results.parquet")
+cols = ["index", "key", "finger_a3", "finger_a4", "objective.alignment_fingers",
+        "objective.tip_thumb_half_hl", "seconds"]
+df[cols].sort_values("objective.alignment_fingers", ascending=False)"""),
+    new_markdown_cell("""\
+The report's Pareto front (`report.html` shows it with each parameter against each objective):
+no candidate on the red line is beaten in both objectives by another."""),
+    new_code_cell("""\
+from IPython.display import Image
 
-lengths = [0.18, 0.23, 0.28]
-designs = {a3: design(finger_a3=a3) for a3 in lengths}
-for a3, hand in designs.items():
-    print(f"finger_a3 = {a3:.2f} HL -> {hand.name}")"""),
+Image(filename=str(out / "pareto.png"), width=560)"""),
+    new_markdown_cell("""\
+The best candidate by the first objective, its hand rebuilt from its record (as
+`handpinch view --sweep DIR --key KEY` does), with its alignment detections in 3D. Records hold
+ratios, not masks, so the detections are evaluated again here:"""),
     new_code_cell("""\
-results = {a3: evaluate(hand, resolution="res1", pinches=("alignment", "tip")) for a3, hand in designs.items()}
-fingers = list(designs[lengths[0]].fingers)
-print(f"{'finger_a3':>9}  {'pinch':<9} " + " ".join(f"{d:>8}" for d in ["thumb", *fingers]))
-for a3, ev in results.items():
-    for pinch in ("alignment", "tip"):
-        print(f"{a3:>9.2f}  {pinch:<9} " + " ".join(f"{100 * ev.ratio(pinch, d):7.2f}%" for d in ["thumb", *fingers]))"""),
-    new_code_cell("""\
-fig, axes = plt.subplots(1, 2, figsize=(9, 3))
-for ax, pinch in zip(axes, ("alignment", "tip")):
-    for d in ["thumb", *fingers]:
-        ax.plot(lengths, [100 * results[a3].ratio(pinch, d) for a3 in lengths], marker="o", label=d)
-    ax.set_xlabel("finger proximal phalanx a3 (HL)")
-    ax.set_ylabel("detected (%)")
-    ax.set_title(pinch)
-axes[0].legend(fontsize=7)
-plt.tight_layout()
-plt.show()"""),
-    new_markdown_cell("The longest design, with its alignment detections, in 3D:"),
-    new_code_cell("""\
-viewer = hand_viewer(designs[lengths[-1]], results[lengths[-1]], max_points=1000)
+from handpinch.sweep.candidate import ranking, rebuild
+
+goals, ranked = ranking(out)
+best = ranked[0]
+print("best by", goals[0].name, ":", best.label(("finger_a3", "finger_a4")))
+hand = rebuild(best, workdir / "best")
+viewer = hand_viewer(hand, evaluate(hand, resolution="res1", pinches=("alignment",)), max_points=1000)
 viewer.notebook_html(height=420)"""),
 ]
 
