@@ -5,8 +5,10 @@ pinch) into a fresh temporary folder per run, so nothing is reused, and prints::
 
     sweep: N candidates, W workers: T s, S x one worker
 
-for each worker count after the first (the first, normally 1, is the baseline), plus the peak
-RSS of the largest worker (from each candidate's record) and of this process. ``--n`` runs the
+for each worker count after the first (the first, normally 1, is the baseline), plus the median
+and summed time per candidate, the peak RSS of the largest worker (from each candidate's record)
+and of this process, and the machine's load average before and after each run (other work on a
+shared machine slows the workers down). ``--n`` runs the
 first N candidates only (a quick look; the speed-up of a short sweep understates the engine's,
 as the cluster's start-up is a larger share of it).
 
@@ -16,6 +18,7 @@ Run: ``python benchmarks/bench_sweep.py [--workers 1,2] [--n 100] [--sweep FILE]
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import sys
 import tempfile
@@ -55,6 +58,7 @@ def main() -> int:
     base = None
     for w in counts:
         with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
+            load = os.getloadavg()  # other work on the machine shows in the times: say how much
             t = time.perf_counter()
             outcome = run_sweep(spec, tmp, workers=w)
             seconds = time.perf_counter() - t
@@ -66,8 +70,9 @@ def main() -> int:
         base = seconds if base is None else base
         print(f"sweep: {outcome.total} candidates, {w} workers: {seconds:.1f} s, "
               f"{base / seconds:.2f} x one worker" + ("" if counts[0] == 1 else f" (baseline {counts[0]})"))
-        print(f"  per candidate: median {df['seconds'].median():.2f} s; "
-              f"peak worker RSS {df['peak_rss_mb'].max():.0f} MB", flush=True)
+        print(f"  per candidate: median {df['seconds'].median():.2f} s (tip {df['seconds.tip'].median():.2f} s), "
+              f"sum {df['seconds'].sum():.0f} s; peak worker RSS {df['peak_rss_mb'].max():.0f} MB; "
+              f"load average before {load[0]:.1f}, after {os.getloadavg()[0]:.1f}", flush=True)
     print(f"driver peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
     return 0
 
