@@ -143,3 +143,16 @@ def test_key_without_sweep_and_a_folder_that_is_no_sweep(tmp_path, capsys):
     assert "no such folder" in capsys.readouterr().err
     assert cli_main(["view"]) == 2
     assert "HAND" in capsys.readouterr().err
+
+
+def test_the_record_alone_is_enough_to_open_a_candidate(sweep_dir, tmp_path, capsys):
+    pytest.importorskip("meshcat")
+    out = tmp_path / "moved"
+    shutil.copytree(sweep_dir, out, ignore=shutil.ignore_patterns("sweep.yaml", "models", "*.parquet"))
+    key = _keys(out)[2]
+    assert cli_main(["view", "--sweep", str(out), "--key", key, "--static", str(tmp_path / "x.html")]) == 0
+    assert key in (tmp_path / "x.html").read_text(encoding="utf-8")
+    capsys.readouterr()
+    assert cli_main(["view", "--sweep", str(out)]) == 2  # the ranking needs the sweep's objectives
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "sweep.yaml" in err

@@ -151,15 +151,20 @@ def _list_best(out: Path) -> int:
 
 def _sweep_viewer(args: argparse.Namespace, folder: Path, cap: int):
     """The viewer of the candidate ``--key`` of ``--sweep``, its hand rebuilt in ``folder``."""
+    from ..errors import SpecError
     from ..sweep.candidate import find_candidate, ratio_notes, rebuild, sweep_file
     from ..viz import hand_viewer
 
     candidate = find_candidate(args.sweep, args.key)
     hand = rebuild(candidate, folder)
+    try:
+        varied: tuple[str, ...] | None = sweep_file(Path(args.sweep))[1]
+    except SpecError:  # the record is enough to show the hand: name all its args instead
+        varied = None
     print(f"handpinch: {candidate.key}: the sweep's record holds ratios, not masks: drawing the hand and "
           "its reachable clouds, the ratios as notes", file=sys.stderr)
     viewer = hand_viewer(hand, None, max_points=cap)
-    viewer.note(f"sweep candidate {candidate.label(sweep_file(Path(args.sweep))[1])}")
+    viewer.note(f"sweep candidate {candidate.label(varied)}")
     for line in ratio_notes(candidate):
         viewer.note(line)
     return hand, viewer
