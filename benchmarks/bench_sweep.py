@@ -71,7 +71,7 @@ def main() -> int:
         print(f"sweep: {outcome.total} candidates, {w} workers: {seconds:.1f} s, "
               f"{base / seconds:.2f} x one worker" + ("" if counts[0] == 1 else f" (baseline {counts[0]})"))
         print(f"  per candidate: median {df['seconds'].median():.2f} s (tip {df['seconds.tip'].median():.2f} s), "
-              f"sum {df['seconds'].sum():.0f} s; peak worker RSS {df['peak_rss_mb'].max():.0f} MB; "
+              f"sum {df['seconds'].sum():.0f} s, CPU {df['seconds.cpu'].sum():.0f} s; peak worker RSS {df['peak_rss_mb'].max():.0f} MB; "
               f"load average before {load[0]:.1f}, after {os.getloadavg()[0]:.1f}", flush=True)
     print(f"driver peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
     return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 from handpinch.build import render_xacro
 from handpinch.sweep.task import Task, run_task
@@ -40,3 +41,10 @@ def test_a_hand_without_a_thumb_is_recorded_not_raised():
         assert record["error"] and "\n" not in record["error"]
     else:
         assert "not_applicable" in record["results"]["alignment"]
+
+
+def test_a_record_gives_wall_and_cpu_time():
+    text = render_xacro(XACRO, {"finger_dof": "3", "thumb_dof": "4"})
+    record = run_task(Task("k", "hand.urdf", text, None, ("tip",), {"step_deg": 45, "resolution": None}))
+    # CPU time is this process's: at most the wall time on each core numpy's threads may use.
+    assert 0 < record["cpu_seconds"] <= (os.cpu_count() or 1) * record["seconds"] + 0.05

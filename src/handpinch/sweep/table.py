@@ -3,7 +3,7 @@
 Columns: ``index``, ``key``, ``model``, ``status``, ``error``, one column per varied parameter,
 then per pinch and digit ``PINCH.DIGIT.ratio`` / ``.detected`` / ``.evaluated`` and, for
 lateral and tip pinch, ``PINCH.DIGIT.span_S`` (the ratio at span S hand lengths); the
-objectives as ``objective.NAME``; ``hand_length``, ``seconds``, ``seconds.STAGE``,
+objectives as ``objective.NAME``; ``hand_length``, ``seconds``, ``seconds.cpu``, ``seconds.STAGE``,
 ``peak_rss_mb`` and ``worker``. Objectives are computed here from the records, so changing
 them in the sweep file recomputes nothing. A candidate without a record (not run yet, or
 interrupted) has ``status`` ``missing``.
@@ -36,6 +36,7 @@ def rows(spec: SweepSpec, planned: list[Planned], out: Path) -> list[dict[str, A
             row[f"objective.{o.name}"] = objective_value(record, o)
         row["hand_length"] = (record.get("hand") or {}).get("hand_length")
         row["seconds"] = record.get("seconds")
+        row["seconds.cpu"] = record.get("cpu_seconds")
         for stage, s in (record.get("timing_s") or {}).items():
             row[f"seconds.{stage}"] = s
         row["peak_rss_mb"] = record.get("peak_rss_mb")

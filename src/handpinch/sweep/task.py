@@ -76,12 +76,13 @@ def run_task(task: Task) -> dict[str, Any]:
     dict
         ``key``, ``status`` (``ok`` or ``failed``), ``error`` (one line, or None), ``warnings``,
         ``results`` (``Evaluation.to_dict()["results"]``), ``spans_hl``, ``hand``, ``settings``,
-        ``timing_s``, ``worker`` and ``peak_rss_mb``.
+        ``timing_s``, ``seconds`` and ``cpu_seconds`` (wall and CPU time of the task), ``worker``
+        and ``peak_rss_mb``.
     """
     from ..evaluate import evaluate
     from ..load import load_hand
 
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     record: dict[str, Any] = {"key": task.key, "status": "ok", "error": None, "warnings": [],
                               "version": __version__}
     with tempfile.TemporaryDirectory(prefix="handpinch-sweep-") as tmp, \
@@ -103,6 +104,8 @@ def run_task(task: Task) -> dict[str, Any]:
             record.update(status="failed", error=_strip(one_line(exc), tmp))
         record["warnings"] = sorted({_strip(" ".join(str(w.message).split()), tmp) for w in caught})
     record["seconds"] = time.perf_counter() - t0
+    # CPU time as well: on a shared machine the wall time also counts other work's turns.
+    record["cpu_seconds"] = time.process_time() - cpu0
     record["worker"] = f"{platform.node()}:{os.getpid()}"
     per_mb = 2**20 if sys.platform == "darwin" else 2**10  # ru_maxrss: bytes on macOS, KiB on Linux
     record["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / per_mb
