@@ -35,6 +35,18 @@ from .task import Task, candidate_key, one_line, run_task
 #: Seconds to wait for an existing scheduler to answer.
 CONNECT_TIMEOUT_S = 20
 
+#: The environment of the embedded cluster's workers, set before each is spawned. Two worker
+#: processes share the cores, so each numpy library gets one thread (Dask's defaults say so
+#: too, but a user's Dask config may replace them). Dask sets MALLOC_TRIM_THRESHOLD_, which
+#: turns off glibc's adaptive mmap threshold: every large temporary array of the detectors is
+#: then mapped and unmapped afresh (about 0.2 s of system time per Res 1 candidate), so the
+#: workers keep glibc's default.
+_WORKER_ENVIRON = {
+    **{f"distributed.nanny.pre-spawn-environ.{name}": 1
+       for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")},
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+}
+
 
 @dataclass(frozen=True)
 class Planned:
@@ -167,21 +179,23 @@ def _compute(client, spec: SweepSpec, out: Path, todo: dict[str, Planned], outco
     from distributed import as_completed
 
     done = as_completed(loop=client.loop)
+    tasks: dict[str, Task] = {}
     for p in todo.values():
         task = _task(spec, out, p)
         if isinstance(task, dict):  # the model could not even be expanded
             _keep(out, p, task, outcome, on_record)
             continue
+        tasks[p.key] = task
         future = client.submit(run_task, task, key=f"handpinch-candidate-{p.key}", pure=False)
         futures.append(future)
         done.add(future)
     for future in done:
-        p = todo[future.key.removeprefix("handpinch-candidate-")]
+        key = future.key.removeprefix("handpinch-candidate-")
         if future.status != "finished":
             outcome.lost += 1
             outcome.first_lost_error = outcome.first_lost_error or _future_error(future)
             continue
-        _keep(out, p, future.result(), outcome, on_record)
+        _keep(out, todo[key], future.result(), outcome, on_record, tasks[key])
         future.release()
 
 
@@ -200,12 +214,9 @@ def _connect(distributed, scheduler: str | None, workers: int | None):
     # (an ignored signal stays ignored in a spawned child), so this process alone handles it
     # and shuts them down, instead of every worker printing its own traceback.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
-    # Dask sets MALLOC_TRIM_THRESHOLD_ in its workers, which turns off glibc's adaptive mmap
-    # threshold: every large temporary array of the detectors is then mapped and unmapped
-    # afresh (about 0.2 s of system time per Res 1 candidate). Workers here keep the default.
     dask = require("dask", "sweep")
     try:
-        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        with dask.config.set(_WORKER_ENVIRON):
             cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                host="127.0.0.1", scheduler_port=0,
                                                dashboard_address="127.0.0.1:0", silence_logs=silence)
@@ -278,8 +289,11 @@ def _model_text(model: Path, args: dict[str, str]) -> tuple[str, str]:
     return model.read_text(encoding="utf-8"), suffix
 
 
-def _keep(out: Path, p: Planned, record: dict[str, Any], outcome: Outcome, on_record) -> None:
-    record = {**record, "model": p.candidate.model.name, "args": p.args}
+def _keep(out: Path, p: Planned, record: dict[str, Any], outcome: Outcome, on_record,
+          task: Task | None = None) -> None:
+    record = {**record, "index": p.candidate.index, "model": p.candidate.model.name, "args": p.args}
+    if task is not None:  # what `handpinch view --sweep DIR --key KEY` rebuilds the hand from
+        record.update(model_file=task.name, model_text=task.model_text, spec_text=task.spec_text)
     write_atomic(record_path(out, p.key), json.dumps(record, indent=1, allow_nan=False))
     outcome.computed += 1
     outcome.failed += record["status"] != "ok"
