@@ -7,7 +7,9 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
-from ..results import PINCH_TITLES, Evaluation
+import numpy as np
+
+from ..results import PINCH_TITLES, Evaluation, replicate_stderr
 
 
 @dataclass(frozen=True)
@@ -143,15 +145,34 @@ def evaluation_table(ev: Evaluation) -> str:
                      fmt_bounds(r.ratio, r.stderr, r.ratio_low, r.ratio_high)] for d, r in p.digits.items()]
             spread = any(not math.isnan(r.stderr) for r in p.digits.values())
             column = "ratio ± stderr [lower, upper]" if spread else "ratio [lower, upper]"
-            parts.append(Table(title, ["digit", "evaluated", "proven", column], rows,
-                               "the ratio is the lower bound: samples for which a partner configuration "
-                               "was found").to_text())
+            note = "the ratio is the lower bound: samples for which a partner configuration was found"
+            if p.spans is not None:
+                note += "; at any span, which saturates: the ratios per span follow"
+            parts.append(Table(title, ["digit", "evaluated", "proven", column], rows, note).to_text())
+            if p.spans is not None:
+                parts.append(_by_span_table(name, p))
             continue
         rows = [[d, fmt_count(r.evaluated), fmt_count(r.detected), fmt_percent(100 * r.ratio)]
                 for d, r in p.digits.items()]
         parts.append(Table(title, ["digit", "evaluated", "detected", "ratio (%)"], rows,
                            _sampling_note(p.sampling)).to_text())
     return "\n\n".join(parts)
+
+
+def _by_span_table(name: str, p) -> str:
+    """A span pinch's converged ratio (lower bound, %) per digit and span, and the largest error bar."""
+    header = ["digit", *[f"{v:g}" for v in p.spans]]
+    rows, worst = [], 0.0
+    for d, r in p.digits.items():
+        if r.by_span is None:
+            continue
+        ratios = 100.0 * r.by_span.sum(axis=1) / max(r.evaluated, 1)
+        rows.append([d, *[f"{v:.1f}" for v in ratios]])
+        errors = replicate_stderr(r.by_span, r.replicate)
+        if np.ndim(errors) and np.isfinite(errors).any():
+            worst = max(worst, 100.0 * float(np.nanmax(errors)))
+    note = f"standard error at most {worst:.2f} points" if worst > 0 else ""
+    return Table(f"{name} by span (hand lengths): ratio (%)", header, rows, note).to_text()
 
 
 def _sampling_note(check) -> str:
