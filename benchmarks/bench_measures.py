@@ -39,6 +39,7 @@ import json, resource, sys, time
 sys.path.insert(0, {src!r})
 import handpinch
 from handpinch.evaluate import evaluate
+from handpinch.results import replicate_stderr
 case, pinch, res, measure, samples = {args!r}
 hand = handpinch.load_hand(case)
 kw = dict(measure=measure, resolution=res)
@@ -57,6 +58,8 @@ for name, r in p.digits.items():
     row = {{"ratio": r.ratio, "stderr": r.stderr, "high": r.ratio_high, "n": r.evaluated}}
     if r.by_span is not None:
         row["by_span"] = (r.by_span.sum(axis=1) / r.evaluated).tolist()
+        if r.replicate is not None:
+            row["by_span_stderr"] = replicate_stderr(r.by_span, r.replicate).tolist()
     out["digits"][name] = row
 print(json.dumps(out))
 """
@@ -74,7 +77,8 @@ def run(case: str, pinch: str, res: str, measure: str, samples: int) -> dict:
 def _cell(row: dict, span: int | None) -> tuple[float, float]:
     if span is None:
         return 100 * row["ratio"], 100 * (row.get("stderr") or float("nan"))
-    return 100 * row["by_span"][span], float("nan")
+    errors = row.get("by_span_stderr") or [float("nan")] * len(row["by_span"])
+    return 100 * row["by_span"][span], 100 * errors[span]
 
 
 def convergence(cases: list[str], pinches: list[str], samples: int) -> None:
