@@ -12,6 +12,7 @@ from __future__ import annotations
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -123,39 +124,45 @@ class _Offset:
         return lambda k: advance(base + k)
 
 
+def _both_ways(ws: Workspace, reference: str, partners: tuple[str, ...], label: str, progress: Progress,
+               search: Callable[..., Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``search(sample, partner, lower, upper, advance)`` from the reference's samples against each
+    partner, and from each partner's samples against the reference, under one progress bar."""
+    ref_n = ws.sample_set(reference).size
+    total = len(partners) * ref_n + sum(ws.sample_set(f).size for f in partners)
+    advance, close = _bar(progress, label, total)
+    step = _Offset(advance)
+    forward, back = {}, {}
+    try:
+        for f in partners:
+            forward[f] = search(reference, f, *ws.pinned(reference, f), step(ref_n))
+            back[f] = search(f, reference, *ws.pinned(f, reference), step(ws.sample_set(f).size))
+    finally:
+        close()
+    return forward, back
+
+
 def alignment(pinch: str, ws: Workspace, reference: str, partners: tuple[str, ...],
               progress: Progress) -> PinchResult:
     """Alignment (reference: the thumb) or no-thumb pinch (reference: the index)."""
-    m, hand = ws.settings.measure, ws.hand
+    m = ws.settings.measure
     opts = ws.settings.for_pinch(pinch)
     assert isinstance(opts, AlignmentSettings)  # alignment and no-thumb pinch
-    ref_n = ws.sample_set(reference).size
-    total = len(partners) * ref_n + sum(ws.sample_set(f).size for f in partners)
-    advance, close = _bar(progress, f"{hand.name} {pinch.replace('_', '-')} (converged)", total)
-    step = _Offset(advance)
-    try:
-        ref_masks, ref_possible, ref_q = {}, {}, {}
-        digits: dict[str, DigitResult] = {}
-        for f in partners:
-            lo, hi = ws.pinned(reference, f)
-            found = search_alignment(ws.sample_set(reference).angles, ws.model(reference), ws.model(f),
-                                     ws.seeds(f), angle_tol=m.angle_tol, seeds=m.seeds,
-                                     overlap=opts.overlap, partner_lower=lo, partner_upper=hi,
-                                     seed_points=ws.seed_points(f), progress=step(ref_n))
-            ref_masks[f], ref_possible[f], ref_q[f] = found.proven, found.possible, found.partner_q
-            lo, hi = ws.pinned(f, reference)
-            back = search_alignment(ws.sample_set(f).angles, ws.model(f), ws.model(reference),
-                                    ws.seeds(reference), angle_tol=m.angle_tol,
-                                    seeds=m.seeds, overlap=opts.overlap, partner_lower=lo, partner_upper=hi,
-                                    seed_points=ws.seed_points(reference), progress=step(ws.sample_set(f).size))
-            digits[f] = _digit_result(ws, f, back.proven, back.possible, by_partner={reference: back.proven},
-                                      partner_q={reference: back.partner_q})
-        mask = np.logical_or.reduce(list(ref_masks.values()))
-        possible = np.logical_or.reduce(list(ref_possible.values()))
-        digits = {reference: _digit_result(ws, reference, mask, possible, by_partner=ref_masks,
-                                           partner_q=ref_q), **digits}
-    finally:
-        close()
+
+    def search(a: str, b: str, lo, hi, advance):
+        return search_alignment(ws.sample_set(a).angles, ws.model(a), ws.model(b), ws.seeds(b),
+                                angle_tol=m.angle_tol, seeds=m.seeds, overlap=opts.overlap, partner_lower=lo,
+                                partner_upper=hi, seed_points=ws.seed_points(b), progress=advance)
+
+    label = f"{ws.hand.name} {pinch.replace('_', '-')} (converged)"
+    forward, back = _both_ways(ws, reference, partners, label, progress, search)
+    masks = {f: r.proven for f, r in forward.items()}
+    digits = {reference: _digit_result(ws, reference, np.logical_or.reduce(list(masks.values())),
+                                       np.logical_or.reduce([r.possible for r in forward.values()]),
+                                       by_partner=masks, partner_q={f: r.partner_q for f, r in forward.items()})}
+    for f, r in back.items():
+        digits[f] = _digit_result(ws, f, r.proven, r.possible, by_partner={reference: r.proven},
+                                  partner_q={reference: r.partner_q})
     return PinchResult(pinch, opts, digits, measure="converged")
 
 
@@ -168,37 +175,24 @@ def tip(ws: Workspace, fingers: tuple[str, ...], progress: Progress) -> PinchRes
         raise OptionError("tip_ranges", "restricts the paper measure's grids only; under the converged "
                                         "measure, narrow the joint ranges in a hand spec instead")
     spans = np.asarray(opts.spans_hl, dtype=float)
-    tol = hand.span_m(m.contact_tol_hl)
-    thumb_n = ws.sample_set("thumb").size
-    total = len(fingers) * thumb_n + sum(ws.sample_set(f).size for f in fingers)
-    advance, close = _bar(progress, f"{hand.name} tip (converged)", total)
-    step = _Offset(advance)
-    try:
-        per_finger, possible, thumb_q = {}, {}, {}
-        digits: dict[str, DigitResult] = {}
-        for f in fingers:
-            lo, hi = ws.pinned("thumb", f)
-            found = search_tip(ws.sample_set("thumb").angles, ws.model("thumb"), ws.model(f),
-                               ws.seeds(f), hand.span_m(spans), sample_is_thumb=True,
-                               contact_tol=tol, partner_lower=lo, partner_upper=hi, progress=step(thumb_n),
-                               seeds=m.seeds)
-            per_finger[f], possible[f], thumb_q[f] = found.proven, found.possible, found.partner_q
-            lo, hi = ws.pinned(f, "thumb")
-            back = search_tip(ws.sample_set(f).angles, ws.model(f), ws.model("thumb"),
-                              ws.seeds("thumb"), hand.span_m(spans), sample_is_thumb=False,
-                              contact_tol=tol, partner_lower=lo, partner_upper=hi,
-                              progress=step(ws.sample_set(f).size), seeds=m.seeds)
-            digits[f] = _digit_result(ws, f, back.proven.any(axis=0), back.possible.any(axis=0),
-                                      by_partner={"thumb": back.proven.any(axis=0)}, by_span=back.proven,
-                                      possible_by_span=back.possible, partner_q={"thumb": back.partner_q})
-        by_span = np.logical_or.reduce(list(per_finger.values()))
-        possible_by_span = np.logical_or.reduce(list(possible.values()))
-        thumb = _digit_result(ws, "thumb", by_span.any(axis=0), possible_by_span.any(axis=0),
-                              by_partner={f: v.any(axis=0) for f, v in per_finger.items()}, by_span=by_span,
-                              possible_by_span=possible_by_span, partner_q=thumb_q)
-    finally:
-        close()
-    return PinchResult("tip", opts, {"thumb": thumb, **digits}, spans=spans, measure="converged")
+
+    def search(a: str, b: str, lo, hi, advance):
+        return search_tip(ws.sample_set(a).angles, ws.model(a), ws.model(b), ws.seeds(b), hand.span_m(spans),
+                          sample_is_thumb=a == "thumb", contact_tol=hand.span_m(m.contact_tol_hl),
+                          partner_lower=lo, partner_upper=hi, progress=advance, seeds=m.seeds)
+
+    forward, back = _both_ways(ws, "thumb", fingers, f"{hand.name} tip (converged)", progress, search)
+    by_span = np.logical_or.reduce([r.proven for r in forward.values()])
+    possible = np.logical_or.reduce([r.possible for r in forward.values()])
+    digits = {"thumb": _digit_result(ws, "thumb", by_span.any(axis=0), possible.any(axis=0),
+                                     by_partner={f: r.proven.any(axis=0) for f, r in forward.items()},
+                                     by_span=by_span, possible_by_span=possible,
+                                     partner_q={f: r.partner_q for f, r in forward.items()})}
+    for f, r in back.items():
+        digits[f] = _digit_result(ws, f, r.proven.any(axis=0), r.possible.any(axis=0),
+                                  by_partner={"thumb": r.proven.any(axis=0)}, by_span=r.proven,
+                                  possible_by_span=r.possible, partner_q={"thumb": r.partner_q})
+    return PinchResult("tip", opts, digits, spans=spans, measure="converged")
 
 
 def lateral(ws: Workspace, index: str, progress: Progress) -> PinchResult:
@@ -207,28 +201,23 @@ def lateral(ws: Workspace, index: str, progress: Progress) -> PinchResult:
 
     opts, m, hand = ws.settings.lateral, ws.settings.measure, ws.hand
     spans = np.asarray(opts.spans_hl, dtype=float)
-    thumb_n, index_n = ws.sample_set("thumb").size, ws.sample_set(index).size
-    advance, close = _bar(progress, f"{hand.name} lateral (converged)", thumb_n + index_n)
-    step = _Offset(advance)
+
+    def search(a: str, b: str, lo, hi, advance):
+        return search_lateral(ws.sample_set(a).angles, ws.model(a), ws.model(b), ws.seeds(b), hand.span_m(spans),
+                              sample_is_thumb=a == "thumb", partner_lower=lo, partner_upper=hi, progress=advance,
+                              contact_tol=hand.span_m(m.contact_tol_hl), starts=m.seeds)
+
+    forward, back = _both_ways(ws, "thumb", (index,), f"{hand.name} lateral (converged)", progress, search)
     digits: dict[str, DigitResult] = {}
-    try:
-        for digit, partner, is_thumb, n in (("thumb", index, True, thumb_n), (index, "thumb", False, index_n)):
-            lo, hi = ws.pinned(digit, partner)
-            found = search_lateral(ws.sample_set(digit).angles, ws.model(digit), ws.model(partner),
-                                   ws.seeds(partner), hand.span_m(spans),
-                                   sample_is_thumb=is_thumb, partner_lower=lo, partner_upper=hi,
-                                   progress=step(n), contact_tol=hand.span_m(m.contact_tol_hl), starts=m.seeds)
-            proven, possible = found.proven, found.possible  # (S, K, N)
-            first = np.argmax(proven, axis=1)  # the first phalanx proving each (span, sample)
-            q = np.take_along_axis(found.partner_q, first[:, None, :, None], axis=1)[:, 0]
-            mask = np.asarray(proven.any(axis=(0, 1)))
-            digits[digit] = _digit_result(ws, digit, mask, np.asarray(possible.any(axis=(0, 1))),
-                                          by_partner={partner: mask},
-                                          by_span=proven.any(axis=1), by_segment=proven.any(axis=0),
-                                          possible_by_span=possible.any(axis=1),
-                                          possible_by_segment=possible.any(axis=0), partner_q={partner: q})
-    finally:
-        close()
+    for digit, partner, found in (("thumb", index, forward[index]), (index, "thumb", back[index])):
+        proven, possible = found.proven, found.possible  # (S, K, N)
+        first = np.argmax(proven, axis=1)  # the first phalanx proving each (span, sample)
+        q = np.take_along_axis(found.partner_q, first[:, None, :, None], axis=1)[:, 0]
+        mask = np.asarray(proven.any(axis=(0, 1)))
+        digits[digit] = _digit_result(ws, digit, mask, np.asarray(possible.any(axis=(0, 1))),
+                                      by_partner={partner: mask}, by_span=proven.any(axis=1),
+                                      by_segment=proven.any(axis=0), possible_by_span=possible.any(axis=1),
+                                      possible_by_segment=possible.any(axis=0), partner_q={partner: q})
     return PinchResult("lateral", opts, digits, spans=spans, measure="converged")
 
 
