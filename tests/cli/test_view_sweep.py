@@ -156,3 +156,17 @@ def test_the_record_alone_is_enough_to_open_a_candidate(sweep_dir, tmp_path, cap
     assert cli_main(["view", "--sweep", str(out)]) == 2  # the ranking needs the sweep's objectives
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "sweep.yaml" in err
+
+
+def test_two_keys_put_two_candidates_side_by_side(sweep_dir, tmp_path, capsys):
+    pytest.importorskip("meshcat")
+    first, second = _keys(sweep_dir)[:2]
+    page = tmp_path / "both.html"
+    assert cli_main(["view", "--sweep", str(sweep_dir), "--key", first[:8], "--key", second[:8],
+                     "--static", str(page)]) == 0
+    err = capsys.readouterr().err
+    assert first in err and second in err
+    text = page.read_text(encoding="utf-8")
+    # One legend per candidate, each naming its candidate and its ratios.
+    assert text.count("sweep candidate #") == 2 and first in text and second in text
+    assert text.count("tip: thumb") >= 2

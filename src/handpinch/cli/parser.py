@@ -95,7 +95,9 @@ def _add_view(sub) -> None:
     # A candidate of a finished sweep instead of HAND.
     p.add_argument("--sweep", metavar="DIR", help="a sweep's output folder: with --key, show that candidate; "
                                                  "without, list the best candidates and their keys")
-    p.add_argument("--key", metavar="KEY", help="the candidate's key in --sweep DIR (a unique prefix will do)")
+    p.add_argument("--key", metavar="KEY", action="append",
+                   help="a candidate's key in --sweep DIR (a unique prefix will do); repeat it to put "
+                        "candidates side by side")
     _add_view_evaluation(p)
 
 

@@ -23,6 +23,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from .._optional import require
 from ..errors import OptionError
@@ -180,24 +181,32 @@ def _list_best(out: Path) -> int:
 
 
 def _sweep_viewer(args: argparse.Namespace, folder: Path, cap: int):
-    """The viewer of the candidate ``--key`` of ``--sweep``, its hand rebuilt in ``folder``."""
+    """The viewer of the candidates ``--key`` of ``--sweep`` (side by side when there are several),
+    their hands rebuilt in ``folder``."""
     from ..errors import SpecError
     from ..sweep.candidate import find_candidate, ratio_notes, rebuild, sweep_file
-    from ..viz import hand_viewer
+    from ..viz import compare_viewer, hand_viewer
 
-    candidate = find_candidate(args.sweep, args.key)
-    hand = rebuild(candidate, folder)
+    candidates = [find_candidate(args.sweep, key) for key in args.key]
+    hands = [rebuild(c, folder / str(k)) for k, c in enumerate(candidates)]
     try:
         varied: tuple[str, ...] | None = sweep_file(Path(args.sweep))[1]
     except SpecError:  # the record is enough to show the hand: name all its args instead
         varied = None
-    print(f"handpinch: {candidate.key}: the sweep's record holds ratios, not masks: drawing the hand and "
-          "its reachable clouds, the ratios as notes", file=sys.stderr)
-    viewer = hand_viewer(hand, None, max_points=cap)
-    viewer.note(f"sweep candidate {candidate.label(varied)}")
-    for line in ratio_notes(candidate):
-        viewer.note(line)
-    return hand, viewer
+    print(f"handpinch: {', '.join(c.key for c in candidates)}: the sweep's records hold ratios, not masks: "
+          "drawing the hands and their reachable clouds, the ratios as notes", file=sys.stderr)
+    viewer: Any
+    if len(hands) == 1:
+        viewer = hand_viewer(hands[0], None, max_points=cap)
+        each = [viewer]
+    else:
+        viewer = compare_viewer(hands, None, max_points=cap)
+        each = list(viewer.viewers)
+    for v, c in zip(each, candidates, strict=True):
+        v.note(f"sweep candidate {c.label(varied)}")
+        for line in ratio_notes(c):
+            v.note(line)
+    return hands, viewer, [x for v in each for x in v.layers], sum(len(v.examples) for v in each)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -209,8 +218,8 @@ def run(args: argparse.Namespace) -> int:
         static, _, cap = _check_options(args)
         require("meshcat", "viz")
         with tempfile.TemporaryDirectory(prefix="handpinch-view-") as tmp:
-            hand, viewer = _sweep_viewer(args, Path(tmp), cap)
-            return _show(args, viewer, [hand], viewer.layers, len(viewer.examples), [], static, cap)
+            hands, viewer, layers, examples = _sweep_viewer(args, Path(tmp), cap)
+            return _show(args, viewer, hands, layers, examples, [], static, cap)
     static, results_paths, cap = _check_options(args)
     require("meshcat", "viz")
     from ..viz import compare_viewer
