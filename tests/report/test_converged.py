@@ -17,7 +17,6 @@ from handpinch.report.converged import (
     config_for,
     converged_section,
     finger_mean,
-    tip_available,
 )
 from handpinch.report.reproduce import Reproduction
 from handpinch.report.writer import converged_figures, write_report
@@ -33,9 +32,8 @@ def rep(paper_hands):
                                               pinches=("alignment", "no_thumb"))
                                   for c, h in paper_hands.items()}
     r.data["table12"] = {"resolution": "res1"}
-    if tip_available():
-        r.evaluations["tip_model_ranges"] = {SMALL.span_case: evaluate(paper_hands[SMALL.span_case],
-                                                                       resolution="res1", pinches=("tip",))}
+    r.evaluations["tip_model_ranges"] = {SMALL.span_case: evaluate(paper_hands[SMALL.span_case],
+                                                                   resolution="res1", pinches=("tip",))}
     r.converged = converged_section(r, SMALL)
     return r
 
@@ -126,7 +124,6 @@ def test_tables_and_configs(rep):
     assert "res4" not in config_for().sweep_resolutions
 
 
-@pytest.mark.skipif(not tip_available(), reason="the converged tip search is not installed")
 def test_tip_spans(rep):
     data = rep.converged.data
     assert set(data["tip"]["cases"]) == set(paper.CASES)
@@ -142,7 +139,7 @@ def test_figures_and_results_written(rep, tmp_path):
     paths = write_report(rep, tmp_path, figures=converged_figures(rep))
     names = {p.name for p in paths}
     assert C.RESOLUTION_FIGURE in names
-    assert (C.SPAN_FIGURE in names) == tip_available()
+    assert C.SPAN_FIGURE in names
     for name in (C.RESOLUTION_FIGURE, C.SPAN_FIGURE):
         if name in names:
             assert (tmp_path / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -88,6 +88,4 @@ def sobol_samples(lower: np.ndarray, upper: np.ndarray, n: int, seed: int = 0,
 
 def grid_samples(grid: JointGrid) -> SampleSet:
     """The grid's configurations, in its flat (C) order, as a deterministic sample set."""
-    mesh = np.meshgrid(*grid.values, indexing="ij")
-    angles = np.stack([m.reshape(-1) for m in mesh], axis=1) if mesh else np.zeros((1, 0))
-    return SampleSet(angles.astype(float), None, "grid", None)
+    return SampleSet(np.asarray(grid.angles(np.arange(grid.size)), dtype=float), None, "grid", None)

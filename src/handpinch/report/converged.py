@@ -14,7 +14,6 @@ reproducible; ``ConvergedConfig`` lets tests run the same code on a reduced conf
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -113,11 +112,6 @@ def config_for(quick: bool = False, full: bool = False) -> ConvergedConfig:
     return ConvergedConfig(sweep_resolutions=FULL_SWEEP_RESOLUTIONS if full else SWEEP_RESOLUTIONS)
 
 
-def tip_available() -> bool:
-    """Whether the converged tip search (``handpinch.measure.tip``) is installed."""
-    return importlib.util.find_spec("handpinch.measure.tip") is not None
-
-
 @dataclass
 class Converged:
     """The section's results: tables, plain data (``results.json["converged"]``), evaluations."""
@@ -187,8 +181,7 @@ def converged_section(rep: Reproduction, config: ConvergedConfig | None = None,
     out.data["settings"] = cfg.as_dict()
     _alignment(rep, out, progress, say)
     _sweep(rep, out, progress, say)
-    if tip_available():
-        _tip(rep, out, progress, say)
+    _tip(rep, out, progress, say)
     return out
 
 
