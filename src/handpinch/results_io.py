@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from .errors import HandpinchError, ResultsError
+from .files import atomic_binary
 from .grid import JointGrid
 from .paper import MEASURES
 from .results import FORMAT, DigitResult, Evaluation, PinchResult, SamplingCheck, _plain
@@ -89,10 +90,11 @@ def save_results(evaluation: Evaluation, path: str | os.PathLike) -> Path:
         meta["pinches"][pname] = pm
     arrays["meta"] = np.array(json.dumps(_plain(meta)))
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     # Every array is bool, float, int16 or a JSON string built above: nothing needs pickling.
-    # (``allow_pickle`` is not passed: numpy before 2.2 would store it as an array.)
-    np.savez_compressed(path, **arrays)  # type: ignore[arg-type]  # the stub types **kwds as that flag
+    # (``allow_pickle`` is not passed: numpy before 2.2 would store it as an array.) Written
+    # whole or not at all, so an interrupted run leaves no truncated file.
+    with atomic_binary(path) as fh:
+        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]  # the stub types **kwds as that flag
     return path
 
 

@@ -6,12 +6,14 @@ import argparse
 import sys
 
 from ..errors import OptionError
+from ..files import write_atomic
 from ..results import PINCHES
 from ..results_io import save_results
 from .common import (
     check_output_file,
     check_output_folder,
     evaluate_options,
+    jobs_from,
     load_from_args,
     tqdm_progress,
 )
@@ -38,15 +40,15 @@ def run(args: argparse.Namespace) -> int:
     json_path = check_output_file("--json", args.json, stdout=True)
     out = check_output_folder("--out", args.out)
     hand = load_from_args(args)
-    ev = evaluate(hand, pinches=pinches, progress=tqdm_progress(not args.quiet), **options)
+    ev = evaluate(hand, pinches=pinches, progress=tqdm_progress(not args.quiet), jobs=jobs_from(args), **options)
     print(ev.to_json(indent=2) if args.json == "-" else evaluation_table(ev))
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)  # as --out makes its folder
-        json_path.write_text(ev.to_json(indent=2), encoding="utf-8")
+        write_atomic(json_path, ev.to_json(indent=2))
         print(f"wrote {json_path}", file=sys.stderr)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "results.json").write_text(ev.to_json(indent=2), encoding="utf-8")
+        write_atomic(out / "results.json", ev.to_json(indent=2))
         save_results(ev, out / "results.npz")
         print(f"wrote {out / 'results.json'} and {out / 'results.npz'}", file=sys.stderr)
     return 0

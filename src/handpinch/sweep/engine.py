@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import signal
 import threading
 import time
@@ -27,6 +26,8 @@ from typing import Any
 
 from .._optional import require
 from ..errors import HandpinchError, OptionError
+from ..files import write_atomic
+from ..parallel import cores
 from ..settings import Settings
 from .design import Candidate, candidates
 from .spec import SweepSpec, xacro_sources
@@ -87,13 +88,6 @@ def plan(spec: SweepSpec) -> list[Planned]:
     return out
 
 
-def cores() -> int:
-    """Cores this process may run on (the embedded cluster's default size)."""
-    if hasattr(os, "sched_getaffinity"):
-        return len(os.sched_getaffinity(0))
-    return os.cpu_count() or 1
-
-
 def record_path(out: Path, key: str) -> Path:
     """Where a candidate's record is kept."""
     return out / "candidates" / f"{key}.json"
@@ -106,17 +100,6 @@ def read_record(out: Path, key: str) -> dict[str, Any] | None:
     except (OSError, ValueError):
         return None
     return data if isinstance(data, dict) and data.get("key") == key else None
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so a reader sees the old file or the new one, never half."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def run_sweep(

@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from .._optional import require
-from .engine import Planned, write_atomic
+from ..files import write_atomic
+from .engine import Planned
 from .spec import Objective, SweepSpec
 from .table import rows
 
