@@ -97,6 +97,22 @@ def _format_bytes(n: float) -> str:
     raise AssertionError("unreachable")
 
 
+def memory_budget() -> int:
+    """Bytes an evaluation may allocate: ``HANDPINCH_MEMORY_LIMIT`` (bytes) if set, else 80 % of
+    the memory available now.
+
+    Raises
+    ------
+    OptionError
+        When ``HANDPINCH_MEMORY_LIMIT`` is not a number.
+    """
+    env = os.environ.get("HANDPINCH_MEMORY_LIMIT")
+    try:
+        return int(float(env)) if env else int(0.8 * available_memory())
+    except ValueError:
+        raise OptionError("HANDPINCH_MEMORY_LIMIT", f"expected a number of bytes, got {env!r}") from None
+
+
 def check_memory(nbytes: int, what: str, limit: int | None = None) -> None:
     """Refuse an allocation that would not fit, before making it.
 
@@ -104,8 +120,7 @@ def check_memory(nbytes: int, what: str, limit: int | None = None) -> None:
     ----------
     nbytes : bytes the request needs.
     what : what is being allocated, for the message.
-    limit : budget in bytes; default 80 % of the memory available now, or the
-        ``HANDPINCH_MEMORY_LIMIT`` environment variable (bytes).
+    limit : budget in bytes; default ``memory_budget()``.
 
     Raises
     ------
@@ -113,11 +128,7 @@ def check_memory(nbytes: int, what: str, limit: int | None = None) -> None:
         With the size needed, the budget, and what to do instead.
     """
     if limit is None:
-        env = os.environ.get("HANDPINCH_MEMORY_LIMIT")
-        try:
-            limit = int(float(env)) if env else int(0.8 * available_memory())
-        except ValueError:
-            raise OptionError("HANDPINCH_MEMORY_LIMIT", f"expected a number of bytes, got {env!r}") from None
+        limit = memory_budget()
     if nbytes > limit:
         raise MemoryBudgetError(
             f"{what} needs {_format_bytes(nbytes)} but only {_format_bytes(limit)} may be used; "
@@ -163,6 +174,64 @@ def sample_digit(
     return DigitSamples(d.name, grid, out, d.distal, d.tip, d.points)
 
 
+@dataclass(frozen=True)
+class GridBlocks:
+    """A digit's grid cut into blocks of contiguous configurations, each computable on its own.
+
+    Attributes
+    ----------
+    frames : the frames each block holds, in order.
+    ranges : per block, its flat configuration range ``(start, stop)``, consecutive from 0.
+    """
+
+    frames: tuple[str, ...]
+    ranges: tuple[tuple[int, int], ...]
+    _plan: Plan
+    _units: tuple[tuple[tuple[int, int, tuple[slice, ...]], ...], ...]
+
+    def __len__(self) -> int:
+        return len(self.ranges)
+
+    def positions(self, i: int) -> dict[str, np.ndarray]:
+        """Frame positions of block ``i``: ``frame -> (stop - start, 3)``, new arrays, identical
+        to the last bit to the same rows of ``sample_digit``."""
+        start, stop = self.ranges[i]
+        block = [np.empty((stop - start, 3)) for _ in self.frames]
+        for lo, hi, sel in self._units[i]:
+            self._plan.fill(sel, [b[lo - start : hi - start] for b in block])
+        return dict(zip(self.frames, block, strict=True))
+
+
+def grid_blocks(
+    hand: Hand,
+    digit: str | Digit,
+    grid: JointGrid,
+    *,
+    frames: Sequence[str] | None = None,
+    block_bytes: int = BLOCK_BYTES,
+) -> GridBlocks:
+    """Cut a digit's grid into blocks of about ``block_bytes`` of output, all frames together.
+
+    A block holds at least one unit of work (up to 65,536 configurations), so smaller values
+    give blocks of one unit. Nothing is computed until ``GridBlocks.positions`` is called.
+    """
+    d = hand.digit(digit) if isinstance(digit, str) else digit
+    names = _frame_list(d, frames)
+    plan = Plan.build(hand, d, grid, names)
+    target = max(1, block_bytes // (BYTES_PER_POINT * max(1, len(names))))
+    groups: list[tuple[tuple[int, int, tuple[slice, ...]], ...]] = []
+    group: list[tuple[int, int, tuple[slice, ...]]] = []
+    for unit in plan.units():
+        if group and unit[1] - group[0][0] > target:
+            groups.append(tuple(group))
+            group = []
+        group.append(unit)
+    if group:
+        groups.append(tuple(group))
+    ranges = tuple((g[0][0], g[-1][1]) for g in groups)
+    return GridBlocks(tuple(names), ranges, plan, tuple(groups))
+
+
 def iter_blocks(
     hand: Hand,
     digit: str | Digit,
@@ -177,8 +246,7 @@ def iter_blocks(
     Parameters
     ----------
     hand, digit, grid, frames : as for ``sample_digit``.
-    block_bytes : output per block, all frames together; a block holds at least one unit of
-        work (up to 65,536 configurations), so smaller values give blocks of one unit.
+    block_bytes : output per block, all frames together (see ``grid_blocks``).
     progress : called with the number of configurations done after each block.
 
     Yields
@@ -187,23 +255,9 @@ def iter_blocks(
         arrays for every block, so they may be kept). Values are identical to the last bit to
         those of ``sample_digit``, whatever the block size.
     """
-    d = hand.digit(digit) if isinstance(digit, str) else digit
-    names = _frame_list(d, frames)
-    plan = Plan.build(hand, d, grid, names)
-    target = max(1, block_bytes // (BYTES_PER_POINT * max(1, len(names))))
-    units = plan.units()
-    pending = next(units, None)
-    while pending is not None:
-        group = [pending]
-        pending = next(units, None)
-        while pending is not None and pending[1] - group[0][0] <= target:
-            group.append(pending)
-            pending = next(units, None)
-        start, stop = group[0][0], group[-1][1]
-        block = [np.empty((stop - start, 3)) for _ in names]
-        for lo, hi, sel in group:
-            plan.fill(sel, [b[lo - start : hi - start] for b in block])
-        yield start, stop, dict(zip(names, block, strict=True))
+    blocks = grid_blocks(hand, digit, grid, frames=frames, block_bytes=block_bytes)
+    for i, (start, stop) in enumerate(blocks.ranges):
+        yield start, stop, blocks.positions(i)
         if progress is not None:
             progress(stop)
 

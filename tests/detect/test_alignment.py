@@ -223,3 +223,24 @@ def test_paper_case1_res1_equals_brute_force():
     rest = {f: fingers[f] for f in hand.fingers[1:]}
     no_thumb = detect_alignment(*fingers["index"], rest, reference="index", eps=1e-3)
     assert_same(no_thumb, detect_alignment_reference(*fingers["index"], rest, reference="index", eps=1e-3))
+
+
+# --- the block detector: any blocks, any order, the same masks --------------------------------
+
+
+@settings(max_examples=120, deadline=None)
+@given(ref=dyadic_digit(), a=dyadic_digit(), b=dyadic_digit(), opts=options,
+       cuts=st.lists(st.integers(0, 30), max_size=6), data=st.data())
+def test_index_blocks_in_any_order_equal_brute_force(ref, a, b, opts, cuts, data):
+    from handpinch.detect.alignment import AlignmentIndex
+    from handpinch.detect.blocks import Collector
+
+    partners = {"index": a, "middle": b}
+    index = AlignmentIndex(partners, **opts)
+    n = ref[0].shape[0]
+    edges = sorted({0, n, *(c % (n + 1) for c in cuts)})
+    spans = list(zip(edges[:-1], edges[1:], strict=True))
+    out = Collector(index, n)
+    for start, stop in data.draw(st.permutations(spans)):  # every block once, in any order
+        out.add(start, index.block(ref[0][start:stop], ref[1][start:stop]))
+    assert_same(out.result(), detect_alignment_reference(*ref, partners, **opts))

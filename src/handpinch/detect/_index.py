@@ -173,11 +173,13 @@ def pair_test(vt_s: np.ndarray, lo_s: np.ndarray, hi_s: np.ndarray, table: np.nd
 
 
 def evaluate_block(distal: np.ndarray, tip: np.ndarray, ref_hit: np.ndarray, P: Partners, part_hit: np.ndarray,
-           cell: float, eps: float, closed: bool, max_pairs: int) -> None:
+           cell: float, eps: float, closed: bool, max_pairs: int) -> np.ndarray:
     """Evaluate one block of reference configurations against every partner, in place.
 
     ``ref_hit`` (partners, B) and ``part_hit`` (kept + 1,) in the partners' cell order are
-    updated. Data are sorted by cell, so a cell pair is a dense (A, B) block: gathers are paid
+    updated; the positions of ``part_hit`` this block set are returned (with repeats). Pairs
+    whose two sides ``part_hit`` and the block already hold are skipped, so a position set by
+    an earlier block of the same ``part_hit`` may be missing from the return. Data are sorted by cell, so a cell pair is a dense (A, B) block: gathers are paid
     per member, and the per-pair arithmetic is plain broadcasting. A first, cheap pass pairs each
     member with one member of every candidate cell; most detections show up there, and the full
     pass then drops the cell pairs whose members are all detected on both sides.
@@ -186,8 +188,9 @@ def evaluate_block(distal: np.ndarray, tip: np.ndarray, ref_hit: np.ndarray, P: 
     a1 = dot3(vt, distal)
     a2 = dot3(vt, tip)
     rc = bucket(vt, cell)
+    newly: list[np.ndarray] = [np.zeros(0, dtype=np.int64)]
     if rc.starts.size == 0:
-        return
+        return newly[0]
     n_kept = rc.order.size
     # Sorted reference data with one NaN row at the end for padding: NaN never aligns.
     vt_s = np.hstack([rc.v_sorted.T, np.full((3, 1), np.nan)])
@@ -229,5 +232,7 @@ def evaluate_block(distal: np.ndarray, tip: np.ndarray, ref_hit: np.ndarray, P: 
                     continue
                 hit = pair_test(vt_s, lo_s, hi_s, P.table, ia, ib, eps, closed)
                 flat_hit[np.broadcast_to(row + ia, hit.shape)[hit]] = True
-                part_hit[np.broadcast_to(ib, hit.shape)[hit]] = True
+                newly.append(np.broadcast_to(ib, hit.shape)[hit])
+                part_hit[newly[-1]] = True
     ref_hit[:, rc.order] = hit_s[:, :-1]
+    return np.concatenate(newly)

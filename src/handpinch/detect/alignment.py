@@ -40,6 +40,7 @@ from ._index import (
     spread,
     stack_partners,
 )
+from .blocks import BlockHits, Collector
 from .geometry import OVERLAPS, dot3, unit_directions
 
 _PAIR_BYTES = 1024  # working memory per candidate pair in a dense block
@@ -112,22 +113,81 @@ def _index_partners(partners: Mapping[str, tuple[np.ndarray, np.ndarray]], cell:
     return stack_partners({name: check_points(*pair, name) for name, pair in partners.items()}, cell)
 
 
-def _stream(n: int, block: int, threads: int, run: Callable[[int, int], int],
+class AlignmentIndex:
+    """Algorithm 1 with the partners indexed once: a block detector (``handpinch.detect.blocks``).
+
+    Parameters
+    ----------
+    partners : mapping of str to (ndarray (M, 3), ndarray (M, 3))
+        Partner name to its ``(distal, tip)`` positions; sizes may differ between partners.
+    eps, overlap, reference : as for :func:`detect_alignment`.
+    max_block_bytes : rough bound on the working memory of one ``block`` call.
+
+    Notes
+    -----
+    Reference rows are the partners, in order; the one partner mask, ``"cells"``, is over the
+    partners' configurations in the index's cell order. ``block`` remembers the partner
+    configurations it has detected, to skip pairs whose two sides are both detected already;
+    that saves work and never changes a mask.
+    """
+
+    def __init__(self, partners: Mapping[str, tuple[np.ndarray, np.ndarray]], *,
+                 eps: float = paper.ALIGNMENT_EPS, overlap: str = paper.ALIGNMENT_OVERLAP,
+                 reference: str = "thumb", max_block_bytes: int = 256 * 2**20) -> None:
+        self.eps = check_options(eps, overlap)
+        self.overlap = overlap
+        self.reference = reference
+        self.cell = cell_size(chord_radius(self.eps))
+        self.partners = _index_partners(partners, self.cell)
+        self.part_hit = np.zeros(self.partners.table.shape[1], dtype=bool)
+        self.part_hit[-1] = True  # the padding row
+        self.max_pairs = max(4096, int(max_block_bytes) // _PAIR_BYTES)
+        self.reference_rows = len(self.partners.names)
+        self.partner_shapes: dict[str, tuple[int, ...]] = {"cells": (self.partners.table.shape[1] - 1,)}
+
+    def block(self, distal: np.ndarray, tip: np.ndarray) -> BlockHits:
+        """Test reference configurations, (B, 3) distal-joint and tip positions."""
+        distal, tip = check_points(distal, tip, self.reference)
+        ref_hit = np.zeros((self.reference_rows, distal.shape[0]), dtype=bool)
+        found = np.zeros(0, dtype=np.int64)
+        if self.partners.tree is not None:
+            found = evaluate_block(distal, tip, ref_hit, self.partners, self.part_hit, self.cell, self.eps,
+                                   self.overlap == "closed", self.max_pairs)
+        return BlockHits(ref_hit, {"cells": found})
+
+    def finish(self, reference: np.ndarray, partner: dict[str, np.ndarray]) -> AlignmentResult:
+        """The result from the reference masks (partners, N) and the partner mask in cell order."""
+        P = self.partners
+        stacked = np.zeros(sum(P.sizes), dtype=bool)
+        stacked[P.order] = partner["cells"]
+        ends = np.cumsum(P.sizes)
+        return AlignmentResult(
+            reference=self.reference,
+            eps=self.eps,
+            overlap=self.overlap,
+            reference_masks={name: reference[p] for p, name in enumerate(P.names)},
+            partner_masks={name: stacked[e - m:e] for name, m, e in zip(P.names, P.sizes, ends, strict=True)},
+        )
+
+
+def _stream(n: int, block: int, threads: int, run: Callable[[int, int], BlockHits], out: Collector,
             progress: Callable[[int], None] | None) -> None:
-    """Call ``run(start, stop)`` on consecutive blocks of ``range(n)`` in ``threads`` threads.
+    """``out.add`` the hits of ``run(start, stop)`` on consecutive blocks of ``range(n)``, the
+    blocks run in ``threads`` threads.
 
     At most ``threads`` blocks are pending at once, so memory stays bounded; ``progress`` gets
     the stop of each block in order.
     """
     spans = [(a, min(n, a + block)) for a in range(0, n, block)]
     with ThreadPoolExecutor(max_workers=threads) as pool:
-        pending: deque[Future[int]] = deque()
+        pending: deque[tuple[int, int, Future[BlockHits]]] = deque()
         for i, (a, b) in enumerate(spans):
-            pending.append(pool.submit(run, a, b))
+            pending.append((a, b, pool.submit(run, a, b)))
             while len(pending) > threads or (pending and i == len(spans) - 1):
-                done = pending.popleft().result()
+                start, stop, hits = pending.popleft()
+                out.add(start, hits.result())
                 if progress is not None:
-                    progress(done)
+                    progress(stop)
 
 
 def detect_alignment(
@@ -176,40 +236,19 @@ def detect_alignment(
         positive number, or ``overlap`` is unknown.
     """
     ref_distal, ref_tip = check_points(ref_distal, ref_tip, reference)
-    eps = check_options(eps, overlap)
-    cell = cell_size(chord_radius(eps))
-    P = _index_partners(partners, cell)
-    part_hit = np.zeros(P.table.shape[1], dtype=bool)
-    part_hit[-1] = True  # the padding row
+    index = AlignmentIndex(partners, eps=eps, overlap=overlap, reference=reference,
+                           max_block_bytes=max_block_bytes)
     n = ref_distal.shape[0]
-    ref_hit = np.zeros((len(P.names), n), dtype=bool)
     block = max(1024, int(max_block_bytes) // _REF_BYTES)
-    max_pairs = max(4096, int(max_block_bytes) // _PAIR_BYTES)
-    closed = overlap == "closed"
     threads = (os.cpu_count() or 1) if workers == -1 else int(workers)
     if threads < 1:
         raise ValueError(f"workers must be -1 (all cores) or >= 1, got {workers}")
-
-    def run(start: int, stop: int) -> int:
-        if P.tree is not None:
-            evaluate_block(ref_distal[start:stop], ref_tip[start:stop], ref_hit[:, start:stop], P, part_hit,
-                   cell, eps, closed, max_pairs)
-        return stop
-
-    # Blocks touch disjoint columns of ``ref_hit``; ``part_hit`` only ever turns True, so a
-    # stale read just evaluates a pair that could have been skipped: threads cannot change
-    # the masks. numpy releases the GIL in the array work, so blocks run in parallel.
-    _stream(n, block, threads, run, progress)
-    stacked = np.zeros(sum(P.sizes), dtype=bool)
-    stacked[P.order] = part_hit[:-1]
-    ends = np.cumsum(P.sizes)
-    return AlignmentResult(
-        reference=reference,
-        eps=eps,
-        overlap=overlap,
-        reference_masks={name: ref_hit[p].copy() for p, name in enumerate(P.names)},
-        partner_masks={name: stacked[e - m:e] for name, m, e in zip(P.names, P.sizes, ends, strict=True)},
-    )
+    out = Collector(index, n)
+    # Blocks share the index's record of detected partners, which only ever turns True, so a
+    # stale read just evaluates a pair that could have been skipped: threads cannot change the
+    # masks. numpy releases the GIL in the array work, so blocks run in parallel.
+    _stream(n, block, threads, lambda a, b: index.block(ref_distal[a:b], ref_tip[a:b]), out, progress)
+    return out.result()
 
 
 def aligned_pairs(
