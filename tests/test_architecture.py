@@ -137,13 +137,13 @@ _BLOCK = textwrap.dedent("""
 #: (``docs/architecture.md`` draws the same table.)
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("handpinch.errors", "handpinch.paper", "handpinch._optional", "handpinch._version",
-              "handpinch.colours", "handpinch.detect.geometry")),
+              "handpinch.colours", "handpinch.detect.geometry", "handpinch.parallel", "handpinch.files")),
     ("model", ("handpinch.spec", "handpinch.hand", "handpinch.grid", "handpinch.couplings")),
     ("detectors", ("handpinch.detect",)),
     ("loading", ("handpinch.loaders", "handpinch.autodetect", "handpinch.build", "handpinch.load")),
     ("kinematics", ("handpinch._composition", "handpinch.kinematics")),
     ("evaluation", ("handpinch.settings", "handpinch.results", "handpinch.results_io",
-                    "handpinch.measure", "handpinch.evaluate")),
+                    "handpinch.measure", "handpinch.stream", "handpinch.paper_measure", "handpinch.evaluate")),
     ("edges", ("handpinch.report", "handpinch.viz", "handpinch.sweep")),
     ("command line", ("handpinch.cli",)),
     ("package root", ("handpinch",)),

@@ -65,6 +65,16 @@ def check_step(step: float | None) -> float | None:
     return step
 
 
+def jobs_from(args: argparse.Namespace) -> int:
+    """``--jobs``: processes to use (0, the default, for every core)."""
+    from ..parallel import resolve_jobs
+
+    jobs = getattr(args, "jobs", 0)
+    if jobs is not None and jobs < 0:
+        raise OptionError("--jobs", f"must be 0 (every core) or a number of processes, got {jobs}")
+    return resolve_jobs(jobs)
+
+
 def grids_from(hand: Hand, args: argparse.Namespace) -> dict[str, JointGrid]:
     """One grid per digit from ``--res`` / ``--step``."""
     step = check_step(args.step)

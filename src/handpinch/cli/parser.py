@@ -47,7 +47,13 @@ def _add_evaluate(sub) -> None:
                    help=f"comma-separated: {','.join(PINCHES)} (default all)")
     p.add_argument("--json", metavar="FILE", help="write results as JSON ('-' for stdout)")
     p.add_argument("--out", metavar="DIR", help="write results.json and results.npz (masks) to DIR")
+    _add_jobs_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _add_jobs_argument(p: argparse._ActionsContainer) -> None:
+    p.add_argument("--jobs", type=int, default=0, metavar="N",
+                   help="processes to evaluate with (default 0: every core); the results do not depend on it")
 
 
 def _add_tolerance_arguments(p: argparse._ActionsContainer) -> None:
@@ -107,6 +113,7 @@ def _add_view_evaluation(p: argparse.ArgumentParser) -> None:
     _add_grid_arguments(g)
     _add_tolerance_arguments(g)
     _add_measure_arguments(g, absent=f"{VIEW_SAMPLES} per digit, a view-sized sample set")
+    _add_jobs_argument(g)
     g.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
@@ -134,6 +141,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="alignment at Res 1 instead of Res 3 (about half a minute)")
     p.add_argument("--full", action="store_true",
                    help="the converged section's resolution figure goes on to Res 4 (about 80 s more CPU time)")
+    _add_jobs_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
     _add_view(sub)

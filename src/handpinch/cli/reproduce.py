@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from .._optional import require
-from .common import check_output_folder, tqdm_progress
+from .common import check_output_folder, jobs_from, tqdm_progress
 
 
 def run(args: argparse.Namespace) -> int:
@@ -23,7 +23,7 @@ def run(args: argparse.Namespace) -> int:
             print(msg, file=sys.stderr, flush=True)
 
     t = time.perf_counter()
-    rep = reproduce(quick=args.quick, progress=tqdm_progress(not args.quiet), log=log, full=args.full)
+    rep = reproduce(quick=args.quick, progress=tqdm_progress(not args.quiet), log=log, full=args.full, jobs=jobs_from(args))
     for table in [*rep.tables.values(), *(rep.converged.tables.values() if rep.converged else ())]:
         print(table.to_text())
         print()

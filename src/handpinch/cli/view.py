@@ -29,7 +29,14 @@ from .._optional import require
 from ..errors import OptionError
 from ..results import Evaluation
 from ..results_io import load_results
-from .common import check_output_file, evaluate_options, load_from_args, tqdm_progress, xacro_args
+from .common import (
+    check_output_file,
+    evaluate_options,
+    jobs_from,
+    load_from_args,
+    tqdm_progress,
+    xacro_args,
+)
 
 #: Environment variable giving the per-cloud cap when ``--max-points`` is not given.
 MAX_POINTS_ENV = "HANDPINCH_VIEW_MAX_POINTS"
@@ -142,7 +149,8 @@ def evaluate_hands(args: argparse.Namespace, hands: list) -> list[Evaluation]:
     options = evaluate_options(args)
     pinches = list(dict.fromkeys([*VIEW_PINCHES, *([args.pinch] if getattr(args, "pinch", None) else [])]))
     progress = tqdm_progress(not getattr(args, "quiet", False))
-    return [evaluate(hand, pinches=pinches, progress=progress, **options) for hand in hands]
+    jobs = jobs_from(args)
+    return [evaluate(hand, pinches=pinches, progress=progress, jobs=jobs, **options) for hand in hands]
 
 
 def _check_sweep(args: argparse.Namespace) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -26,6 +26,7 @@ from ..settings import AlignmentSettings, Settings
 from .alignment import search_alignment
 from .chain import ChainModel, chain_model
 from .samples import SampleSet, grid_samples, sobol_samples
+from .search import SpanSearch
 
 #: ``(description, total) -> (advance(n_done), close())``, as ``handpinch.evaluate``'s.
 Progress = Callable[[str, int], tuple[Callable[[int], None], Callable[[], None]]] | None
@@ -42,6 +43,7 @@ class Workspace:
     samples: dict[str, SampleSet] = field(default_factory=dict)
     seed_q: dict[str, np.ndarray] = field(default_factory=dict)
     points: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    jobs: int = 1
 
     def model(self, digit: str) -> ChainModel:
         if digit not in self.models:
@@ -126,20 +128,82 @@ class _Offset:
 
 def _both_ways(ws: Workspace, reference: str, partners: tuple[str, ...], label: str, progress: Progress,
                search: Callable[..., Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """``search(sample, partner, lower, upper, advance)`` from the reference's samples against each
-    partner, and from each partner's samples against the reference, under one progress bar."""
-    ref_n = ws.sample_set(reference).size
-    total = len(partners) * ref_n + sum(ws.sample_set(f).size for f in partners)
+    """``search(sample, partner, rows, lower, upper, advance)`` from the reference's samples against
+    each partner, and from each partner's samples against the reference, under one progress bar.
+
+    ``search`` answers for the samples ``rows`` (a slice) of its sample digit, each sample on its
+    own, so with ``ws.jobs`` > 1 the samples are cut into blocks searched in parallel
+    (``handpinch.parallel``) and the blocks' answers joined: the result is the same.
+    """
+    pairs = [(reference, f) for f in partners] + [(f, reference) for f in partners]
+    for a, b in pairs:  # made here, once, so forked workers share them
+        ws.sample_set(a), ws.model(a), ws.model(b), ws.seeds(b), ws.pinned(a, b)
+    total = sum(ws.sample_set(a).size for a, _ in pairs)
     advance, close = _bar(progress, label, total)
-    step = _Offset(advance)
-    forward, back = {}, {}
+    found: dict[tuple[str, str], Any] = {}
     try:
-        for f in partners:
-            forward[f] = search(reference, f, *ws.pinned(reference, f), step(ref_n))
-            back[f] = search(f, reference, *ws.pinned(f, reference), step(ws.sample_set(f).size))
+        if ws.jobs <= 1:
+            step = _Offset(advance)
+            for a, b in pairs:
+                n = ws.sample_set(a).size
+                found[a, b] = search(a, b, slice(0, n), *_rows(ws.pinned(a, b), slice(0, n)), step(n))
+        else:
+            found = _in_parallel(ws, pairs, search, advance)
     finally:
         close()
-    return forward, back
+    return {b: found[reference, b] for b in partners}, {a: found[a, reference] for a in partners}
+
+
+def _rows(pinned: tuple[np.ndarray | None, np.ndarray | None], rows: slice):
+    return tuple(None if x is None else x[rows] for x in pinned)
+
+
+def _in_parallel(ws: Workspace, pairs: list[tuple[str, str]], search: Callable[..., Any],
+                 advance: Callable[[int], None] | None) -> dict[tuple[str, str], Any]:
+    """Every pair's search in blocks of samples on ``ws.jobs`` processes, joined per pair."""
+    from ..parallel import map_blocks
+
+    items = []
+    for a, b in pairs:
+        n = ws.sample_set(a).size
+        per = max(_MIN_BLOCK, -(-n // (_BLOCKS_PER_JOB * ws.jobs)))
+        items += [(a, b, start, min(n, start + per)) for start in range(0, n, per)]
+    pinned = {(a, b): ws.pinned(a, b) for a, b in pairs}
+
+    def task(item):
+        a, b, start, stop = item
+        rows = slice(start, stop)
+        return item, search(a, b, rows, *_rows(pinned[a, b], rows), None)
+
+    parts: dict[tuple[str, str], list[tuple[int, Any]]] = {pair: [] for pair in pairs}
+    done = 0
+    for (a, b, start, stop), part in map_blocks(task, items, jobs=ws.jobs):
+        parts[a, b].append((start, part))
+        done += stop - start
+        if advance is not None:
+            advance(done)
+    return {pair: _join([p for _, p in sorted(found, key=lambda x: x[0])]) for pair, found in parts.items()}
+
+
+#: Fewest samples per parallel block, and blocks per process at least (see ``_in_parallel``).
+_MIN_BLOCK = 256
+_BLOCKS_PER_JOB = 4
+
+
+def _join(parts: list[Any]) -> Any:
+    """One search result from the results of consecutive blocks of samples."""
+    first = parts[0]
+    if len(parts) == 1:
+        return first
+    if isinstance(first, SpanSearch):
+        # Samples are the last axis of the masks and extras, the one before kB of partner_q.
+        return SpanSearch(first.spans, np.concatenate([p.proven for p in parts], axis=-1),
+                          np.concatenate([p.possible for p in parts], axis=-1),
+                          np.concatenate([p.partner_q for p in parts], axis=-2),
+                          {k: np.concatenate([p.extra[k] for p in parts], axis=-1) for k in first.extra})
+    # Per-sample arrays along the first axis (AlignmentSearch).
+    return type(first)(**{f.name: np.concatenate([getattr(p, f.name) for p in parts], axis=0)
+                          for f in fields(first)})
 
 
 def alignment(pinch: str, ws: Workspace, reference: str, partners: tuple[str, ...],
@@ -149,11 +213,13 @@ def alignment(pinch: str, ws: Workspace, reference: str, partners: tuple[str, ..
     opts = ws.settings.for_pinch(pinch)
     assert isinstance(opts, AlignmentSettings)  # alignment and no-thumb pinch
 
-    def search(a: str, b: str, lo, hi, advance):
-        return search_alignment(ws.sample_set(a).angles, ws.model(a), ws.model(b), ws.seeds(b),
+    def search(a: str, b: str, rows: slice, lo, hi, advance):
+        return search_alignment(ws.sample_set(a).angles[rows], ws.model(a), ws.model(b), ws.seeds(b),
                                 angle_tol=m.angle_tol, seeds=m.seeds, overlap=opts.overlap, partner_lower=lo,
                                 partner_upper=hi, seed_points=ws.seed_points(b), progress=advance)
 
+    for digit in (reference, *partners):
+        ws.seed_points(digit)  # made once, before any worker is forked
     label = f"{ws.hand.name} {pinch.replace('_', '-')} (converged)"
     forward, back = _both_ways(ws, reference, partners, label, progress, search)
     masks = {f: r.proven for f, r in forward.items()}
@@ -176,8 +242,8 @@ def tip(ws: Workspace, fingers: tuple[str, ...], progress: Progress) -> PinchRes
                                         "measure, narrow the joint ranges in a hand spec instead")
     spans = np.asarray(opts.spans_hl, dtype=float)
 
-    def search(a: str, b: str, lo, hi, advance):
-        return search_tip(ws.sample_set(a).angles, ws.model(a), ws.model(b), ws.seeds(b), hand.span_m(spans),
+    def search(a: str, b: str, rows: slice, lo, hi, advance):
+        return search_tip(ws.sample_set(a).angles[rows], ws.model(a), ws.model(b), ws.seeds(b), hand.span_m(spans),
                           sample_is_thumb=a == "thumb", contact_tol=hand.span_m(m.contact_tol_hl),
                           partner_lower=lo, partner_upper=hi, progress=advance, seeds=m.seeds)
 
@@ -202,8 +268,8 @@ def lateral(ws: Workspace, index: str, progress: Progress) -> PinchResult:
     opts, m, hand = ws.settings.lateral, ws.settings.measure, ws.hand
     spans = np.asarray(opts.spans_hl, dtype=float)
 
-    def search(a: str, b: str, lo, hi, advance):
-        return search_lateral(ws.sample_set(a).angles, ws.model(a), ws.model(b), ws.seeds(b), hand.span_m(spans),
+    def search(a: str, b: str, rows: slice, lo, hi, advance):
+        return search_lateral(ws.sample_set(a).angles[rows], ws.model(a), ws.model(b), ws.seeds(b), hand.span_m(spans),
                               sample_is_thumb=a == "thumb", partner_lower=lo, partner_upper=hi, progress=advance,
                               contact_tol=hand.span_m(m.contact_tol_hl), starts=m.seeds)
 

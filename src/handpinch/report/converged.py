@@ -38,6 +38,7 @@ class Reproduction(Protocol):
     hands: dict[str, Hand]
     evaluations: dict[str, dict[Any, Evaluation]]
     data: dict[str, Any]
+    jobs: int
 
 #: Sobol samples per digit of the tables: standard errors of 0.2-0.5 points on the paper's hands
 #: for about 40 s of CPU over the four cases.
@@ -196,7 +197,7 @@ def _alignment(rep: Reproduction, out: Converged, progress: ProgressFactory | No
     for case in cfg.cases:
         tc = time.perf_counter()
         evs[case] = evaluate(rep.hands[case], cfg.settings(cfg.seed_resolution),
-                             pinches=("alignment", "no_thumb"), progress=progress)
+                             pinches=("alignment", "no_thumb"), progress=progress, jobs=rep.jobs)
         say(f"converged alignment {case} ({cfg.samples} samples): {time.perf_counter() - tc:.1f} s")
     out.evaluations["alignment"] = evs
     for pinch, key, title in (("alignment", "table12_alignment_detected_res3_eps1e-5", "Table 12"),
@@ -245,13 +246,13 @@ def _sweep(rep: Reproduction, out: Converged, progress: ProgressFactory | None, 
         if res == cfg.seed_resolution and case in out.evaluations.get("alignment", {}):
             conv[res] = out.evaluations["alignment"][case]  # the same samples and seed grid
         else:
-            conv[res] = evaluate(hand, cfg.settings(res), pinches=("alignment",), progress=progress)
+            conv[res] = evaluate(hand, cfg.settings(res), pinches=("alignment",), progress=progress, jobs=rep.jobs)
         if res == paper_res and paper_ev is not None:
             pap[res] = paper_ev
         else:
             # The paper's way: both digits' grids at this resolution, eps 1e-5.
             pap[res] = evaluate(hand, resolution=res, eps=paper.ALIGNMENT_EPS, pinches=("alignment",),
-                                progress=progress)
+                                progress=progress, jobs=rep.jobs)
         say(f"converged sweep {case} {res}: {time.perf_counter() - tr:.1f} s")
     out.evaluations["sweep_converged"], out.evaluations["sweep_paper"] = conv, pap
     data: dict[str, Any] = {"case": case, "pinch": "alignment", "resolutions": list(cfg.sweep_resolutions),
@@ -276,7 +277,7 @@ def _tip(rep: Reproduction, out: Converged, progress: ProgressFactory | None, sa
         tc = time.perf_counter()
         spans = all_spans if case == cfg.span_case else TIP_TABLE_SPANS
         settings = cfg.settings(cfg.seed_resolution, cfg.tip_samples).with_options(tip_spans=spans)
-        evs[case] = evaluate(rep.hands[case], settings, pinches=("tip",), progress=progress)
+        evs[case] = evaluate(rep.hands[case], settings, pinches=("tip",), progress=progress, jobs=rep.jobs)
         say(f"converged tip {case} ({len(spans)} spans, {cfg.tip_samples} samples): "
             f"{time.perf_counter() - tc:.1f} s")
     out.evaluations["tip"] = evs

@@ -38,6 +38,7 @@ class Reproduction:
     hands, evaluations : the hands and Evaluations behind the tables (for figures).
     timing_s : seconds per stage.
     converged : the section "converged measures" (``handpinch.report.converged``), or None.
+    jobs : processes each evaluation runs on (the results do not depend on it).
     """
 
     quick: bool
@@ -47,6 +48,7 @@ class Reproduction:
     evaluations: dict[str, dict[Any, Evaluation]] = field(default_factory=dict)
     timing_s: dict[str, float] = field(default_factory=dict)
     converged: Converged | None = None
+    jobs: int = 1
 
 
 def _key(case: str) -> str:
@@ -58,7 +60,7 @@ def _paper_cases(table: dict) -> dict[str, dict[str, float]]:
 
 
 def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log: Log | None = None, *,
-              full: bool = False, converged: ConvergedConfig | bool = True) -> Reproduction:
+              full: bool = False, converged: ConvergedConfig | bool = True, jobs: int = 1) -> Reproduction:
     """Compute Tables 11-15 and the data of Figs. 6, 8 and 10-13, then the converged measures.
 
     Parameters
@@ -69,10 +71,11 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
     full : the converged section's resolution figure goes on to Res 4 (about 80 s more).
     converged : True: the section as ``config_for(quick, full)``; False: no section; a
         ``ConvergedConfig``: that configuration (e.g. fewer samples).
+    jobs : processes per evaluation (``handpinch.parallel``); every table is the same for any.
     """
     say = log or (lambda _msg: None)
     pub = paper.published()
-    rep = Reproduction(quick=quick)
+    rep = Reproduction(quick=quick, jobs=jobs)
     rep.hands = {case: load_hand(case) for case in paper.CASES}
     align_res = "res1" if quick else paper.ALIGNMENT_RESOLUTION
 
@@ -113,7 +116,7 @@ def _tables12_13(rep: Reproduction, pub: dict[str, Any], align_res: str, progres
     align: dict[str, Evaluation] = {}
     for case, hand in rep.hands.items():
         align[case] = evaluate(hand, resolution=align_res, eps=paper.ALIGNMENT_EPS,
-                               pinches=("alignment", "no_thumb"), progress=progress)
+                               pinches=("alignment", "no_thumb"), progress=progress, jobs=rep.jobs)
         say(f"alignment {case} {align_res}: {align[case].timing_s['total']:.1f} s")
     rep.evaluations["alignment"] = align
     ours12 = {c: {d: r.detected for d, r in ev.pinches["alignment"].digits.items()} for c, ev in align.items()}
@@ -143,7 +146,7 @@ def _fig8(rep: Reproduction, pub: dict[str, Any], align: dict[str, Evaluation], 
             by_res[res] = align["case4"]
         else:
             by_res[res] = evaluate(rep.hands["case4"], resolution=res, eps=paper.ALIGNMENT_EPS,
-                                   pinches=("alignment",), progress=progress)
+                                   pinches=("alignment",), progress=progress, jobs=rep.jobs)
         say(f"fig8a case4 {res}: done")
     by_eps = {}
     for eps in paper.FIG8B_EPS:
@@ -151,7 +154,7 @@ def _fig8(rep: Reproduction, pub: dict[str, Any], align: dict[str, Evaluation], 
             by_eps[eps] = align["case1"]
         else:
             by_eps[eps] = evaluate(rep.hands["case1"], resolution=align_res, eps=eps,
-                                   pinches=("alignment",), progress=progress)
+                                   pinches=("alignment",), progress=progress, jobs=rep.jobs)
         say(f"fig8b case1 eps {eps:g}: done")
     rep.evaluations["fig8a"] = by_res
     rep.evaluations["fig8b"] = by_eps
@@ -172,10 +175,10 @@ def _tables14_15(rep: Reproduction, pub: dict[str, Any], progress: ProgressFacto
     inferred = model_ranges.with_options(tip_ranges=paper.TIP_FINGER_RANGE,
                                          tip_full_denominator=paper.TIP_FULL_DENOMINATOR)
     for case, hand in rep.hands.items():
-        lateral[case] = evaluate(hand, lat, pinches=("lateral",), progress=progress)
+        lateral[case] = evaluate(hand, lat, pinches=("lateral",), progress=progress, jobs=rep.jobs)
         say(f"lateral {case}: {lateral[case].timing_s['total']:.1f} s")
-        tip[case] = evaluate(hand, inferred, pinches=("tip",), progress=progress)
-        tip_model[case] = evaluate(hand, model_ranges, pinches=("tip",), progress=progress)
+        tip[case] = evaluate(hand, inferred, pinches=("tip",), progress=progress, jobs=rep.jobs)
+        tip_model[case] = evaluate(hand, model_ranges, pinches=("tip",), progress=progress, jobs=rep.jobs)
         say(f"tip {case}: {tip[case].timing_s['total']:.1f} s")
     rep.evaluations.update(lateral=lateral, tip=tip, tip_model_ranges=tip_model)
     ours14 = {c: {d: 100 * r.ratio for d, r in ev.pinches["lateral"].digits.items()} for c, ev in lateral.items()}
