@@ -22,19 +22,19 @@ import numpy as np
 from .couplings import paired, shared_joints
 from .grid import JointGrid
 from .hand import Hand
-from .kinematics import DigitSamples, memory_budget, sample_digit
+from .kinematics import DigitSamples, check_memory, memory_budget, sample_digit
 from .results import DigitResult, PinchResult
 from .settings import Settings
 from .stream import stream
 
 #: Called with the number of reference configurations done so far.
 Advance = Callable[[int], None] | None
-#: Bytes of the alignment index per partner configuration, building included (measured: about
-#: 250 on Case 4 at Res 3 and Res 4).
-INDEX_BYTES_PER_CONFIG = 300
-#: Share of the memory budget the partners' index may take; the rest holds the masks and the
-#: blocks in flight.
-INDEX_SHARE = 0.25
+#: Bytes of the alignment index per partner configuration while it is built, its positions
+#: included (measured on Case 4: 136-174 B at Res 3-4, plus 48 B of distal and tip positions).
+INDEX_BYTES_PER_CONFIG = 250
+#: Share of the memory budget the partners' index may take; the rest holds the masks, the
+#: blocks in flight and the workers' working memory.
+INDEX_SHARE = 0.3
 
 
 class NotApplicable(Exception):
@@ -118,6 +118,9 @@ def alignment(pinch: str, digits: Digits, settings: Settings, advance: Advance) 
         of = _passes(advance, ref_grid.size, len(groups))
         ref_masks, part_masks = {}, {}
         for k, group in enumerate(groups):
+            size = sum(digits.grids[f].size for f in group)
+            check_memory(size * INDEX_BYTES_PER_CONFIG, f"the alignment index of {', '.join(group)} "
+                         f"({size:,} configurations)")
             index = AlignmentIndex({f: (s.distal, s.tip) for f in group for s in [digits.sample(f)]},
                                    eps=opts.eps, overlap=opts.overlap, reference=reference)
             found: AlignmentResult = stream(digits.hand, reference, ref_grid, index, jobs=digits.jobs,
