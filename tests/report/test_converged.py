@@ -151,7 +151,7 @@ def test_figures_and_results_written(rep, tmp_path):
     assert "docs/measures.md" in md
 
 
-def _fake_tip(hand, settings, *, pinches, progress=None):
+def _fake_tip(hand, settings, *, pinches, progress=None, jobs=1):
     """What the converged tip search returns, with random masks: the section's tip code path."""
     from handpinch.grid import JointGrid
     from handpinch.results import DigitResult, Evaluation, PinchResult
