@@ -98,3 +98,9 @@ def test_every_pinch_is_the_same_on_two_processes(case1, measure):
                     np.testing.assert_array_equal(a, b, err_msg=f"{pinch} {digit} {name}")
             for partner, pq in r.partner_q.items():
                 np.testing.assert_array_equal(pq, q.partner_q[partner], err_msg=f"{pinch} {digit} {partner}")
+
+
+def test_a_grid_sample_set_past_the_budget_is_refused_before_allocating(case4, monkeypatch):
+    monkeypatch.setenv("HANDPINCH_MEMORY_LIMIT", str(2**20))
+    with pytest.raises(MemoryBudgetError, match="--samples N"):
+        handpinch.evaluate(case4, measure="converged", resolution="res2", pinches=("alignment",))

@@ -20,6 +20,7 @@ from scipy.stats import qmc
 
 from ..errors import OptionError
 from ..grid import JointGrid
+from ..kinematics import check_memory
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,5 +88,15 @@ def sobol_samples(lower: np.ndarray, upper: np.ndarray, n: int, seed: int = 0,
 
 
 def grid_samples(grid: JointGrid) -> SampleSet:
-    """The grid's configurations, in its flat (C) order, as a deterministic sample set."""
+    """The grid's configurations, in its flat (C) order, as a deterministic sample set.
+
+    Raises
+    ------
+    MemoryBudgetError
+        Before allocating, when the joint values (and the flat indices they come from) would
+        not fit: a grid that large is a sample set no search could finish; give ``--samples``.
+    """
+    check_memory(grid.size * (grid.ndim + 2) * 8,
+                 f"joint values of {grid.size:,} grid configurations as the converged measure's samples "
+                 f"(--samples N samples the joint box instead)")
     return SampleSet(np.asarray(grid.angles(np.arange(grid.size)), dtype=float), None, "grid", None)
