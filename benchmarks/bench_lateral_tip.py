@@ -1,7 +1,12 @@
 """Time the lateral- and tip-pinch detectors on the paper's hands and set our tables beside its.
 
 Run: ``python benchmarks/bench_lateral_tip.py [--method lateral|tip|all] [--cases 1,2,3,4] [--no-twin]
-[--full-twin]``; ``--method tip --cases 1`` takes a few seconds.
+[--full-twin] [--no-tables] [--block N]``; ``--method tip --cases 1`` takes a few seconds.
+
+``--block N`` times the detector as a streaming caller runs it: the partners indexed
+(``TipIndex``, ``LateralIndex``) without being told the thumb's extent, the thumb tested N
+configurations at a time (``handpinch.detect.blocks.run_whole``). The time printed is the wall
+clock; "cpu" beside it is the process's CPU time, which other jobs on the machine inflate less.
 
 Inputs come from the product's kinematics (``handpinch.load_hand("caseN")`` and
 ``handpinch.kinematics.sample_digit``, Res 1); tip pinch samples the fingers over
@@ -94,21 +99,35 @@ def _inputs(method: str, case: int, stride: int = 1):
     return (distal[::stride], tip[::stride], index)
 
 
-def run_fast(method: str, case: int, tables: bool = True) -> dict:
-    """Child process: the fast detector on the full grid.
+def _blocks(method: str, args: tuple, block: int):
+    """The detector's index over the partners, run over the thumb ``block`` configurations at a time."""
+    from handpinch.detect.blocks import run_whole
+    from handpinch.detect.lateral import LateralIndex
+    from handpinch.detect.tip import TipIndex
 
-    Returns the detection's wall time and the process's peak RSS, taken right after it; with
-    ``tables`` also the masks (and, for tip pinch, the unrestricted-range percentages) that
+    distal, tip, partners = args
+    index = TipIndex(partners) if method == "tip" else LateralIndex(partners)
+    return run_whole(index, distal, tip, block=block)
+
+
+def run_fast(method: str, case: int, tables: bool = True, block: int | None = None) -> dict:
+    """Child process: the fast detector on the full grid (with ``block``, its index in blocks).
+
+    Returns the detection's wall and CPU time and the process's peak RSS, taken right after it;
+    with ``tables`` also the masks (and, for tip pinch, the unrestricted-range percentages) that
     ``_table`` prints.
     """
     from handpinch.detect.lateral import detect_lateral
     from handpinch.detect.tip import detect_tip
 
     args = _inputs(method, case)
-    start = time.perf_counter()
-    result = detect_tip(*args) if method == "tip" else detect_lateral(*args)
+    start, cpu = time.perf_counter(), time.process_time()
+    if block is not None:
+        result = _blocks(method, args, block)
+    else:
+        result = detect_tip(*args) if method == "tip" else detect_lateral(*args)
     elapsed = time.perf_counter() - start
-    out = {"time": elapsed, "peak": _peak_mb()}
+    out = {"time": elapsed, "cpu": time.process_time() - cpu, "peak": _peak_mb()}
     if not tables:
         return out
     if method == "tip":
@@ -191,6 +210,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--full-twin", action="store_true",
                         help="run the plain lateral loops on every thumb configuration (slow)")
     parser.add_argument("--cases", default="1,2,3,4")
+    parser.add_argument("--no-tables", action="store_true", help="time only, print no tables")
+    parser.add_argument("--block", type=int, default=None,
+                        help="run the detector's index over the thumb in blocks of this size")
     opts = parser.parse_args(argv)
     from handpinch.paper import published
 
@@ -201,9 +223,11 @@ def main(argv: list[str] | None = None) -> int:
     for method in methods:
         total = 0.0
         for case in cases:
-            fast = _child(run_fast, method, case)
+            fast = _child(run_fast, method, case, not opts.no_tables, opts.block)
             total += fast["time"]
-            line = f"detect: {method} case{case} res1: {fast['time']:.2f} s, peak {fast['peak']:.0f} MB"
+            how = "" if opts.block is None else f" blocks of {opts.block}"
+            line = (f"detect: {method}{how} case{case} res1: {fast['time']:.2f} s (cpu {fast['cpu']:.2f} s), "
+                    f"peak {fast['peak']:.0f} MB")
             note = ""
             if not opts.no_twin:
                 stride = 1 if method == "tip" or opts.full_twin else LATERAL_STRIDE[case]
@@ -219,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
             print(line, flush=True)
             if note:
                 print(note)
-            for text in _table(method, case, fast, tables):
+            for text in [] if opts.no_tables else _table(method, case, fast, tables):
                 print(text, flush=True)
         which = "all cases" if sorted(cases) == [1, 2, 3, 4] else "cases " + ",".join(map(str, cases))
         print(f"detect: {method} {which} res1: {total:.2f} s", flush=True)

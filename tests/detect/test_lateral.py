@@ -9,9 +9,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from handpinch.detect import lateral
+from handpinch.detect import _screen, lateral
+from handpinch.detect._screen import _max_norm
+from handpinch.detect.blocks import Collector, run_whole
 from handpinch.detect.geometry import spans
-from handpinch.detect.lateral import LateralResult, detect_lateral, lateral_pairs
+from handpinch.detect.lateral import LateralIndex, LateralResult, detect_lateral, lateral_pairs
 from reference.lateral import detect_lateral_reference
 
 # One straight index phalanx along x: knuckle (0, 0, 0.5), PIP (0.2, 0, 0.5), tip (0.2, 0, 0.7).
@@ -197,3 +199,126 @@ def test_fast_equals_twin_far_from_the_origin(case, offset):
     distal, tip, index = (a + offset for a in case)
     fast = detect_lateral(distal, tip, index, eps=1e-3)
     assert_same(fast, detect_lateral_reference(distal, tip, index, eps=1e-3))
+
+
+# --- The block path: the index indexed once, the thumb in blocks of any size and order. ---
+
+
+def run_blocks(index: LateralIndex, distal: np.ndarray, tip: np.ndarray, cuts: list[int],
+               order: list[int]) -> LateralResult:
+    """The thumb cut at ``cuts`` into blocks, tested in ``order`` and collected."""
+    bounds = [0, *cuts, tip.shape[0]]
+    out = Collector(index, tip.shape[0])
+    for b in order:
+        out.add(bounds[b], index.block(distal[bounds[b]:bounds[b + 1]], tip[bounds[b]:bounds[b + 1]]))
+    return out.result()
+
+
+@st.composite
+def blocks(draw, n: int) -> tuple[list[int], list[int]]:
+    """Cut points of ``0..n`` into blocks of several sizes, and an order to test them in."""
+    cuts = sorted(draw(st.sets(st.integers(1, max(n - 1, 1)), max_size=max(n - 1, 0)))) if n > 1 else []
+    return cuts, draw(st.permutations(range(len(cuts) + 1)))
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data(), case=lateral_case(), samples=st.integers(2, 6),
+       eps=st.sampled_from([1e-5, 1e-3, 0.02]),
+       grid=st.sampled_from([None, spans(0.6, 0.05), np.array([0.1, 0.33])]),
+       far=st.sampled_from([1.0, 2.5]), indexed=st.sampled_from(["first", "partners", "zero"]))
+def test_blocks_in_any_order_equal_whole_and_twin(data, case, samples, eps, grid, far, indexed):
+    # As for tip pinch: the first block run, the index points or nothing fixes the indexed
+    # reference radius, and the last block run is pushed ``far`` out, past it.
+    distal, tip, points = (a.copy() for a in case)
+    cuts, order = data.draw(blocks(tip.shape[0]))
+    bounds = [0, *cuts, tip.shape[0]]
+    last = slice(bounds[order[-1]], bounds[order[-1] + 1])
+    distal[last] *= far
+    tip[last] *= far
+    first = slice(bounds[order[0]], bounds[order[0] + 1])
+    radius = {"first": max(_max_norm(distal[first]), _max_norm(tip[first])), "partners": None,
+              "zero": 0.0}[indexed]
+    index = LateralIndex(points, grid, eps, samples, reference_radius=radius)
+    result = run_blocks(index, distal, tip, cuts, order)
+    assert_same(result, detect_lateral(distal, tip, points, spans=grid, eps=eps, samples=samples))
+    assert_same(result, detect_lateral_reference(distal, tip, points, spans=grid, eps=eps, samples=samples))
+
+
+def quantised_case(seed: int = 5):
+    rng = np.random.default_rng(seed)
+    thumb_distal = np.round(rng.uniform(-0.3, 0.5, (300, 3)), 1)
+    thumb_tip = thumb_distal + np.round(rng.uniform(-0.1, 0.1, (300, 3)), 1)
+    thumb_tip[::41] = np.nan
+    index = np.round(rng.uniform(-0.3, 0.5, (60, 4, 3)), 1)
+    index[:30, :2] = index[0, :2]  # shared proximal phalanx
+    return thumb_distal, thumb_tip, index
+
+
+def test_a_block_beyond_the_indexed_radius_is_screened_for_its_own():
+    distal, tip, points = quantised_case()
+    reach = np.fmax(np.linalg.norm(distal, axis=1), np.linalg.norm(tip, axis=1))
+    order = np.argsort(reach, kind="stable")  # near thumbs first, then the far ones
+    distal, tip = distal[order], tip[order]
+    cuts = [100, 200]
+    index = LateralIndex(points, reference_radius=max(_max_norm(distal[:100]), _max_norm(tip[:100])))
+    with mock.patch.object(_screen, "_SpanScreen", wraps=_screen._SpanScreen) as built:
+        result = run_blocks(index, distal, tip, cuts, [0, 1, 2])
+        radii = [call.args[2] for call in built.call_args_list]
+        assert len(radii) == 2 and radii[1] > radii[0]
+        partner = _max_norm(points.reshape(-1, 3))
+        s = np.linspace(0.0, 1.0, 11)[None, :, None]
+        for radius, rows in zip(radii, [slice(100, 200), slice(200, None)], strict=True):
+            p_lat = distal[rows, None] + s * (tip[rows] - distal[rows])[:, None]
+            assert radius >= partner + _max_norm(p_lat.reshape(-1, 3))
+        index.block(distal[50:250], tip[50:250])  # within the last screen built: no new one
+        assert len(built.call_args_list) == 2
+    twin = detect_lateral_reference(distal, tip, points)
+    assert twin.thumb[..., 100:200].any() and twin.thumb[..., 200:].any()
+    assert_same(result, detect_lateral(distal, tip, points))
+    assert_same(result, twin)
+
+
+def test_index_protocol_shapes_and_reversed_blocks():
+    distal, tip, points = quantised_case(6)
+    index = LateralIndex(points, spans=np.array([0.1, 0.2, 0.3]))
+    distinct = [np.unique(points[:, k : k + 2].reshape(60, -1), axis=0).shape[0] for k in range(3)]
+    assert index.reference_rows == 3 * 3
+    assert index.partner_shapes == {f"segment{k}": (3, u) for k, u in enumerate(distinct)}
+    assert distinct[0] < 60  # the shared proximal phalanx is indexed once
+    cuts = list(range(13, tip.shape[0], 13))
+    result = run_blocks(index, distal, tip, cuts, list(range(len(cuts), -1, -1)))
+    whole = detect_lateral(distal, tip, points, spans=np.array([0.1, 0.2, 0.3]))
+    assert whole.thumb.any() and whole.index.any()
+    assert_same(result, whole)
+    assert_same(run_whole(index, distal, tip, block=1 << 20), result)
+    assert run_whole(index, np.zeros((0, 3)), np.zeros((0, 3))).thumb.shape == (3, 3, 0)
+
+
+def test_lateral_pairs_are_pairs_the_twin_detects():
+    distal, tip, points = quantised_case(7)
+    twin = detect_lateral_reference(distal, tip, points)
+    checked = 0
+    for s, k in np.argwhere(twin.index.any(axis=2))[:6]:
+        pairs = lateral_pairs(distal, tip, points, span=twin.spans[s], segment=k, limit=4)
+        assert 1 <= len(pairs) <= 4
+        for t, i in pairs:
+            assert twin.thumb[s, k, t] and twin.index[s, k, i]
+            one = detect_lateral_reference(distal[t : t + 1], tip[t : t + 1], points[i : i + 1],
+                                           spans=twin.spans[s : s + 1])
+            assert one.thumb[0, k, 0]  # the pair itself is a hit, not just its two ends
+            checked += 1
+    assert checked >= 6
+    assert lateral_pairs(distal, tip, points, span=3.0, segment=0).shape == (0, 2)
+
+
+def test_index_pickles_for_worker_processes():
+    import pickle
+
+    distal, tip, points = quantised_case(8)
+    index = LateralIndex(points, reference_radius=0.0)
+    first = index.block(distal[:150], tip[:150])
+    copy = pickle.loads(pickle.dumps(index))
+    again = copy.block(distal[:150], tip[:150])
+    np.testing.assert_array_equal(first.reference, again.reference)
+    assert first.reference.any()
+    assert all(np.array_equal(first.partner[k], again.partner[k]) for k in first.partner)

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+from unittest import mock
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from handpinch.detect import _screen
+from handpinch.detect._screen import _max_norm
+from handpinch.detect.blocks import Collector, run_whole
 from handpinch.detect.geometry import spans
-from handpinch.detect.tip import TipResult, detect_tip, tip_pairs
+from handpinch.detect.tip import TipIndex, TipResult, detect_tip, tip_pairs
 from reference.tip import detect_tip_reference
 
 X = np.array([1.0, 0.0, 0.0])
@@ -201,3 +206,128 @@ def test_fast_equals_twin_across_tiles_fingers_and_missing_tips(eps):
     for name, finger in fingers.items():
         for t, f in tip_pairs(*thumb, *finger, span=0.5, eps=eps, limit=6):
             assert twin.thumb[name][5, t] and twin.finger[name][5, f]
+
+
+# --- The block path: the fingers indexed once, the thumb in blocks of any size and order. ---
+
+
+def run_blocks(index: TipIndex, distal: np.ndarray, tip: np.ndarray, cuts: list[int],
+               order: list[int]) -> TipResult:
+    """The thumb cut at ``cuts`` into blocks, tested in ``order`` and collected."""
+    bounds = [0, *cuts, tip.shape[0]]
+    out = Collector(index, tip.shape[0])
+    for b in order:
+        out.add(bounds[b], index.block(distal[bounds[b]:bounds[b + 1]], tip[bounds[b]:bounds[b + 1]]))
+    return out.result()
+
+
+@st.composite
+def blocks(draw, n: int) -> tuple[list[int], list[int]]:
+    """Cut points of ``0..n`` into blocks of several sizes, and an order to test them in."""
+    cuts = sorted(draw(st.sets(st.integers(1, max(n - 1, 1)), max_size=max(n - 1, 0)))) if n > 1 else []
+    return cuts, draw(st.permutations(range(len(cuts) + 1)))
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data(), thumb=digit(10), index=digit(), middle=digit(),
+       eps=st.sampled_from([1e-5, 1e-3, 0.03]),
+       grid=st.sampled_from([None, spans(0.5, 0.05), np.array([0.07, 0.3, 0.31])]),
+       far=st.sampled_from([1.0, 2.5]), indexed=st.sampled_from(["first", "partners", "zero"]))
+def test_blocks_in_any_order_equal_whole_and_twin(data, thumb, index, middle, eps, grid, far, indexed):
+    # The block run first fixes the indexed reference radius ("first"), or the partners' own
+    # radius does, or nothing does ("zero"); the last block run is pushed ``far`` out, so blocks
+    # reaching past the indexed radius take the re-screen path.
+    distal, tip = (a.copy() for a in thumb)
+    cuts, order = data.draw(blocks(tip.shape[0]))
+    bounds = [0, *cuts, tip.shape[0]]
+    last = slice(bounds[order[-1]], bounds[order[-1] + 1])
+    distal[last] *= far
+    tip[last] *= far
+    first = tip[bounds[order[0]]:bounds[order[0] + 1]]
+    radius = {"first": _max_norm(first), "partners": None, "zero": 0.0}[indexed]
+    fingers = {"index": index, "middle": middle}
+    result = run_blocks(TipIndex(fingers, grid, eps, reference_radius=radius), distal, tip, cuts, order)
+    assert_same(result, detect_tip(distal, tip, fingers, spans=grid, eps=eps))
+    assert_same(result, detect_tip_reference(distal, tip, fingers, spans=grid, eps=eps))
+
+
+def dense_tip_case(seed: int = 3):
+    rng = np.random.default_rng(seed)
+    thumb_tip = np.round(rng.uniform(-0.6, 0.6, (600, 3)), 1)
+    thumb_tip[::37] = np.nan
+    finger_tip = np.round(rng.uniform(-0.6, 0.6, (300, 3)), 1)
+    thumb = (thumb_tip - rng.normal(size=(600, 3)) * 0.1, thumb_tip)
+    fingers = {"index": (finger_tip - rng.normal(size=(300, 3)) * 0.1, finger_tip),
+               "middle": (finger_tip[::-1] + 0.05, finger_tip[::-1] + 0.1)}
+    return thumb, fingers
+
+
+def test_a_block_beyond_the_indexed_radius_is_screened_for_its_own():
+    thumb, fingers = dense_tip_case()
+    # Near thumb tips first, then the far ones: the first block fixes the indexed radius.
+    order = np.argsort(np.nan_to_num(np.linalg.norm(thumb[1], axis=1), nan=0.0), kind="stable")
+    distal, tip = thumb[0][order], thumb[1][order]
+    cuts = [150, 400]
+    first_radius = _max_norm(tip[:150])
+    index = TipIndex(fingers, reference_radius=first_radius)
+    partner_radius = max(_max_norm(f[1]) for f in fingers.values())
+    with mock.patch.object(_screen, "_SpanScreen", wraps=_screen._SpanScreen) as built:
+        result = run_blocks(index, distal, tip, cuts, [0, 1, 2])
+        # Blocks 2 and 3 reach further than block 1, each past the last screen built.
+        radii = [call.args[2] for call in built.call_args_list]
+        assert len(radii) == 2
+        assert radii[0] >= partner_radius + _max_norm(tip[150:400])
+        assert radii[1] >= partner_radius + _max_norm(tip[400:]) > radii[0]
+        # A block within a screen already built gets that screen: none is built for it.
+        index.block(distal[:400], tip[:400])
+        index.block(distal[200:], tip[200:])
+        assert len(built.call_args_list) == 2
+    whole = detect_tip(distal, tip, fingers)
+    twin = detect_tip_reference(distal, tip, fingers)
+    assert all(twin.thumb[name][:, 400:].any() and twin.thumb[name][:, 150:400].any() for name in fingers)
+    assert_same(result, whole)
+    assert_same(result, twin)
+
+
+def test_index_protocol_shapes_and_reversed_blocks():
+    thumb, fingers = dense_tip_case(5)
+    index = TipIndex(fingers, spans=spans(1.0, 0.1))
+    assert index.reference_rows == 2 * 11
+    assert index.partner_shapes == {"index": (11, 300), "middle": (11, 300)}
+    hits = index.block(thumb[0][:10], thumb[1][:10])
+    assert hits.reference.shape == (22, 10) and hits.reference.dtype == bool
+    assert all(h.dtype.kind == "i" and (h < 11 * 300).all() for h in hits.partner.values())
+    n = thumb[1].shape[0]
+    cuts = list(range(7, n, 7))
+    result = run_blocks(index, *thumb, cuts, list(range(len(cuts), -1, -1)))
+    assert_same(result, detect_tip(*thumb, fingers, spans=spans(1.0, 0.1)))
+    assert_same(run_whole(index, *thumb, block=1 << 20), result)
+    assert run_whole(index, np.zeros((0, 3)), np.zeros((0, 3))).thumb["index"].shape == (11, 0)
+
+
+def test_tip_pairs_are_pairs_the_twin_detects():
+    thumb, fingers = dense_tip_case(8)
+    twin = detect_tip_reference(*thumb, fingers)
+    for name, finger in fingers.items():
+        pairs = tip_pairs(*thumb, *finger, span=0.4, limit=7)
+        assert pairs.shape == (7, 2)
+        assert len({tuple(p) for p in pairs.tolist()}) == 7
+        for t, f in pairs:
+            assert twin.thumb[name][4, t] and twin.finger[name][4, f]
+            assert abs(np.linalg.norm(thumb[1][t] - finger[1][f]) - 0.4) < 1e-5
+    none = tip_pairs(*thumb, *fingers["index"], span=5.0)
+    assert none.shape == (0, 2)
+
+
+def test_index_pickles_for_worker_processes():
+    import pickle
+
+    thumb, fingers = dense_tip_case(9)
+    index = TipIndex(fingers, reference_radius=0.0)
+    far = index.block(thumb[0][300:], thumb[1][300:])  # builds a second screen
+    copy = pickle.loads(pickle.dumps(index))
+    for a, b in [(far, copy.block(thumb[0][300:], thumb[1][300:])),
+                 (index.block(*(t[:300] for t in thumb)), copy.block(*(t[:300] for t in thumb)))]:
+        np.testing.assert_array_equal(a.reference, b.reference)
+        assert a.partner.keys() == b.partner.keys()
+        assert all(np.array_equal(a.partner[k], b.partner[k]) for k in a.partner)

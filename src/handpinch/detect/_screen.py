@@ -9,10 +9,20 @@ pair that passes the exact test is ever dropped. The detectors then run the exac
 with the reference's expressions, on the few survivors only, which is why their masks equal the
 plain loops' bit for bit.
 
+The screen's rounding bound needs a radius bounding ``|p| + |q|``, but a detector indexes its
+partners before it sees the reference, block by block (``handpinch.detect.blocks``):
+``_Screens`` keeps a screen built for the partners' radius plus an expected reference radius,
+and gives any block that reaches further a screen, and a lifting of the partners, built for
+that block. A block is therefore always screened conservatively, and since the exact test
+decides, the masks are the same whatever the blocks.
+
 The module also holds the input checks the two detectors share.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Generic, TypeVar
 
 import numpy as np
 
@@ -152,6 +162,55 @@ class _SpanScreen:
         np.take(self._table, bins, mode="clip", out=keep)
         flat = np.flatnonzero(keep)
         return flat // m, flat % m
+
+
+Lifted = TypeVar("Lifted")
+
+
+class _Screens(Generic[Lifted]):
+    """Screens conservative for every block of reference points, whatever its extent.
+
+    Parameters
+    ----------
+    spans, eps : the spans and tolerance screened for.
+    partner_radius : bound on the norm of every partner point.
+    reference_radius : the reference norm the first screen is built for; a block within it
+        (the usual case, when the caller knows the reference's extent) uses that screen.
+    lift : the partners lifted for a screen (``_SpanScreen.lift_q`` of their points).
+
+    A block reaching further than ``reference_radius`` gets a screen built for the partners'
+    radius plus its own, and the partners lifted for it; the last one built is kept for the
+    blocks it also bounds. A wider screen only lets more pairs through to the exact test, so
+    which screen a block gets changes its cost, never its hits.
+    """
+
+    def __init__(self, spans: np.ndarray, eps: float, partner_radius: float, reference_radius: float,
+                 lift: Callable[[_SpanScreen], Lifted]) -> None:
+        self._spans, self._eps, self._lift = spans, eps, lift
+        self.partner_radius = float(partner_radius)
+        self._built = [self._build(float(reference_radius))]  # [indexed, widest built since]
+
+    def _build(self, reference_radius: float) -> tuple[float, _SpanScreen, Lifted]:
+        screen = _SpanScreen(self._spans, self._eps, self.partner_radius + reference_radius)
+        return reference_radius, screen, self._lift(screen)
+
+    def get(self, radius: float) -> tuple[_SpanScreen, Lifted]:
+        """A screen, and the partners lifted for it, valid for reference points of norm at
+        most ``radius``."""
+        for reach, screen, lifted in self._built:
+            if radius <= reach:
+                return screen, lifted
+        self._built[1:] = [self._build(float(radius))]
+        return self._built[1][1], self._built[1][2]
+
+
+def _check_pair(name: str, distal: np.ndarray, tip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A digit's distal-joint and tip positions, each (n, 3) and of one shape, or a ValueError."""
+    distal = _check_points(f"{name} distal", distal)
+    tip = _check_points(f"{name} tip", tip)
+    if distal.shape != tip.shape:
+        raise ValueError(f"{name} distal {distal.shape} and tip {tip.shape} differ")
+    return distal, tip
 
 
 def _check_points(name: str, a: np.ndarray) -> np.ndarray:

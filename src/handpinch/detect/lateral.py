@@ -26,6 +26,9 @@ Four facts keep this fast while the masks stay those of the plain loops
   test, in double precision with the reference's expressions, runs on the few survivors only.
 
 Every pruning step keeps a superset of the pairs that pass the exact test, ties included.
+The index phalanges are indexed once (``LateralIndex``); the thumb's configurations then come in
+blocks of any size and order (``handpinch.detect.blocks``), and ``detect_lateral`` is that index
+run over the whole thumb, so the whole-array and the block paths are one code path.
 A spatial index does not help further: at Res 1 the sample points lie a millimetre or more
 apart, against spans two centimetres apart, so cells small enough to separate the spans'
 shells hold about one point each.
@@ -35,18 +38,21 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
 
 from handpinch import paper
-from handpinch.detect._screen import _check_points, _check_spans, _max_norm, _SpanScreen
+from handpinch.detect._screen import _check_pair, _check_spans, _max_norm, _Screens, _SpanScreen
+from handpinch.detect.blocks import BlockHits, run_whole
 from handpinch.detect.geometry import norm3, sample_parameters
 from handpinch.detect.geometry import spans as make_spans
 
-__all__ = ["LateralResult", "detect_lateral", "lateral_pairs"]
+__all__ = ["LateralIndex", "LateralResult", "detect_lateral", "lateral_pairs"]
 
-_CHUNK = 4096  # thumb configurations per progress step
+_CHUNK = 4096  # thumb configurations whose distinct points are screened together
+_BLOCK = 4096  # thumb configurations per block of detect_lateral, and per progress step
 _SLAB = 2048  # thumb points sharing one gather of candidate index points
 _ROWS = 32  # thumb points per screened block
 _COLS = 8192  # candidate points per screened tile: 32 x 8192 pairs keep the work arrays in cache
@@ -109,11 +115,11 @@ class _Segments:
     order: np.ndarray  # segments sorted by x_lo
     lo_sorted: np.ndarray  # x_lo[order]
     flat_y: np.ndarray  # (U * n_s,) sample y, NaN where a point is not finite
-    lifted: np.ndarray  # (5, U * n_s), NaN where a point is not finite
+    finite: np.ndarray  # (U * n_s,) whether a sample point is finite
     inverse: np.ndarray  # (M,) configuration -> distinct segment
 
 
-def _segments(index_points: np.ndarray, k: int, s: np.ndarray, screen: _SpanScreen) -> _Segments:
+def _segments(index_points: np.ndarray, k: int, s: np.ndarray) -> _Segments:
     a_all, b_all = index_points[:, k], index_points[:, k + 1]
     first, inverse = _unique_rows(np.concatenate([a_all, b_all], axis=1))
     a, b = a_all[first], b_all[first]
@@ -122,10 +128,21 @@ def _segments(index_points: np.ndarray, k: int, s: np.ndarray, screen: _SpanScre
     order = np.argsort(x_lo, kind="stable")
     flat = points.reshape(-1, 3)
     finite = np.isfinite(flat).all(axis=1)
-    lifted = screen.lift_q(np.where(finite[:, None], flat, 0.0))
-    lifted[:, ~finite] = np.nan  # a NaN column is never a candidate
     return _Segments(points, x_lo, x_hi, np.nanmin(points[..., 1], axis=1, initial=np.inf),
-                     order, x_lo[order], np.where(finite, flat[:, 1], np.nan), lifted, inverse)
+                     order, x_lo[order], np.where(finite, flat[:, 1], np.nan), finite, inverse)
+
+
+def _lift(screen: _SpanScreen, seg: _Segments) -> np.ndarray:
+    """The segment's sample points lifted for ``screen``, (5, U * n_s), NaN where not finite."""
+    flat = seg.points.reshape(-1, 3)
+    lifted = screen.lift_q(np.where(seg.finite[:, None], flat, 0.0))
+    lifted[:, ~seg.finite] = np.nan  # a NaN column is never a candidate
+    return lifted
+
+
+def _lift_all(segments: list[_Segments], screen: _SpanScreen) -> list[np.ndarray]:
+    """Every phalanx's sample points lifted for ``screen``."""
+    return [_lift(screen, g) for g in segments]
 
 
 def _slab_candidates(seg: _Segments, x0: float, x1: float, y1: float) -> tuple[np.ndarray, np.ndarray]:
@@ -151,11 +168,13 @@ def _segment_hits(
     p: np.ndarray,
     lifted_p: np.ndarray,
     seg: _Segments,
+    lifted: np.ndarray,
     screen: _SpanScreen,
     spans: np.ndarray,
     eps: float,
 ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Yield ``(point_ids, segment_ids, span_ids)`` of the hits; ``p`` is sorted by x.
+    """Yield ``(point_ids, segment_ids, span_ids)`` of the hits; ``p`` is sorted by x, ``lifted``
+    is ``seg``'s points lifted for ``screen``.
 
     Thumb points go by slabs of ``_SLAB`` consecutive in x; a slab's candidate index points are
     gathered once, sorted by y. Within the slab the thumb points go by y, ``_ROWS`` at a time (more
@@ -171,7 +190,7 @@ def _segment_hits(
         ids, cand_y = _slab_candidates(seg, p[slab[0], 0], p[slab[-1], 0], p[by_y[-1], 1])
         if ids.size == 0:
             continue
-        lifted_q = seg.lifted[:, ids]
+        lifted_q = lifted[:, ids]
         # Few candidates: more thumb points per block, so each screen call has work enough.
         step = int(np.clip(_ROWS * _COLS // ids.size, _ROWS, _SLAB))
         for r0 in range(0, by_y.size, step):
@@ -195,34 +214,118 @@ def _segment_hits(
                     yield pid[hit], u[hit], si
 
 
-def _prepare(thumb_distal, thumb_tip, index_points, spans, eps, samples):
-    thumb_distal = _check_points("thumb distal", thumb_distal)
-    thumb_tip = _check_points("thumb tip", thumb_tip)
-    if thumb_distal.shape != thumb_tip.shape:
-        raise ValueError(f"thumb distal {thumb_distal.shape} and tip {thumb_tip.shape} differ")
+@dataclass(frozen=True)
+class _Chunk:
+    """The distinct finite thumb points of some configurations, sorted by x, lifted for the
+    screen that bounds them."""
+
+    points: np.ndarray  # (n, 3)
+    lifted: np.ndarray  # (n, 5)
+    keep: np.ndarray  # (n,) point -> distinct point
+    inverse: np.ndarray  # (configurations * n_s,) sample point -> distinct point
+    distinct: int
+    screen: _SpanScreen
+    segments: list[np.ndarray]  # per phalanx, its points lifted for ``screen``
+
+
+def _check_index(index_points: np.ndarray) -> np.ndarray:
     index_points = np.asarray(index_points, dtype=float)
     if index_points.ndim != 3 or index_points.shape[1] < 2 or index_points.shape[2] != 3:
         raise ValueError(
             f"index points must have shape (M, P, 3) with P >= 2 phalanx points, got "
             f"{index_points.shape}"
         )
-    values = _check_spans(spans, make_spans(paper.LATERAL.span_max_hl, paper.LATERAL.span_step_hl), eps)
-    s = sample_parameters(samples)
-    thumb_pts = thumb_distal[:, None, :] + s[None, :, None] * (thumb_tip - thumb_distal)[:, None, :]
-    radius = _max_norm(thumb_pts.reshape(-1, 3)) + _max_norm(index_points.reshape(-1, 3))
-    screen = _SpanScreen(values, eps, radius)
-    segments = [_segments(index_points, k, s, screen) for k in range(index_points.shape[1] - 1)]
-    return thumb_pts, segments, screen, values
+    return index_points
 
 
-def _chunk_points(thumb_pts: np.ndarray, start: int, stop: int, screen: _SpanScreen):
-    """Distinct finite thumb points of configurations ``start:stop``, sorted by x."""
-    pts = thumb_pts[start:stop].reshape(-1, 3)
-    first, inverse = _unique_rows(pts)
-    unique = pts[first]
-    keep = np.flatnonzero(np.isfinite(unique).all(axis=1))
-    keep = keep[np.argsort(unique[keep, 0], kind="stable")]
-    return unique[keep], screen.lift_p(unique[keep]), keep, inverse, first.size
+class LateralIndex:
+    """The index phalanges of lateral pinch indexed once; blocks of thumb configurations tested
+    against them.
+
+    A block detector (``handpinch.detect.blocks.BlockDetector``): reference row ``s * K + k`` is
+    span ``s`` on index segment ``k``; partner mask ``segment{k}`` is the (S, U_k) mask of that
+    segment's distinct positions, mapped back to the index configurations by ``finish``.
+
+    Parameters
+    ----------
+    index_points : ndarray, shape (M, P, 3)
+        Index knuckle, PIP, (DIP,) tip per configuration: ``K = P - 1`` segments.
+    spans : ndarray, shape (S,), optional
+        Pinch spans; default the paper's (``paper.LATERAL``: 0, 0.1, ..., 1.0).
+    eps : float
+        Tolerance on ``| |p_lat - p_lai| - span |``.
+    samples : int
+        Sample points per segment, endpoints included (``sample_parameters(samples)``).
+    reference_radius : float, optional
+        The largest thumb-point norm expected, which the screen is built for; default the index
+        points' largest norm. Thumb points reaching further are screened with a screen built for
+        them (``_Screens``): this changes the time they take, never what is found.
+    """
+
+    def __init__(self, index_points: np.ndarray, spans: np.ndarray | None = None,
+                 eps: float = paper.LATERAL.eps_hl, samples: int = paper.LATERAL_SAMPLES,
+                 reference_radius: float | None = None) -> None:
+        index_points = _check_index(index_points)
+        self.spans = _check_spans(spans, make_spans(paper.LATERAL.span_max_hl, paper.LATERAL.span_step_hl),
+                                  eps)
+        self.eps = float(eps)
+        self._s = sample_parameters(samples)
+        self._segments = segs = [_segments(index_points, k, self._s) for k in range(index_points.shape[1] - 1)]
+        self.reference_rows = self.spans.size * len(segs)
+        self.partner_shapes: dict[str, tuple[int, ...]] = {
+            f"segment{k}": (self.spans.size, g.points.shape[0]) for k, g in enumerate(segs)}
+        radius = _max_norm(index_points.reshape(-1, 3))
+        if reference_radius is None:
+            reference_radius = radius  # a hand's digits share an extent
+        elif not (np.isfinite(reference_radius) and reference_radius >= 0):
+            raise ValueError(f"reference_radius must be a finite norm >= 0, got {reference_radius}")
+        self._screens = _Screens(self.spans, self.eps, radius, reference_radius,
+                                 partial(_lift_all, segs))  # not a lambda: the index pickles
+
+    def _points(self, distal: np.ndarray, tip: np.ndarray) -> np.ndarray:
+        """Thumb sample points ``p_lat`` per configuration, (n, n_s, 3), the reference's expression."""
+        return distal[:, None, :] + self._s[None, :, None] * (tip - distal)[:, None, :]
+
+    def _chunk(self, distal: np.ndarray, tip: np.ndarray) -> _Chunk:
+        pts = self._points(distal, tip).reshape(-1, 3)
+        first, inverse = _unique_rows(pts)
+        unique = pts[first]
+        keep = np.flatnonzero(np.isfinite(unique).all(axis=1))
+        keep = keep[np.argsort(unique[keep, 0], kind="stable")]
+        points = unique[keep]
+        screen, lifted = self._screens.get(_max_norm(points))
+        return _Chunk(points, screen.lift_p(points), keep, inverse, first.size, screen, lifted)
+
+    def _hits(self, chunk: _Chunk, k: int) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """``(point_ids, segment_ids, span_ids)`` of the chunk's hits on segment ``k``."""
+        return _segment_hits(chunk.points, chunk.lifted, self._segments[k], chunk.segments[k],
+                             chunk.screen, self.spans, self.eps)
+
+    def block(self, distal: np.ndarray, tip: np.ndarray) -> BlockHits:
+        """Test thumb configurations given by their distal-joint and tip positions, (B, 3)."""
+        distal, tip = _check_pair("thumb", distal, tip)
+        n, s_count, n_s = tip.shape[0], self.spans.size, self._s.size
+        thumb = np.zeros((s_count, len(self._segments), n), dtype=bool)
+        index_u = [np.zeros(shape, dtype=bool) for shape in self.partner_shapes.values()]
+        for start in range(0, n, _CHUNK):
+            stop = min(start + _CHUNK, n)
+            chunk = self._chunk(distal[start:stop], tip[start:stop])
+            for k in range(len(self._segments)):
+                hit_p = np.zeros((s_count, chunk.distinct), dtype=bool)
+                for pid, u, si in self._hits(chunk, k):
+                    hit_p[si, chunk.keep[pid]] = True
+                    index_u[k][si, u] = True
+                thumb[:, k, start:stop] = hit_p[:, chunk.inverse].reshape(s_count, -1, n_s).any(axis=2)
+        return BlockHits(thumb.reshape(self.reference_rows, n),
+                         {name: np.flatnonzero(m) for name, m in zip(self.partner_shapes, index_u, strict=True)})
+
+    def finish(self, reference: np.ndarray, partner: dict[str, np.ndarray]) -> LateralResult:
+        """The ``LateralResult`` of the reference masks (S * K, N) and the segments' (S, U_k) masks."""
+        s_count, k_count = self.spans.size, len(self._segments)
+        index = [partner[f"segment{k}"][:, g.inverse] for k, g in enumerate(self._segments)]
+        m = self._segments[0].inverse.size
+        return LateralResult(spans=self.spans, thumb=reference.reshape(s_count, k_count, -1),
+                             index=np.stack(index, axis=1).reshape(s_count, k_count, m))
 
 
 def detect_lateral(
@@ -235,6 +338,9 @@ def detect_lateral(
     progress: Callable[[int], None] | None = None,
 ) -> LateralResult:
     """Detect lateral pinches between the thumb's distal segment and the index phalanges.
+
+    The index phalanges are indexed (``LateralIndex``) and the thumb run through it in blocks
+    (``handpinch.detect.blocks.run_whole``).
 
     Parameters
     ----------
@@ -256,26 +362,20 @@ def detect_lateral(
     LateralResult
         Masks by span and index segment of the thumb and index configurations detected.
     """
-    thumb_pts, segments, screen, values = _prepare(
-        thumb_distal, thumb_tip, index_points, spans, eps, samples
-    )
-    n, n_s = thumb_pts.shape[:2]
-    k_count = len(segments)
-    thumb = np.zeros((values.size, k_count, n), dtype=bool)
-    index_u = [np.zeros((values.size, g.points.shape[0]), dtype=bool) for g in segments]
-    for start in range(0, n, _CHUNK):
-        stop = min(start + _CHUNK, n)
-        p, lifted_p, keep, inverse, n_unique = _chunk_points(thumb_pts, start, stop, screen)
-        for k, seg in enumerate(segments):
-            hit_p = np.zeros((values.size, n_unique), dtype=bool)
-            for pid, u, si in _segment_hits(p, lifted_p, seg, screen, values, eps):
-                hit_p[si, keep[pid]] = True
-                index_u[k][si, u] = True
-            thumb[:, k, start:stop] = hit_p[:, inverse].reshape(values.size, -1, n_s).any(axis=2)
-        if progress is not None:
-            progress(stop)
-    index = np.stack([m[:, g.inverse] for m, g in zip(index_u, segments, strict=True)], axis=1)
-    return LateralResult(spans=values, thumb=thumb, index=index.reshape(values.size, k_count, -1))
+    thumb_distal, thumb_tip = _check_pair("thumb", thumb_distal, thumb_tip)
+    index = LateralIndex(index_points, spans, eps, samples, reference_radius=_reach(thumb_distal, thumb_tip))
+    result: LateralResult = run_whole(index, thumb_distal, thumb_tip, progress, block=_BLOCK)
+    return result
+
+
+def _reach(distal: np.ndarray, tip: np.ndarray) -> float:
+    """A bound on the norm of the thumb's sample points, without computing them all first.
+
+    A point of a segment lies no further out than the farther of its ends; the margin covers
+    the rounding of ``p_jt + s (p_et - p_jt)`` and of the norms (a few units in the last place).
+    """
+    ends = np.isfinite(distal).all(axis=1) & np.isfinite(tip).all(axis=1)  # else no point is finite
+    return max(_max_norm(distal[ends]), _max_norm(tip[ends])) * (1.0 + 2.0**-30)
 
 
 def lateral_pairs(
@@ -297,21 +397,21 @@ def lateral_pairs(
     """
     if limit < 1:
         raise ValueError(f"limit must be at least 1, got {limit}")
-    thumb_pts, segments, screen, values = _prepare(
-        thumb_distal, thumb_tip, index_points, np.array([span], dtype=float), eps, samples
-    )
-    if not 0 <= segment < len(segments):
-        raise ValueError(f"segment must be in 0..{len(segments) - 1}, got {segment}")
-    seg = segments[segment]
-    n, n_s = thumb_pts.shape[:2]
+    thumb_distal, thumb_tip = _check_pair("thumb", thumb_distal, thumb_tip)
+    index = LateralIndex(index_points, np.array([span], dtype=float), eps, samples,
+                         reference_radius=_reach(thumb_distal, thumb_tip))
+    if not 0 <= segment < len(index._segments):
+        raise ValueError(f"segment must be in 0..{len(index._segments) - 1}, got {segment}")
+    seg = index._segments[segment]
+    n, n_s = thumb_tip.shape[0], index._s.size
     found: list[np.ndarray] = []
     for start in range(0, n, _CHUNK):
         stop = min(start + _CHUNK, n)
-        p, lifted_p, keep, inverse, _ = _chunk_points(thumb_pts, start, stop, screen)
+        chunk = index._chunk(thumb_distal[start:stop], thumb_tip[start:stop])
         owner = np.repeat(np.arange(start, stop), n_s)  # chunk point -> thumb configuration
-        for pid, u, _ in _segment_hits(p, lifted_p, seg, screen, values, eps):
-            for point, segment_id in zip(keep[pid], u, strict=True):
-                thumbs = owner[inverse == point]
+        for pid, u, _ in index._hits(chunk, segment):
+            for point, segment_id in zip(chunk.keep[pid], u, strict=True):
+                thumbs = owner[chunk.inverse == point]
                 fingers = np.flatnonzero(seg.inverse == segment_id)
                 found.append(np.stack(np.meshgrid(thumbs, fingers, indexing="ij"), -1).reshape(-1, 2))
                 if sum(len(f) for f in found) >= limit:

@@ -23,6 +23,10 @@ The screen touches every pair in posture, so its cost per pair is the detector's
 * the survivors of many tiles are tested together (up to ``_BATCH``), every span in one
   broadcast comparison, so the per-call cost of numpy is paid per batch, not per tile.
 
+The fingers are indexed once (``TipIndex``); the thumb's configurations then come in blocks of
+any size and order (``handpinch.detect.blocks``), each sorted by y on its own. ``detect_tip`` is
+that index run over the whole thumb, so the whole-array and the block paths are one code path.
+
 Pruning by distance does not pay here: at Res 1 the tips lie about 2 cm apart against spans
 10 cm apart, so the distance ranges of even small boxes of tips meet a span's shell for most
 box pairs (four tips per box still keep 43 % of the pairs on Case 4).
@@ -32,18 +36,21 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
 
 from handpinch import paper
-from handpinch.detect._screen import _check_points, _check_spans, _max_norm, _SpanScreen
+from handpinch.detect._screen import _check_pair, _check_spans, _max_norm, _Screens, _SpanScreen
+from handpinch.detect.blocks import BlockHits, run_whole
 from handpinch.detect.geometry import dot3, norm3, unit_directions
 from handpinch.detect.geometry import spans as make_spans
 
-__all__ = ["TipResult", "detect_tip", "tip_pairs"]
+__all__ = ["TipIndex", "TipResult", "detect_tip", "tip_pairs"]
 
-_CHUNK = 8192  # thumb configurations per progress step
+_BLOCK = 8192  # thumb configurations per block of detect_tip, and per progress step
+_CHUNK = 8192  # thumb rows screened per exact test, at most
 _BATCH = 1 << 18  # screened pairs per exact test, at most (plus one tile)
 _ROWS = 12  # thumb configurations per screened tile
 _COLS = 4096  # finger configurations per screened tile: 12 x 4096 pairs stay in cache
@@ -81,30 +88,38 @@ class TipResult:
 
 @dataclass(frozen=True)
 class _Partners:
-    """Every finger's finite tips in one array sorted by y, lifted for the screen.
+    """Every finger's finite tips in one array sorted by y.
 
     One array for all fingers means one screened tile covers several fingers' columns, so the
     thumb is lifted and walked once, not once per finger. Column ``c`` is configuration
-    ``index[c]`` of finger ``finger[c]``.
+    ``index[c]`` of finger ``finger[c]``, entry ``column[c]`` of the fingers' configurations
+    laid end to end.
     """
 
     tip: np.ndarray
     direction: np.ndarray
     finger: np.ndarray
     index: np.ndarray
-    lifted: np.ndarray
+    column: np.ndarray
 
 
-def _partners(fingers: list[tuple[np.ndarray, np.ndarray]], screen: _SpanScreen) -> _Partners:
+def _partners(fingers: list[tuple[np.ndarray, np.ndarray]]) -> _Partners:
     goods = [np.flatnonzero(np.isfinite(tip).all(axis=1)) for _, tip in fingers]
     tip = np.concatenate([np.zeros((0, 3))] + [t[g] for (_, t), g in zip(fingers, goods, strict=True)])
     direction = np.concatenate([np.zeros((0, 3))] + [
         unit_directions(d, t)[g] for (d, t), g in zip(fingers, goods, strict=True)])
     finger = np.repeat(np.arange(len(fingers)), [g.size for g in goods])
     index = np.concatenate([np.zeros(0, dtype=np.intp), *goods])
+    offsets = np.cumsum([0] + [t.shape[0] for _, t in fingers])[:-1].astype(np.intp)
     # Sorted by y, the posture p_et.y >= p_ef.y selects a prefix of the columns per thumb block.
     order = np.argsort(tip[:, 1], kind="stable")
-    return _Partners(tip[order], direction[order], finger[order], index[order], screen.lift_q(tip[order]))
+    return _Partners(tip[order], direction[order], finger[order], index[order],
+                     (offsets[finger] + index)[order])
+
+
+def _lift(tip: np.ndarray, screen: _SpanScreen) -> np.ndarray:
+    """The partners' tips lifted for ``screen``, (5, M)."""
+    return screen.lift_q(tip)
 
 
 def _thumb_order(thumb_tip: np.ndarray) -> np.ndarray:
@@ -114,26 +129,25 @@ def _thumb_order(thumb_tip: np.ndarray) -> np.ndarray:
 
 
 def _screened(
-    lifted_t: np.ndarray, rows_y: np.ndarray, f: _Partners, screen: _SpanScreen
-) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
-    """Yield ``(done, rows, columns)``: the screened pairs of the next thumb rows (positions in
-    the y order of ``rows_y``), at least every ``_CHUNK`` rows and ``_BATCH`` pairs, so the
-    exact test's arrays stay small whatever the tolerance; ``done`` rows are screened."""
+    lifted_t: np.ndarray, rows_y: np.ndarray, f: _Partners, lifted_q: np.ndarray, screen: _SpanScreen
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Yield ``(rows, columns)``: the screened pairs of the next thumb rows (positions in the y
+    order of ``rows_y``), at least every ``_CHUNK`` rows and ``_BATCH`` pairs, so the exact
+    test's arrays stay small whatever the tolerance."""
     ends = np.searchsorted(f.tip[:, 1], rows_y, side="right")
     found_r: list[np.ndarray] = []
     found_c: list[np.ndarray] = []
     count, last = 0, 0
     for r0 in range(0, rows_y.size, _ROWS):
         r1 = min(r0 + _ROWS, rows_y.size)
-        pi, qi = screen.prefix(lifted_t[r0:r1], f.lifted, int(ends[r1 - 1]), _COLS)
+        pi, qi = screen.prefix(lifted_t[r0:r1], lifted_q, int(ends[r1 - 1]), _COLS)
         if pi.size:
             found_r.append(pi + r0)
             found_c.append(qi)
             count += pi.size
         if count >= _BATCH or r1 - last >= _CHUNK or r1 == rows_y.size:
-            empty = np.zeros(0, dtype=np.intp)
-            yield (r1, np.concatenate(found_r) if found_r else empty,
-                   np.concatenate(found_c) if found_c else empty)
+            if found_r:
+                yield np.concatenate(found_r), np.concatenate(found_c)
             found_r, found_c, count, last = [], [], 0, r1
 
 
@@ -152,37 +166,88 @@ def _exact(thumb_tip: np.ndarray, v_t: np.ndarray, p: np.ndarray, q: np.ndarray,
     return p[hit], q[hit], s
 
 
-def _hits(
-    thumb_tip: np.ndarray,
-    v_t: np.ndarray,
-    f: _Partners,
-    screen: _SpanScreen,
-    spans: np.ndarray,
-    eps: float,
-) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
-    """Yield ``(done, thumb_ids, columns, span_ids)``: the hits of the next thumb configurations,
-    taken in y order, and how many of them are done."""
-    order = _thumb_order(thumb_tip)
-    lifted_t = screen.lift_p(thumb_tip[order])
-    for done, r, c in _screened(lifted_t, thumb_tip[order, 1], f, screen):
-        yield (done, *_exact(thumb_tip, v_t, order[r], c, f, spans, eps))
-
-
-def _validate(thumb_distal, thumb_tip, fingers):
-    thumb_distal = _check_points("thumb distal", thumb_distal)
-    thumb_tip = _check_points("thumb tip", thumb_tip)
-    if thumb_distal.shape != thumb_tip.shape:
-        raise ValueError(f"thumb distal {thumb_distal.shape} and tip {thumb_tip.shape} differ")
+def _check_fingers(fingers: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     checked = {}
     for name, pair in fingers.items():
         if len(pair) != 2:
             raise ValueError(f"finger {name!r} must map to (distal, tip), got {len(pair)} arrays")
-        distal = _check_points(f"{name} distal", pair[0])
-        tip = _check_points(f"{name} tip", pair[1])
-        if distal.shape != tip.shape:
-            raise ValueError(f"{name} distal {distal.shape} and tip {tip.shape} differ")
-        checked[name] = (distal, tip)
-    return thumb_distal, thumb_tip, checked
+        checked[name] = _check_pair(name, pair[0], pair[1])
+    return checked
+
+
+class TipIndex:
+    """The fingers of tip pinch indexed once; blocks of thumb configurations tested against them.
+
+    A block detector (``handpinch.detect.blocks.BlockDetector``): reference row ``k * S + s`` is
+    finger ``k`` (in the mapping's order) at span ``s``; partner mask ``name`` is that finger's
+    (S, M) mask.
+
+    Parameters
+    ----------
+    fingers : mapping of str to (ndarray (M, 3), ndarray (M, 3))
+        Per finger, its distal-joint and tip positions per configuration.
+    spans : ndarray, shape (S,), optional
+        Pinch spans; default the paper's (``paper.TIP``: 0, 0.1, ..., 1.2).
+    eps : float
+        Tolerance on ``| |p_et - p_ef| - span |``.
+    reference_radius : float, optional
+        The largest thumb-tip norm expected, which the screen is built for; default the
+        fingers' largest tip norm. A block reaching further is screened with a screen built for
+        it (``_Screens``): this changes the time a block takes, never what it finds.
+    """
+
+    def __init__(self, fingers: Mapping[str, tuple[np.ndarray, np.ndarray]], spans: np.ndarray | None = None,
+                 eps: float = paper.TIP.eps_hl, reference_radius: float | None = None) -> None:
+        checked = _check_fingers(fingers)
+        self.spans = _check_spans(spans, make_spans(paper.TIP.span_max_hl, paper.TIP.span_step_hl), eps)
+        self.eps = float(eps)
+        self.names = tuple(checked)
+        s = self.spans.size
+        self.reference_rows = len(self.names) * s
+        self.partner_shapes: dict[str, tuple[int, ...]] = {
+            name: (s, tip.shape[0]) for name, (_, tip) in checked.items()}
+        self._sizes = [tip.shape[0] for _, tip in checked.values()]
+        self._partners = f = _partners(list(checked.values()))
+        radius = _max_norm(f.tip)
+        if reference_radius is None:
+            reference_radius = radius  # a hand's digits share an extent
+        elif not (np.isfinite(reference_radius) and reference_radius >= 0):
+            raise ValueError(f"reference_radius must be a finite norm >= 0, got {reference_radius}")
+        # A partial of a module function, not a lambda: the index pickles, to go to workers.
+        self._screens = _Screens(self.spans, self.eps, radius, reference_radius, partial(_lift, f.tip))
+
+    def _hits(self, thumb_distal: np.ndarray, thumb_tip: np.ndarray
+              ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Yield ``(thumb_ids, columns, span_ids)``: the hits of checked thumb configurations,
+        batch by batch, in the y order of their tips."""
+        order = _thumb_order(thumb_tip)
+        tips = thumb_tip[order]
+        screen, lifted_q = self._screens.get(_max_norm(tips))
+        v_t = unit_directions(thumb_distal, thumb_tip)
+        for r, c in _screened(screen.lift_p(tips), tips[:, 1], self._partners, lifted_q, screen):
+            yield _exact(thumb_tip, v_t, order[r], c, self._partners, self.spans, self.eps)
+
+    def block(self, distal: np.ndarray, tip: np.ndarray) -> BlockHits:
+        """Test thumb configurations given by their distal-joint and tip positions, (B, 3)."""
+        distal, tip = _check_pair("thumb", distal, tip)
+        s_count, f = self.spans.size, self._partners
+        reference = np.zeros((self.reference_rows, tip.shape[0]), dtype=bool)
+        # Every finger's (S, M) mask side by side, so a batch's hits are one scatter; the
+        # block reports each entry once, however many thumbs it pairs with.
+        partner = np.zeros((s_count, sum(self._sizes)), dtype=bool)
+        for p, c, s in self._hits(distal, tip):
+            reference[f.finger[c] * s_count + s, p] = True
+            partner[s, f.column[c]] = True
+        bounds = np.cumsum([0, *self._sizes])
+        return BlockHits(reference, {name: np.flatnonzero(partner[:, lo:hi]) for name, lo, hi
+                                     in zip(self.names, bounds[:-1], bounds[1:], strict=True)})
+
+    def finish(self, reference: np.ndarray, partner: dict[str, np.ndarray]) -> TipResult:
+        """The ``TipResult`` of the reference masks (R, N) and the fingers' (S, M) masks."""
+        s = self.spans.size
+        return TipResult(spans=self.spans,
+                         thumb={name: reference[k * s : (k + 1) * s] for k, name in enumerate(self.names)},
+                         finger={name: partner[name] for name in self.names})
 
 
 def detect_tip(
@@ -194,6 +259,9 @@ def detect_tip(
     progress: Callable[[int], None] | None = None,
 ) -> TipResult:
     """Detect tip pinches between the thumb and each finger (Algorithm 3).
+
+    The fingers are indexed (``TipIndex``) and the thumb run through it in blocks
+    (``handpinch.detect.blocks.run_whole``).
 
     Parameters
     ----------
@@ -213,27 +281,10 @@ def detect_tip(
     TipResult
         Per-finger, per-span masks of the thumb and finger configurations detected.
     """
-    thumb_distal, thumb_tip, fingers = _validate(thumb_distal, thumb_tip, fingers)
-    values = _check_spans(spans, make_spans(paper.TIP.span_max_hl, paper.TIP.span_step_hl), eps)
-    n = thumb_tip.shape[0]
-    names = list(fingers)
-    thumb = {name: np.zeros((values.size, n), dtype=bool) for name in names}
-    finger = {name: np.zeros((values.size, f[1].shape[0]), dtype=bool) for name, f in fingers.items()}
-    radius = _max_norm(thumb_tip) + max((_max_norm(f[1]) for f in fingers.values()), default=0.0)
-    screen = _SpanScreen(values, eps, radius)
-    partners = _partners([fingers[name] for name in names], screen)
-    v_t = unit_directions(thumb_distal, thumb_tip)
-    for done, p, c, s in _hits(thumb_tip, v_t, partners, screen, values, eps):
-        which, q = partners.finger[c], partners.index[c]
-        for k, name in enumerate(names):
-            sel = which == k
-            thumb[name][s[sel], p[sel]] = True
-            finger[name][s[sel], q[sel]] = True
-        if progress is not None and done < n:
-            progress(done)
-    if progress is not None:
-        progress(n)
-    return TipResult(spans=values, thumb=thumb, finger=finger)
+    thumb_distal, thumb_tip = _check_pair("thumb", thumb_distal, thumb_tip)
+    index = TipIndex(fingers, spans, eps, reference_radius=_max_norm(thumb_tip))
+    result: TipResult = run_whole(index, thumb_distal, thumb_tip, progress, block=_BLOCK)
+    return result
 
 
 def tip_pairs(
@@ -252,20 +303,16 @@ def tip_pairs(
     ndarray, shape (K, 2), int
         Rows ``(thumb_index, finger_index)``, ``K <= limit``, in the order found.
     """
-    thumb_distal, thumb_tip, checked = _validate(
-        thumb_distal, thumb_tip, {"finger": (finger_distal, finger_tip)}
-    )
+    thumb_distal, thumb_tip = _check_pair("thumb", thumb_distal, thumb_tip)
+    finger = _check_pair("finger", finger_distal, finger_tip)
     if limit < 1:
         raise ValueError(f"limit must be at least 1, got {limit}")
-    values = _check_spans(np.array([span], dtype=float), np.zeros(1), eps)
-    distal, tip = checked["finger"]
-    screen = _SpanScreen(values, eps, _max_norm(thumb_tip) + _max_norm(tip))
-    f = _partners([(distal, tip)], screen)
-    v_t = unit_directions(thumb_distal, thumb_tip)
+    index = TipIndex({"finger": finger}, np.array([span], dtype=float), eps,
+                     reference_radius=_max_norm(thumb_tip))
     found: list[np.ndarray] = []
     total = 0
-    for _, p, c, _ in _hits(thumb_tip, v_t, f, screen, values, eps):
-        found.append(np.column_stack([p, f.index[c]]))
+    for p, c, _ in index._hits(thumb_distal, thumb_tip):
+        found.append(np.column_stack([p, index._partners.index[c]]))
         total += p.size
         if total >= limit:
             break
