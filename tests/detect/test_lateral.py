@@ -225,10 +225,11 @@ def blocks(draw, n: int) -> tuple[list[int], list[int]]:
 @given(data=st.data(), case=lateral_case(), samples=st.integers(2, 6),
        eps=st.sampled_from([1e-5, 1e-3, 0.02]),
        grid=st.sampled_from([None, spans(0.6, 0.05), np.array([0.1, 0.33])]),
-       far=st.sampled_from([1.0, 2.5]), indexed=st.sampled_from(["first", "partners", "zero"]))
+       far=st.sampled_from([1.0, 2.5]), indexed=st.sampled_from(["first", "blocks", "zero"]))
 def test_blocks_in_any_order_equal_whole_and_twin(data, case, samples, eps, grid, far, indexed):
-    # As for tip pinch: the first block run, the index points or nothing fixes the indexed
-    # reference radius, and the last block run is pushed ``far`` out, past it.
+    # As for tip pinch: the first block run fixes the indexed reference radius, or each block
+    # builds a screen for its own extent, or the index is built for none; the last block run is
+    # pushed ``far`` out, past them.
     distal, tip, points = (a.copy() for a in case)
     cuts, order = data.draw(blocks(tip.shape[0]))
     bounds = [0, *cuts, tip.shape[0]]
@@ -236,7 +237,7 @@ def test_blocks_in_any_order_equal_whole_and_twin(data, case, samples, eps, grid
     distal[last] *= far
     tip[last] *= far
     first = slice(bounds[order[0]], bounds[order[0] + 1])
-    radius = {"first": max(_max_norm(distal[first]), _max_norm(tip[first])), "partners": None,
+    radius = {"first": max(_max_norm(distal[first]), _max_norm(tip[first])), "blocks": None,
               "zero": 0.0}[indexed]
     index = LateralIndex(points, grid, eps, samples, reference_radius=radius)
     result = run_blocks(index, distal, tip, cuts, order)

@@ -232,11 +232,12 @@ def blocks(draw, n: int) -> tuple[list[int], list[int]]:
 @given(data=st.data(), thumb=digit(10), index=digit(), middle=digit(),
        eps=st.sampled_from([1e-5, 1e-3, 0.03]),
        grid=st.sampled_from([None, spans(0.5, 0.05), np.array([0.07, 0.3, 0.31])]),
-       far=st.sampled_from([1.0, 2.5]), indexed=st.sampled_from(["first", "partners", "zero"]))
+       far=st.sampled_from([1.0, 2.5]), indexed=st.sampled_from(["first", "blocks", "zero"]))
 def test_blocks_in_any_order_equal_whole_and_twin(data, thumb, index, middle, eps, grid, far, indexed):
-    # The block run first fixes the indexed reference radius ("first"), or the partners' own
-    # radius does, or nothing does ("zero"); the last block run is pushed ``far`` out, so blocks
-    # reaching past the indexed radius take the re-screen path.
+    # The block run first fixes the indexed reference radius ("first"), or each block builds a
+    # screen for its own extent ("blocks"), or the index is built for none ("zero"); the last
+    # block run is pushed ``far`` out, so blocks reaching past the indexed radius, or past the
+    # last screen built, take the re-screen path.
     distal, tip = (a.copy() for a in thumb)
     cuts, order = data.draw(blocks(tip.shape[0]))
     bounds = [0, *cuts, tip.shape[0]]
@@ -244,7 +245,7 @@ def test_blocks_in_any_order_equal_whole_and_twin(data, thumb, index, middle, ep
     distal[last] *= far
     tip[last] *= far
     first = tip[bounds[order[0]]:bounds[order[0] + 1]]
-    radius = {"first": _max_norm(first), "partners": None, "zero": 0.0}[indexed]
+    radius = {"first": _max_norm(first), "blocks": None, "zero": 0.0}[indexed]
     fingers = {"index": index, "middle": middle}
     result = run_blocks(TipIndex(fingers, grid, eps, reference_radius=radius), distal, tip, cuts, order)
     assert_same(result, detect_tip(distal, tip, fingers, spans=grid, eps=eps))
@@ -287,6 +288,25 @@ def test_a_block_beyond_the_indexed_radius_is_screened_for_its_own():
     assert all(twin.thumb[name][:, 400:].any() and twin.thumb[name][:, 150:400].any() for name in fingers)
     assert_same(result, whole)
     assert_same(result, twin)
+
+
+def test_without_a_reference_radius_a_block_is_screened_for_its_own_extent():
+    thumb, fingers = dense_tip_case(4)
+    tip = thumb[1]
+    near = np.flatnonzero(np.linalg.norm(tip, axis=1) < 0.5)
+    partner_radius = max(_max_norm(f[1]) for f in fingers.values())
+    with mock.patch.object(_screen, "_SpanScreen", wraps=_screen._SpanScreen) as built:
+        index = TipIndex(fingers)
+        assert not built.called  # no screen before the first block
+        far = index.block(*thumb)
+        assert [call.args[2] for call in built.call_args_list] == [partner_radius + _max_norm(tip)]
+        inner = index.block(thumb[0][near], tip[near])
+        assert built.call_count == 1  # the screen built for the whole thumb bounds these
+    twin = detect_tip_reference(*thumb, fingers)
+    assert twin.thumb["index"].any()
+    for name in fingers:
+        np.testing.assert_array_equal(far.reference[index.names.index(name) * 13:][:13], twin.thumb[name])
+    np.testing.assert_array_equal(inner.reference, far.reference[:, near])
 
 
 def test_index_protocol_shapes_and_reversed_blocks():

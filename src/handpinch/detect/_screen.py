@@ -11,8 +11,8 @@ plain loops' bit for bit.
 
 The screen's rounding bound needs a radius bounding ``|p| + |q|``, but a detector indexes its
 partners before it sees the reference, block by block (``handpinch.detect.blocks``):
-``_Screens`` keeps a screen built for the partners' radius plus an expected reference radius,
-and gives any block that reaches further a screen, and a lifting of the partners, built for
+``_Screens`` gives a block the screen built for the partners' radius plus the reference's
+extent when the caller knows it, or else a screen, and a lifting of the partners, built for
 that block. A block is therefore always screened conservatively, and since the exact test
 decides, the masks are the same whatever the blocks.
 
@@ -174,21 +174,27 @@ class _Screens(Generic[Lifted]):
     ----------
     spans, eps : the spans and tolerance screened for.
     partner_radius : bound on the norm of every partner point.
-    reference_radius : the reference norm the first screen is built for; a block within it
-        (the usual case, when the caller knows the reference's extent) uses that screen.
+    reference_radius : the reference norm to build a screen for now, when the caller knows
+        the reference's extent; None builds none until the first block.
     lift : the partners lifted for a screen (``_SpanScreen.lift_q`` of their points).
 
-    A block reaching further than ``reference_radius`` gets a screen built for the partners'
-    radius plus its own, and the partners lifted for it; the last one built is kept for the
-    blocks it also bounds. A wider screen only lets more pairs through to the exact test, so
-    which screen a block gets changes its cost, never its hits.
+    A block no screen built so far bounds gets one built for the partners' radius plus its
+    own, and the partners lifted for it; the last one built is kept, beside the first, for the
+    blocks it also bounds. A screen built wider than a block needs only lets more pairs through
+    to the exact test, so which screen a block gets changes its cost, never its hits; building
+    one costs a lifting of the partners and a table, far less than screening a block.
     """
 
-    def __init__(self, spans: np.ndarray, eps: float, partner_radius: float, reference_radius: float,
-                 lift: Callable[[_SpanScreen], Lifted]) -> None:
+    def __init__(self, spans: np.ndarray, eps: float, partner_radius: float,
+                 reference_radius: float | None, lift: Callable[[_SpanScreen], Lifted]) -> None:
         self._spans, self._eps, self._lift = spans, eps, lift
         self.partner_radius = float(partner_radius)
-        self._built = [self._build(float(reference_radius))]  # [indexed, widest built since]
+        # (reference radius, screen, partners lifted): the one built with the index, if any,
+        # and the last one built for a block.
+        self._built: list[tuple[float, _SpanScreen, Lifted]] = []
+        self._keep_first = reference_radius is not None
+        if reference_radius is not None:
+            self._built.append(self._build(float(reference_radius)))
 
     def _build(self, reference_radius: float) -> tuple[float, _SpanScreen, Lifted]:
         screen = _SpanScreen(self._spans, self._eps, self.partner_radius + reference_radius)
@@ -200,8 +206,9 @@ class _Screens(Generic[Lifted]):
         for reach, screen, lifted in self._built:
             if radius <= reach:
                 return screen, lifted
-        self._built[1:] = [self._build(float(radius))]
-        return self._built[1][1], self._built[1][2]
+        built = self._build(float(radius))
+        self._built[int(self._keep_first):] = [built]
+        return built[1], built[2]
 
 
 def _check_pair(name: str, distal: np.ndarray, tip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

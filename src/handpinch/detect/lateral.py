@@ -257,9 +257,9 @@ class LateralIndex:
     samples : int
         Sample points per segment, endpoints included (``sample_parameters(samples)``).
     reference_radius : float, optional
-        The largest thumb-point norm expected, which the screen is built for; default the index
-        points' largest norm. Thumb points reaching further are screened with a screen built for
-        them (``_Screens``): this changes the time they take, never what is found.
+        A bound on the thumb sample points' norms, when known: the screen is built for it now.
+        By default, and for thumb points reaching further, they are screened with a screen built
+        for their own extent (``_Screens``): this changes the time they take, never what is found.
     """
 
     def __init__(self, index_points: np.ndarray, spans: np.ndarray | None = None,
@@ -275,9 +275,7 @@ class LateralIndex:
         self.partner_shapes: dict[str, tuple[int, ...]] = {
             f"segment{k}": (self.spans.size, g.points.shape[0]) for k, g in enumerate(segs)}
         radius = _max_norm(index_points.reshape(-1, 3))
-        if reference_radius is None:
-            reference_radius = radius  # a hand's digits share an extent
-        elif not (np.isfinite(reference_radius) and reference_radius >= 0):
+        if reference_radius is not None and not (np.isfinite(reference_radius) and reference_radius >= 0):
             raise ValueError(f"reference_radius must be a finite norm >= 0, got {reference_radius}")
         self._screens = _Screens(self.spans, self.eps, radius, reference_radius,
                                  partial(_lift_all, segs))  # not a lambda: the index pickles

@@ -191,9 +191,9 @@ class TipIndex:
     eps : float
         Tolerance on ``| |p_et - p_ef| - span |``.
     reference_radius : float, optional
-        The largest thumb-tip norm expected, which the screen is built for; default the
-        fingers' largest tip norm. A block reaching further is screened with a screen built for
-        it (``_Screens``): this changes the time a block takes, never what it finds.
+        The largest thumb-tip norm, when known: the screen is built for it now. By default, and
+        for a block reaching further, a block is screened with a screen built for its own
+        extent (``_Screens``): this changes the time a block takes, never what it finds.
     """
 
     def __init__(self, fingers: Mapping[str, tuple[np.ndarray, np.ndarray]], spans: np.ndarray | None = None,
@@ -209,9 +209,7 @@ class TipIndex:
         self._sizes = [tip.shape[0] for _, tip in checked.values()]
         self._partners = f = _partners(list(checked.values()))
         radius = _max_norm(f.tip)
-        if reference_radius is None:
-            reference_radius = radius  # a hand's digits share an extent
-        elif not (np.isfinite(reference_radius) and reference_radius >= 0):
+        if reference_radius is not None and not (np.isfinite(reference_radius) and reference_radius >= 0):
             raise ValueError(f"reference_radius must be a finite norm >= 0, got {reference_radius}")
         # A partial of a module function, not a lambda: the index pickles, to go to workers.
         self._screens = _Screens(self.spans, self.eps, radius, reference_radius, partial(_lift, f.tip))
