@@ -101,6 +101,11 @@ def test_every_pinch_is_the_same_on_two_processes(case1, measure):
 
 
 def test_a_grid_sample_set_past_the_budget_is_refused_before_allocating(case4, monkeypatch):
-    monkeypatch.setenv("HANDPINCH_MEMORY_LIMIT", str(2**20))
+    from handpinch.measure.samples import grid_samples
+
+    grid = JointGrid.for_digit(case4.digit("thumb"), "res2")  # 1.26 M configurations, 5 joints: 70 MB
+    monkeypatch.setenv("HANDPINCH_MEMORY_LIMIT", str(50 * 2**20))
     with pytest.raises(MemoryBudgetError, match="--samples N"):
-        handpinch.evaluate(case4, measure="converged", resolution="res2", pinches=("alignment",))
+        grid_samples(grid)
+    monkeypatch.setenv("HANDPINCH_MEMORY_LIMIT", str(100 * 2**20))
+    assert grid_samples(grid).size == grid.size

@@ -138,23 +138,29 @@ def alignment(pinch: str, digits: Digits, settings: Settings, advance: Advance) 
 
 def lateral(digits: Digits, settings: Settings, advance: Advance) -> PinchResult:
     """Lateral pinch, Algorithm 2: the thumb's distal segment against the index phalanges."""
-    from .detect.lateral import detect_lateral
+    from .detect.lateral import LateralIndex, detect_lateral
 
     opts = settings.lateral
     (_, index) = digits.names
-    thumb, idx = digits.sample("thumb"), digits.sample(index, points=True)
+    idx = digits.sample(index, points=True)
     points = idx.phalanx_points()
     if points.shape[1] < 2:
         raise NotApplicable(f"{index} has fewer than two phalanx points")
     spans = np.asarray(opts.spans_hl, dtype=float)
-    hand = digits.hand
-    res = paired(lambda r, p: detect_lateral(
-        thumb.distal[r], thumb.tip[r], points[p[index]], spans=hand.span_m(spans),
-        eps=hand.span_m(opts.eps_hl), samples=opts.samples, progress=advance),
-        thumb.grid, {index: idx.grid})
+    hand, thumb_grid = digits.hand, digits.grids["thumb"]
+    span_m, eps_m = hand.span_m(spans), hand.span_m(opts.eps_hl)
+    if digits.coupled():
+        thumb = digits.sample("thumb")
+        res = paired(lambda r, p: detect_lateral(
+            thumb.distal[r], thumb.tip[r], points[p[index]], spans=span_m, eps=eps_m, samples=opts.samples,
+            progress=advance), thumb_grid, {index: idx.grid})
+    else:
+        found = LateralIndex(points, spans=span_m, eps=eps_m, samples=opts.samples)
+        res = stream(hand, "thumb", thumb_grid, found, jobs=digits.jobs, progress=advance)
     out = {
-        "thumb": DigitResult("thumb", thumb.grid, res.thumb_detected, thumb.size, {index: res.thumb_detected},
-                             by_span=res.thumb.any(axis=1), by_segment=res.thumb.any(axis=0)),
+        "thumb": DigitResult("thumb", thumb_grid, res.thumb_detected, thumb_grid.size,
+                             {index: res.thumb_detected}, by_span=res.thumb.any(axis=1),
+                             by_segment=res.thumb.any(axis=0)),
         index: DigitResult(index, idx.grid, res.index_detected, idx.size, {"thumb": res.index_detected},
                            by_span=res.index.any(axis=1), by_segment=res.index.any(axis=0)),
     }
@@ -163,12 +169,12 @@ def lateral(digits: Digits, settings: Settings, advance: Advance) -> PinchResult
 
 def tip(digits: Digits, settings: Settings, advance: Advance) -> PinchResult:
     """Tip pinch, Algorithm 3: thumb tip against each fingertip, optionally on restricted grids."""
-    from .detect.tip import detect_tip
+    from .detect.tip import TipIndex, detect_tip
 
     opts = settings.tip
     spans = np.asarray(opts.spans_hl, dtype=float)
-    hand = digits.hand
-    thumb, fingers = digits.sample("thumb"), list(digits.partners)
+    hand, thumb_grid = digits.hand, digits.grids["thumb"]
+    fingers = list(digits.partners)
     partner_samples: dict[str, DigitSamples] = {}
     denominators = {}
     for f in fingers:
@@ -180,14 +186,21 @@ def tip(digits: Digits, settings: Settings, advance: Advance) -> PinchResult:
                                        ranges=ranges)
         partner_samples[f] = digits.sample(f, grid)
         denominators[f] = digits.grids[f].size if opts.full_denominator else grid.size
-    res = paired(lambda r, p: detect_tip(
-        thumb.distal[r], thumb.tip[r], {f: (partner_samples[f].distal[p[f]], partner_samples[f].tip[p[f]]) for f in p},
-        spans=hand.span_m(spans), eps=hand.span_m(opts.eps_hl), progress=advance),
-        thumb.grid, {f: s.grid for f, s in partner_samples.items()})
-    thumb_by_span = np.zeros((spans.size, thumb.size), dtype=bool)
+    span_m, eps_m = hand.span_m(spans), hand.span_m(opts.eps_hl)
+    if digits.coupled():
+        thumb = digits.sample("thumb")
+        res = paired(lambda r, p: detect_tip(
+            thumb.distal[r], thumb.tip[r],
+            {f: (partner_samples[f].distal[p[f]], partner_samples[f].tip[p[f]]) for f in p},
+            spans=span_m, eps=eps_m, progress=advance),
+            thumb_grid, {f: s.grid for f, s in partner_samples.items()})
+    else:
+        found = TipIndex({f: (s.distal, s.tip) for f, s in partner_samples.items()}, spans=span_m, eps=eps_m)
+        res = stream(hand, "thumb", thumb_grid, found, jobs=digits.jobs, progress=advance)
+    thumb_by_span = np.zeros((spans.size, thumb_grid.size), dtype=bool)
     for f in fingers:
         thumb_by_span |= res.thumb[f]
-    out = {"thumb": DigitResult("thumb", thumb.grid, res.thumb_detected, thumb.size,
+    out = {"thumb": DigitResult("thumb", thumb_grid, res.thumb_detected, thumb_grid.size,
                                 {f: res.thumb[f].any(axis=0) for f in fingers}, by_span=thumb_by_span)}
     for f in fingers:
         s = partner_samples[f]
