@@ -24,8 +24,10 @@ from .parallel import map_blocks
 
 #: Most configurations per block: 48 MB of distal and tip positions.
 MAX_BLOCK = 1 << 20
-#: Fewest configurations per block, so that per-block costs stay small.
-MIN_BLOCK = 1 << 16
+#: Fewest configurations per block, so that per-block costs (a process round trip, the
+#: detector's set-up) stay small beside the block's own work; a grid of at most this many runs
+#: in one block, here.
+MIN_BLOCK = 1 << 13
 #: Blocks per process at least, so that processes finish together.
 BLOCKS_PER_JOB = 8
 
