@@ -34,6 +34,7 @@ def test_malformed_urdf_exit_2(capsys, tmp_path):
         (["info", "case1", "--xacro-arg", "nothing"], "--xacro-arg: 'nothing': expected NAME:=VALUE"),
         (["evaluate", "case1", "--eps", "inf", "--quiet"], "--eps: must be positive and finite"),
         (["evaluate", "case1", "--pinch", ",", "--quiet"], "--pinch: names no pinch type"),
+        (["evaluate", "case1", "--jobs", "-2", "--quiet"], "--jobs: must be 0 (every core) or a number"),
     ],
 )
 def test_bad_arguments_exit_2(capsys, argv, message):

@@ -201,3 +201,20 @@ def test_the_converged_measure_from_the_command_line(capsys):
         assert t["evaluated"] == 256 and t["sample_set"] == "sobol", name
         assert t["ratio_low"] <= t["ratio"] <= t["ratio_high"], name
         assert t["stderr"] is not None and t["stderr"] >= 0, name
+
+
+def test_jobs_do_not_change_the_results(tmp_path, capsys):
+    """``--jobs 1`` and ``--jobs 2`` write the same masks (the thumb of Case 1 at Res 2 is
+    104,976 configurations: several blocks)."""
+    import numpy as np
+
+    for jobs in (1, 2):
+        assert main(["evaluate", "case1", "--res", "res2", "--measure", "paper", "--pinch", "alignment,tip",
+                     "--quiet", "--jobs", str(jobs), "--out", str(tmp_path / f"j{jobs}")]) == 0
+    capsys.readouterr()
+    with np.load(tmp_path / "j1" / "results.npz", allow_pickle=False) as a, \
+            np.load(tmp_path / "j2" / "results.npz", allow_pickle=False) as b:
+        masks = [k for k in a.files if "/mask" in k or "/partner/" in k or "by_span" in k]
+        assert masks and set(a.files) == set(b.files)
+        for k in masks:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
