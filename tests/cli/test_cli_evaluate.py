@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -218,3 +219,42 @@ def test_jobs_do_not_change_the_results(tmp_path, capsys):
         assert masks and set(a.files) == set(b.files)
         for k in masks:
             np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children", encoding="ascii") as fh:
+            return [int(c) for c in fh.read().split()]
+    except OSError:
+        return []
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs /proc")
+def test_ctrl_c_stops_the_workers_and_writes_nothing(tmp_path):
+    """SIGINT while the workers run: exit 130, one line, no worker left, no results file."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "handpinch.cli", "evaluate", "case4", "--res", "res3", "--pinch", "alignment",
+           "--measure", "paper", "--jobs", "2", "--quiet", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2] / "src")})
+    deadline = time.monotonic() + 120
+    workers: list[int] = []
+    while time.monotonic() < deadline and proc.poll() is None and not workers:
+        workers = _children(proc.pid)
+        time.sleep(0.1)
+    assert workers, "the evaluation never started its workers"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert err.decode().strip().splitlines()[-1] == "handpinch: interrupted"
+    assert "Traceback" not in err.decode()
+    assert not (out / "results.npz").exists() and not (out / "results.json").exists()
+    time.sleep(0.5)
+    assert not [w for w in workers if Path(f"/proc/{w}").exists() and
+                Path(f"/proc/{w}/stat").read_text().split()[2] != "Z"]
