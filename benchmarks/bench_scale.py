@@ -15,7 +15,11 @@ largest single process's peak RSS is shown too. Then the fitted exponent ``b`` o
 ``--jobs-compare`` runs Res 3 with ``--jobs 1`` and ``--jobs 2`` and prints the ratio, after
 checking that the two results files hold the same masks.
 
-Run: ``python benchmarks/bench_scale.py [--res5] [--jobs N] [--jobs-compare] [--res res1,res2]``
+``--check-slices S`` then counts the last resolution again with the in-memory detector
+(``detect_alignment``) on slices of the thumb's grid that fit in memory, one finger at a time,
+and says whether the counts equal the streamed run's.
+
+Run: ``python benchmarks/bench_scale.py [--res5] [--jobs N] [--jobs-compare] [--res res1,res2] [--check-slices S]``
 """
 
 from __future__ import annotations
@@ -92,8 +96,41 @@ def run(res: str, jobs: int, out: Path) -> dict:
         raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{err.decode()}")
     data = json.loads((out / "results.json").read_text(encoding="utf-8"))
     digits = data["hand"]["digits"]
+    counts = {d: r["detected"] for d, r in data["results"]["alignment"].items()}
     return {"wall": wall, "pss": peaks[0], "rss": peaks[1], "evaluate": data["timing_s"]["total"],
-            "thumb": digits["thumb"]["samples"], "finger": digits["index"]["samples"]}
+            "thumb": digits["thumb"]["samples"], "finger": digits["index"]["samples"], "counts": counts}
+
+
+def sliced_counts(res: str, slices: int) -> dict[str, int]:
+    """The same counts from the in-memory detector (``detect_alignment``) on slices that fit:
+    one finger at a time, the thumb's grid cut along its first joints into ``slices`` pieces,
+    each sampled whole (``sample_digit``); the thumb's masks are joined, the finger's OR-ed."""
+    import handpinch
+    from handpinch.detect.alignment import detect_alignment
+    from handpinch.grid import JointGrid
+    from handpinch.kinematics import sample_digit
+
+    hand = handpinch.load_hand("case4")
+    grid = JointGrid.for_digit(hand.digit("thumb"), res)
+    t = hand.digit("thumb")
+    step = -(-grid.shape[0] // slices)  # samples of the first joint per slice
+    inner = grid.size // grid.shape[0]
+    thumb_any = np.zeros(grid.size, dtype=bool)
+    counts: dict[str, int] = {}
+    for f in hand.fingers:
+        fg = JointGrid.for_digit(hand.digit(f), res)
+        fs = sample_digit(hand, f, fg, frames=[hand.digit(f).distal, hand.digit(f).tip])
+        fmask = np.zeros(fg.size, dtype=bool)
+        for i in range(0, grid.shape[0], step):
+            sub = JointGrid(grid.joints, (grid.values[0][i:i + step], *grid.values[1:]))
+            ts = sample_digit(hand, t, sub, frames=[t.distal, t.tip])
+            r = detect_alignment(ts.distal, ts.tip, {f: (fs.distal, fs.tip)})
+            thumb_any[i * inner:i * inner + sub.size] |= r.reference_masks[f]
+            fmask |= r.partner_masks[f]
+            del ts, r
+        counts[f] = int(fmask.sum())
+        print(f"slices: {f} done ({-(-grid.shape[0] // step)} thumb slices)", flush=True)
+    return {"thumb": int(thumb_any.sum()), **counts}
 
 
 def _masks(path: Path) -> dict[str, np.ndarray]:
@@ -107,6 +144,8 @@ def main() -> None:
     ap.add_argument("--res5", action="store_true", help="Res 5 too (518 M thumb configurations)")
     ap.add_argument("--jobs", type=int, default=0, help="processes per run (default 0: every core)")
     ap.add_argument("--jobs-compare", action="store_true", help="only Res 3, --jobs 1 against --jobs 2")
+    ap.add_argument("--check-slices", type=int, default=0, metavar="S",
+                    help="after the last resolution, recount it with the in-memory detector on S thumb slices")
     args = ap.parse_args()
     print(f"load average before: {os.getloadavg()[0]:.2f}")
     with tempfile.TemporaryDirectory() as tmp:
@@ -131,6 +170,14 @@ def main() -> None:
             print(f"scale: alignment case4 {res}: {m['thumb']:,} x {m['finger']:,}, {m['wall']:.1f} s, "
                   f"peak {m['pss'] / 2**20:.0f} MB (largest process {m['rss'] / 2**20:.0f} MB; "
                   f"evaluate {m['evaluate']:.1f} s)", flush=True)
+            print(f"counts: {res}: " + ", ".join(f"{d} {n:,}" for d, n in m["counts"].items()), flush=True)
+        if args.check_slices and resolutions:
+            t0 = time.perf_counter()
+            sliced = sliced_counts(resolutions[-1], args.check_slices)
+            same = sliced == m["counts"]
+            print(f"slices: {resolutions[-1]} in-memory on slices ({time.perf_counter() - t0:.0f} s): "
+                  + ", ".join(f"{d} {n:,}" for d, n in sliced.items())
+                  + f"; {'equal to' if same else 'DIFFERENT FROM'} the streamed counts", flush=True)
         if len(points) >= 2:
             x = np.log([p for p, _ in points])
             y = np.log([t for _, t in points])
