@@ -33,8 +33,9 @@ Advance = Callable[[int], None] | None
 #: included (measured on Case 4: 136-174 B at Res 3-4, plus 48 B of distal and tip positions).
 INDEX_BYTES_PER_CONFIG = 250
 #: Share of the memory budget the partners' index may take; the rest holds the masks, the
-#: blocks in flight and the workers' working memory.
-INDEX_SHARE = 0.3
+#: blocks in flight and the workers' working memory. Each group of partners costs a pass over
+#: the reference grid (Case 4 at Res 5: two fingers per group, two passes, on 15 GB).
+INDEX_SHARE = 0.45
 
 
 class NotApplicable(Exception):
