@@ -131,34 +131,95 @@ class ChainModel:
 
     def _walk(self, q: np.ndarray, frames: Sequence[str], jacobians: bool
               ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        """Compose the chain once; positions of ``frames`` and, if asked, their Jacobians."""
+        """Compose the chain once; positions of ``frames`` and, if asked, their Jacobians.
+
+        Rows are composed in blocks of ``_ROWS``, coordinates first (a rotation is (3, 3, n), a
+        point (3, n)), so that every step is a few elementwise passes over contiguous vectors
+        that stay in cache. Elementwise products and sums round each row on its own, so a row's
+        result does not depend on the other rows of the call.
+        """
         wanted = {name: self._frame(name) for name in dict.fromkeys(frames)}
         n = q.shape[0]
+        pos = {name: np.empty((n, 3)) for name in wanted}
+        jac = {name: np.empty((n, 3, self.dof)) for name in wanted} if jacobians else {}
+        for r0 in range(0, n, _ROWS):
+            block = slice(r0, min(r0 + _ROWS, n))
+            p, j = self._walk_block(np.ascontiguousarray(q[block].T), wanted, jacobians)
+            for name in wanted:
+                pos[name][block] = p[name].T
+                if jacobians:
+                    jac[name][block] = j[name].transpose(2, 0, 1)
+        return pos, jac
+
+    def _walk_block(self, qt: np.ndarray, wanted: dict, jacobians: bool) -> tuple[dict, dict]:
+        n = qt.shape[1]
         last = max((k for k, _ in wanted.values()), default=-1)
-        state = np.broadcast_to(self._base, (n, 3, 4))
+        rot = np.broadcast_to(self._base[:, :3, None], (3, 3, n))
+        trans = np.broadcast_to(self._base[:, 3, None], (3, n))
         motions: list[tuple[int, float, bool, np.ndarray, np.ndarray]] = []  # axis, scaling, prismatic, a, o
         pos: dict[str, np.ndarray] = {}
         jac: dict[str, np.ndarray] = {}
         for k, link in enumerate(self._links[: last + 1]):
-            x = q[:, link.grid_axis] if link.grid_axis is not None else np.zeros(n)
-            state = np.matmul(state, placements(link, link.scaling * x + link.offset))
+            if link.grid_axis is None:
+                fixed = placements(link, np.array([link.offset]))[0]
+                trans = trans + _apply(rot, fixed[:3, 3])
+                rot = _compose(rot, fixed[:3, :3])
+            else:
+                x = link.scaling * qt[link.grid_axis] + link.offset
+                trans = trans + _apply(rot, link.translation)
+                if link.prismatic:
+                    rot = _compose(rot, link.rotation)
+                    trans = trans + x * _apply(rot, link.axis)
+                else:
+                    # rotation @ Rod(x) = P + c Q + s S, constant P, Q, S (Rodrigues' formula).
+                    u = link.axis
+                    skew = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+                    along = link.rotation @ np.outer(u, u)
+                    motion = (along[:, :, None] + np.cos(x) * (link.rotation - along)[:, :, None]
+                              + np.sin(x) * (link.rotation @ skew)[:, :, None])
+                    rot = _compose_rows(rot, motion)
             if jacobians and link.grid_axis is not None and link.scaling != 0.0:
-                a = state[:, :, :3] @ link.axis
-                motions.append((link.grid_axis, link.scaling, link.prismatic, a, state[:, :, 3].copy()))
+                motions.append((link.grid_axis, link.scaling, link.prismatic, _apply(rot, link.axis), trans))
             for name, (kk, point) in wanted.items():
                 if kk != k:
                     continue
-                p = np.matmul(state, point)[..., 0]
+                p = trans + _apply(rot, point[:3, 0])
                 pos[name] = p
                 if jacobians:
                     jac[name] = self._point_jacobian(p, motions)
         return pos, jac
 
     def _point_jacobian(self, p: np.ndarray, motions: list) -> np.ndarray:
-        j = np.zeros(p.shape + (self.dof,))
+        """(3, k, n) ``d p / d q`` of a point (3, n)."""
+        j = np.zeros((3, self.dof, p.shape[1]))
         for axis, scaling, prismatic, a, o in motions:
-            j[:, :, axis] += scaling * (a if prismatic else self._handedness * np.cross(a, p - o))
+            j[:, axis] += scaling * (a if prismatic else self._handedness * _cross(a, p - o))
         return j
+
+
+#: Rows composed at once: the work arrays of a block stay in cache.
+_ROWS = 2048
+
+
+def _compose(rot: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``rot @ m`` per row, rotations (3, 3, n) by one (3, 3)."""
+    return (rot[:, 0, None] * m[0][None, :, None] + rot[:, 1, None] * m[1][None, :, None]
+            + rot[:, 2, None] * m[2][None, :, None])
+
+
+def _compose_rows(rot: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``rot @ m`` per row, both (3, 3, n)."""
+    return rot[:, 0, None] * m[None, 0] + rot[:, 1, None] * m[None, 1] + rot[:, 2, None] * m[None, 2]
+
+
+def _apply(rot: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``rot @ v`` per row, rotations (3, 3, n) and one (3,) vector: (3, n)."""
+    return rot[:, 0] * v[0] + rot[:, 1] * v[1] + rot[:, 2] * v[2]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products of (3, n) columns."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def unit_direction(start: np.ndarray, end: np.ndarray, j_start: np.ndarray, j_end: np.ndarray
