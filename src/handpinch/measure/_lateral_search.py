@@ -11,6 +11,7 @@ from ._lateral_polygon import Segs, bisect, bounds, intervals, lateral_holds, no
 
 _SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
 _PAIRS = 1 << 16  # pairs per polygon computation (about 60 work arrays of this length)
+_FIRST = 1024  # nodes in the first chunk; each next chunk is twice as wide
 
 
 def open_pairs(open_: np.ndarray, ii: np.ndarray, lo: np.ndarray, hi: np.ndarray,
@@ -95,11 +96,16 @@ def scan(problem: Problem, rows: Segs, state: Open) -> None:
     n_nodes = p.nodes.p0.shape[0]
     mid_r, half_r, *box_r = rows.screen()
     mid_g, half_g, *box_g = p.nodes.screen()
-    relax = p.rho + p.tol
     # A stride through the nodes finds proofs early, so later chunks screen fewer open spans.
     order = np.random.default_rng(0).permutation(n_nodes)
-    start = 0
+    # Node chunks have fixed bounds, growing geometrically, and rows are split at row
+    # boundaries only: each row meets the same nodes in the same order whatever the other rows
+    # of the call, so its answer does not depend on them.
+    start, width = 0, _FIRST
     while start < n_nodes:
+        nid = order[start:start + width]
+        start += width
+        width *= 2
         # A node proves a span near 0 only by touching within contact_tol; such spans are left
         # to the refinement, which starts from the nodes other spans bring in.
         open_e = ~state.proven & (p.spans > 10.0 * p.tol)
@@ -107,30 +113,45 @@ def scan(problem: Problem, rows: Segs, state: Open) -> None:
         live = np.flatnonzero(open_e.any(axis=1) | open_r.any(axis=1))
         if live.size == 0:
             break
-        width = max(1, _SCREEN // live.size)  # rows done leave room for more nodes per chunk
-        nid = order[start:start + width]
-        start += width
-        rb = [v[live, None] for v in box_r]
-        gb = [v[None, nid] for v in box_g]
-        (txlo, txhi, _, tyhi), (ixlo, ixhi, iylo, _) = (rb, gb) if p.rows_thumb else (gb, rb)
-        # x ranges and y extremes first: the distances only of the pairs they leave.
-        ok = (txhi >= ixlo) & (txlo <= ixhi) & (tyhi >= iylo)
-        loose = p.exclude and bool(open_r.any())
-        if loose:
-            ok_r = (txhi >= ixlo - relax) & (txlo <= ixhi + relax) & (tyhi >= iylo - relax)
-            li, jj = np.nonzero(ok | ok_r)
-        else:
-            li, jj = np.nonzero(ok)
-        ii = live[li]
-        uu = nid[jj]
-        dist = norm(mid_r[ii] - mid_g[uu])
-        reach = half_r[ii] + half_g[uu]
-        cand = ok[li, jj] & open_pairs(open_e, ii, dist - reach - p.tol, dist + reach + p.tol, p.spans)
-        if loose:
-            cand |= ok_r[li, jj] & open_pairs(open_r, ii, dist - reach - relax, dist + reach + relax, p.spans)
-        ii, jj = ii[cand], jj[cand]
-        for b0 in range(0, ii.size, _PAIRS):
-            _pairs(p, rows, state, ii[b0:b0 + _PAIRS], nid[jj[b0:b0 + _PAIRS]])
+        per = max(1, _SCREEN // nid.size)
+        for r0 in range(0, live.size, per):
+            _chunk(p, rows, state, live[r0:r0 + per], nid, (mid_r, half_r, box_r), (mid_g, half_g, box_g),
+                   open_e, open_r)
+
+
+def _chunk(p: Problem, rows: Segs, state: Open, live: np.ndarray, nid: np.ndarray, screen_r, screen_g,
+           open_e: np.ndarray, open_r: np.ndarray) -> None:
+    """Rows ``live`` against nodes ``nid``: the cheap screen, then the polygons of the pairs left."""
+    (mid_r, half_r, box_r), (mid_g, half_g, box_g) = screen_r, screen_g
+    relax = p.rho + p.tol
+    rb = [v[live, None] for v in box_r]
+    gb = [v[None, nid] for v in box_g]
+    (txlo, txhi, _, tyhi), (ixlo, ixhi, iylo, _) = (rb, gb) if p.rows_thumb else (gb, rb)
+    # x ranges and y extremes first: the distances only of the pairs they leave.
+    ok = (txhi >= ixlo) & (txlo <= ixhi) & (tyhi >= iylo)
+    loose = p.exclude and bool(open_r[live].any())
+    if loose:
+        ok_r = (txhi >= ixlo - relax) & (txlo <= ixhi + relax) & (tyhi >= iylo - relax)
+        li, jj = np.nonzero(ok | ok_r)
+    else:
+        li, jj = np.nonzero(ok)
+    ii = live[li]
+    uu = nid[jj]
+    dist = norm(mid_r[ii] - mid_g[uu])
+    reach = half_r[ii] + half_g[uu]
+    cand = ok[li, jj] & open_pairs(open_e, ii, dist - reach - p.tol, dist + reach + p.tol, p.spans)
+    if loose:
+        cand |= ok_r[li, jj] & open_pairs(open_r, ii, dist - reach - relax, dist + reach + relax, p.spans)
+    ii, uu = ii[cand], uu[cand]
+    b0 = 0
+    while b0 < ii.size:  # batches end at row boundaries (ii is sorted)
+        b1 = min(b0 + _PAIRS, ii.size)
+        if b1 < ii.size:
+            b1 = int(np.searchsorted(ii, ii[b1], side="left"))
+            if b1 <= b0:
+                b1 = int(np.searchsorted(ii, ii[b0], side="right"))
+        _pairs(p, rows, state, ii[b0:b1], uu[b0:b1])
+        b0 = b1
 
 
 def _pairs(p: Problem, rows: Segs, state: Open, ii: np.ndarray, uu: np.ndarray) -> None:

@@ -15,6 +15,7 @@ from .search import halfwidths
 from .solve import box_least_squares
 
 HALVINGS = 40
+SECANT = 16  # regula falsi steps before halving
 ITERATIONS, PROBE, PROGRESS = 40, 8, 0.8  # solver iterations; see _solve
 
 
@@ -140,8 +141,15 @@ def holds(pb: Problem, rows: np.ndarray, q: np.ndarray, span: np.ndarray) -> np.
 
 
 def bisect(pb, grid, rows, ss, edges):
-    """Bisect the edges ``(local, span, code)``; the end of the final bracket that passes every
-    check (distance within ``tol``), and whether one did."""
+    """Find the crossing of the span along the edges ``(local, span, code)``: the point of the
+    edge where the distance is within ``tol / 4`` of the span, and whether it passes every check.
+
+    Illinois regula falsi keeps a bracket of the sign change and converges superlinearly on the
+    smooth distance, in a handful of evaluations where halving takes 40; a row that has not
+    converged after ``SECANT`` steps goes on by halving, ``HALVINGS`` at most. An edge whose
+    ends do not bracket the span (the screen counts spans below a distance up to rounding)
+    keeps its nearer end, which the checks then judge.
+    """
     k = grid.q.shape[1]
     if edges.shape[0] == 0:
         return np.zeros((0, k)), np.zeros(0, dtype=bool)
@@ -151,25 +159,48 @@ def bisect(pb, grid, rows, ss, edges):
     stride = np.array([int(np.prod(grid.shape[j + 1:])) for j in range(k)])
     q_lo, q_hi = grid.q[node], grid.q[node + stride[axis]]
     r, s = rows[li], ss[si]
-    part = pb.partner
+    part, goal = pb.partner, pb.tol / 4
 
-    def f(t):
-        q = q_lo + t[:, None] * (q_hi - q_lo)
-        np.clip(q, q_lo, q_hi, out=q)
-        return norm3(pb.tip[r] - part.positions(q, (part.tip,))[part.tip]) - s, q
+    def point(t, sel):
+        q = q_lo[sel] + t[:, None] * (q_hi[sel] - q_lo[sel])
+        return np.clip(q, np.minimum(q_lo[sel], q_hi[sel]), np.maximum(q_lo[sel], q_hi[sel]))
 
-    ta, tb = np.zeros(li.size), np.ones(li.size)
-    fa, _ = f(ta)
-    for _ in range(HALVINGS):
-        mid = 0.5 * (ta + tb)
-        fm, _ = f(mid)
-        same = np.sign(fm) == np.sign(fa)
-        ta, fa = np.where(same, mid, ta), np.where(same, fm, fa)
-        tb = np.where(same, tb, mid)
-    _, qa = f(ta)
-    _, qb = f(tb)
-    ok_a, ok_b = holds(pb, r, qa, s), holds(pb, r, qb, s)
-    return np.where(ok_a[:, None], qa, qb), ok_a | ok_b
+    def f(t, sel):
+        return norm3(pb.tip[r[sel]] - part.positions(point(t, sel), (part.tip,))[part.tip]) - s[sel]
+
+    n = li.size
+    every = np.arange(n)
+    ta, tb = np.zeros(n), np.ones(n)
+    fa, fb = f(ta, every), f(tb, every)
+    t = np.where(np.abs(fa) <= np.abs(fb), ta, tb)
+    ft = np.minimum(np.abs(fa), np.abs(fb))
+    side = np.zeros(n, dtype=np.int8)
+    live = np.flatnonzero((np.sign(fa) != np.sign(fb)) & (ft > goal))
+    for step in range(SECANT + HALVINGS):
+        if live.size == 0:
+            break
+        a, b, va, vb = ta[live], tb[live], fa[live], fb[live]
+        if step < SECANT:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x = (a * vb - b * va) / (vb - va)
+            x = np.where(np.isfinite(x) & (x > a) & (x < b), x, 0.5 * (a + b))
+        else:
+            x = 0.5 * (a + b)
+        fx = f(x, live)
+        t[live], ft[live] = x, np.abs(fx)
+        right = np.sign(fx) == np.sign(vb)  # the crossing lies in [a, x]
+        tb[live] = np.where(right, x, b)
+        fb[live] = np.where(right, fx, vb)
+        ta[live] = np.where(right, a, x)
+        fa[live] = np.where(right, va, fx)
+        # Illinois: an end kept twice in a row has its value halved, so the secant moves it.
+        sd = side[live]
+        fa[live] = np.where(right & (sd == 1), 0.5 * fa[live], fa[live])
+        fb[live] = np.where(~right & (sd == -1), 0.5 * fb[live], fb[live])
+        side[live] = np.where(right, 1, -1)
+        live = live[np.abs(fx) > goal]
+    q = point(t, every)
+    return q, holds(pb, r, q, s)
 
 
 def refine(pb, rows, s, q0):
@@ -214,7 +245,18 @@ def touch(target, partner, grid, tree, lower, upper, seeds, tol):
         pos, jac = partner.jacobians(q, (partner.tip,))
         return pos[partner.tip] - target[rep[live]], jac[partner.tip]
 
-    q, cost = _solve(fun, grid.q[near.reshape(-1)], lower[rep], upper[rep], tol / 2)
+    # One start at a time: a later start runs only for the targets the earlier ones missed.
+    q = grid.q[near.reshape(-1)].astype(float)
+    cost = np.full(n * kk, np.inf)
+    open_ = np.arange(n)
+    for r in range(kk):
+        idx = open_ * kk + r
+        qr, cr = _solve(lambda x, live, idx=idx: fun(x, idx[live]), q[idx], lower[rep[idx]], upper[rep[idx]],
+                        tol / 2)
+        q[idx], cost[idx] = qr, cr
+        open_ = open_[cr >= tol / 2]
+        if open_.size == 0:
+            break
     cost = cost.reshape(n, kk)
     best = np.argmin(cost, axis=1)
     return q.reshape(n, kk, k)[np.arange(n), best], cost[np.arange(n), best]

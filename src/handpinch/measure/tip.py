@@ -56,9 +56,9 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
     and in the row's bounds, and there (as evaluated in float64, by the same expressions as
     ``handpinch.detect.tip``) ``p_et.y >= p_ef.y``, ``p_ef.z >= p_et.z``, ``1 - |v_t . v_f| > 0``
     and ``| |p_et - p_ef| - s | <= contact_tol`` (at span 0 only the distance and the non-parallel
-    test: touching tips meet the y/z conditions with equality, to within ``contact_tol``). For a
-    grid-edge detection the distance moreover equals ``s`` exactly at some point of the edge within
-    ``2**-40`` of the edge's length of ``partner_q`` (intermediate value theorem).
+    test: touching tips meet the y/z conditions with equality, to within ``contact_tol``). A
+    grid-edge detection is a point of a grid edge across which the distance crosses ``s``
+    (intermediate value theorem), found by regula falsi to within ``contact_tol / 4``.
 
     What is excluded. ``possible[i, n]`` is False only if no configuration of the box within the
     row's bounds is within ``contact_tol`` of span ``s`` while meeting the y/z conditions: every box
@@ -174,8 +174,18 @@ def _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out) -> None:
     q0 = np.concatenate([f[2] for f in failed] + [s[2] for s in starts])
     keep = possible[si, li] & ~proven[si, li] & (ss[si] > 0)
     li, si, q0 = li[keep], si[keep], q0[keep]
-    q, ok = refine(pb, rows[li], ss[si], q0)
-    accept(li[ok], si[ok], q[ok], REFINED)
+    # One start per (sample, span) at a time, in the order above (failed edges, then starts by
+    # rank): a later start runs only where the earlier ones failed. A row's starts come from its
+    # own sample, so the result does not depend on the other rows of the block.
+    key = li * ss.size + si
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size) - np.searchsorted(sorted_key, sorted_key, side="left")
+    for r in range(int(rank.max(initial=-1)) + 1):
+        sel = np.flatnonzero((rank == r) & ~proven[si, li])
+        q, ok = refine(pb, rows[li[sel]], ss[si[sel]], q0[sel])
+        accept(li[sel[ok]], si[sel[ok]], q[ok], REFINED)
 
 
 def _screen(pb, grid, rows, ss, bounded, seeds, possible, local):
@@ -199,7 +209,8 @@ def _screen(pb, grid, rows, ss, bounded, seeds, possible, local):
     del dy, dz
     np.sqrt(d, out=d)
     # The distance is computed coordinate-wise, so its rounding is a few ulps of the positions.
-    scale = float(np.max(np.abs(a), initial=0.0) + np.max(np.abs(grid.tip), initial=0.0))
+    # Per row, so a sample's answer does not depend on the other samples of its chunk.
+    scale = np.max(np.abs(a), axis=1, keepdims=True) + np.max(np.abs(grid.tip), initial=0.0)
     reach = grid.rho + pb.tol + 1e-12 * (1.0 + scale)
     ok = viol <= 0
     near = viol <= reach
