@@ -159,7 +159,32 @@ def point(t: Segs, i: Segs, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def bisect(t: Segs, i: Segs, s_lo: np.ndarray, s_hi: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """A point of the segment ``s_lo -> s_hi`` at distance ``d`` (its nearer end if none is)."""
+    """A point of the segment ``s_lo -> s_hi`` at distance ``d`` (its nearer end if none is).
+
+    Along the segment the difference of the two points is affine in its parameter, so the
+    squared distance is a quadratic and the crossing is its root, in closed form; the distance
+    grows monotonically from ``s_lo`` (the polygon's nearest point) to ``s_hi``, so the root is
+    unique. Rows where rounding leaves the root off by more than a relative 1e-12 are halved
+    to it instead.
+    """
+    p0, q0 = point(t, i, s_lo)
+    p1, q1 = point(t, i, s_hi)
+    base, slope = p0 - q0, (p1 - q1) - (p0 - q0)
+    aa, bb, cc = dot(slope, slope), dot(base, slope), dot(base, base) - d * d
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = (-bb + np.sqrt(np.maximum(bb * bb - aa * cc, 0.0))) / aa
+    root = np.clip(np.where(np.isfinite(root), root, 0.0), 0.0, 1.0)
+    s = np.clip(s_lo + root[:, None] * (s_hi - s_lo), 0.0, 1.0)
+    p, q = point(t, i, s)
+    miss = np.abs(norm(p - q) - d) > 1e-12 * (1.0 + d)
+    if miss.any():
+        m = np.flatnonzero(miss)
+        s[m] = _halve(t.take(m), i.take(m), s_lo[m], s_hi[m], d[m])
+    return s
+
+
+def _halve(t: Segs, i: Segs, s_lo: np.ndarray, s_hi: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """``bisect`` by 64 halvings."""
     a, b = np.zeros(len(d)), np.ones(len(d))
     for _ in range(64):
         mid = (a + b) / 2

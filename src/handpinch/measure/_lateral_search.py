@@ -10,7 +10,7 @@ import numpy as np
 from ._lateral_polygon import Segs, bisect, bounds, intervals, lateral_holds, norm, violation
 
 _SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
-_PAIRS = 1 << 16  # pairs per polygon computation (about 60 work arrays of this length)
+_PAIRS = 1 << 12  # pairs per polygon computation (about 60 work arrays of this length stay in cache)
 _FIRST = 1024  # nodes in the first chunk; each next chunk is twice as wide
 
 
