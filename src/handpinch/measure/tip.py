@@ -34,7 +34,7 @@ from .search import SpanSearch
 __all__ = ["search_tip"]
 
 _WORK_BYTES = 64 * 2**20  # work arrays per chunk of samples
-_PAIRS = 2**18  # sample-node pairs per chunk, for speed
+_PAIRS = 2**15  # sample-node pairs per chunk, for speed
 _BLOCK = 1024  # samples per block: candidates are bisected and refined block by block
 # Refinement starts are ranked by (d - s)^2 + W * (posture violation)^2: with W large, a node in
 # posture near the shell ranks first (the solver then only has to move along the shell), and a
