@@ -266,10 +266,8 @@ def _solve(fun, q0, lower, upper, tol):
     """``box_least_squares`` in two stages: after ``PROBE`` iterations only the starts that have
     cut their residual by at least ``1 - PROGRESS`` go on. Most starts lead nowhere (their
     sample has no partner at that span), and they would otherwise take all the iterations."""
-    q0 = np.clip(q0, lower, upper)
-    start = np.linalg.norm(fun(q0, np.arange(q0.shape[0]))[0], axis=1)
     first = box_least_squares(fun, q0, lower, upper, tol=tol, max_iter=PROBE)
-    go = np.flatnonzero((first.cost >= tol) & (first.cost <= PROGRESS * start))
+    go = np.flatnonzero((first.cost >= tol) & (first.cost <= PROGRESS * first.start))
     q, cost = first.q, first.cost
     if go.size:
         more = box_least_squares(lambda x, live: fun(x, go[live]), q[go], lower[go], upper[go],

@@ -72,6 +72,10 @@ def search_alignment(sample_q: np.ndarray, sample: ChainModel, partner: ChainMod
                      progress: Callable[[int], None] | None = None) -> AlignmentSearch:
     """Search the partner's box for a configuration aligned with each sample of digit A.
 
+    Each sample is answered on its own: the search run on consecutive slices of ``sample_q``
+    (with the matching rows of the per-row bounds) returns, joined, the same arrays to the last
+    bit as one run on all of them, so the samples may be split across processes.
+
     Parameters
     ----------
     sample_q : (N, kA) configurations of digit A (``sample``).

@@ -8,11 +8,11 @@ digit counts at ``(d, k)`` when SOME configuration of the other digit in its joi
 
 For fixed configurations of both digits the ``(s1, s2)`` meeting x and y form a convex polygon on
 which the distances reached are exactly an interval (``_lateral_polygon``): the paper's 11
-points per segment become continuous, and the level crossing along ``s1`` and ``s2`` is a
-bisection from the polygon's nearest to its farthest point. Per partner grid node
+points per segment become continuous, and the level crossing on the segment from the
+polygon's nearest to its farthest point is the root of a quadratic, in closed form. Per partner grid node
 (``_lateral_search``):
 
-* proof (lower bound): ``d`` lies in the node's interval; the point is found by bisection and
+* proof (lower bound): ``d`` lies in the node's interval; the point is found on that segment and
   every condition is checked again on the positions (the polygon is shrunk by
   ``contact_tol / 1000`` so rounding cannot push the point out). Where no node proves ``d`` but
   ``d`` is not excluded, projected Levenberg-Marquardt (``solve.box_least_squares``) moves the
@@ -29,7 +29,7 @@ bisection from the polygon's nearest to its farthest point. Per partner grid nod
   that polygon's interval. The covering needs the seeds to be a product grid (clipped to the
   per-sample box); other seeds exclude nothing.
 
-Accepted proofs meet ``| |p_lat - p_lai| - d | <= contact_tol`` (bisection gives about 1e-15
+Accepted proofs meet ``| |p_lat - p_lai| - d | <= contact_tol`` (the closed-form crossing gives about 1e-12
 relative; at span 0 only least squares can touch) and the y and x conditions exactly.
 ``contact_tol`` is in model units, default 1e-9 times the largest point Lipschitz bound of the
 two digits (about 1e-9 hand lengths per radian). Node proofs depend on the seed grid only
@@ -144,8 +144,8 @@ def _refine(p: Problem, partner: _Partner, rows: Segs, state: Open) -> None:
         x0 = np.concatenate([state.seed_q[ri, si, m], state.seed_s[ri, si, m]], axis=1)
         # Hinges with a margin of two tolerances: a solved row meets y and x with one to spare.
         fun = _residual(p, partner, rows.take(ri), d, 2.0 * p.tol)
-        start = np.linalg.norm(fun(x0, np.arange(ri.size))[0], axis=1)
         sol = box_least_squares(fun, x0, lower, upper, tol=p.tol, max_iter=_QUICK)
+        start = sol.start
         # A start that has not halved its residual by then sits at a positive local minimum (most
         # spans a node could not prove are out of reach): only the others go on.
         go = np.flatnonzero((sol.cost >= p.tol) & (sol.cost < 0.5 * start))
@@ -196,6 +196,10 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
                    progress: Callable[[int], None] | None = None, contact_tol: float | None = None,
                    starts: int = 4, known: SpanSearch | None = None) -> SpanSearch:
     """The converged lateral-pinch search of every sample against the partner's continuous box.
+
+    Each sample is answered on its own: the search run on consecutive slices of ``sample_q``
+    (with the matching rows of the per-row bounds) returns, joined, the same arrays to the last
+    bit as one run on all of them, so the samples may be split across processes.
 
     Parameters
     ----------

@@ -30,11 +30,13 @@ class Solution:
     q : (n, k) the best point found per problem (inside its box).
     cost : (n,) the residual norm there.
     iterations : (n,) iterations used.
+    start : (n,) the residual norm at the starting point (after projection onto the box).
     """
 
     q: np.ndarray
     cost: np.ndarray
     iterations: np.ndarray
+    start: np.ndarray | None = None
 
 
 def box_least_squares(fun: Residual, q0: np.ndarray, lower: np.ndarray, upper: np.ndarray, *,
@@ -59,6 +61,7 @@ def box_least_squares(fun: Residual, q0: np.ndarray, lower: np.ndarray, upper: n
     r, jac = fun(q, rows)
     cost = np.linalg.norm(r, axis=1)
     cost[~np.isfinite(cost)] = np.inf
+    start = cost.copy()
     lam = np.full(n, damping)
     iterations = np.zeros(n, dtype=np.int32)
     live = np.flatnonzero(cost >= tol)
@@ -89,4 +92,4 @@ def box_least_squares(fun: Residual, q0: np.ndarray, lower: np.ndarray, upper: n
         # A row is done when solved, or when even a tiny damped step no longer improves it.
         stuck = ~better & ((lam[live] > 1e8) | (moved < 1e-15))
         live = live[(cost[live] >= tol) & ~stuck]
-    return Solution(q, cost, iterations)
+    return Solution(q, cost, iterations, start)

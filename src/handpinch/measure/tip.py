@@ -9,9 +9,10 @@ the distance exactly ``s`` instead of within eps)::
 The partner's grid seeds three searches, all vectorised over samples and grid nodes:
 
 * ``s > 0``: an edge of the grid (two nodes adjacent along one joint axis) whose ends both meet
-  the y/z conditions and across which ``|p_et - p_ef| - s`` changes sign is bisected; where no
-  edge does (the feasible part of the shell is small), Levenberg-Marquardt on the distance and
-  hinge terms of the posture, started from the nodes with the smallest residual.
+  the y/z conditions and across which ``|p_et - p_ef| - s`` changes sign is searched for the
+  crossing by regula falsi; where no edge does (the feasible part of the shell is small),
+  Levenberg-Marquardt on the distance and hinge terms of the posture, started from the nodes
+  with the smallest residual, one start at a time until one succeeds.
 * ``s = 0``: Levenberg-Marquardt on ``p_eB(q) - p_eA`` from the nearest grid tips.
 * the upper bound: a grid cell (the box points within ``h_j / 2`` of a node per joint) can hold a
   partner only if its node is within the Lipschitz radius of the shell and of the posture
@@ -51,6 +52,10 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
                progress: Callable[[int], None] | None = None, seeds: int = 4,
                hint_q: np.ndarray | None = None) -> SpanSearch:
     """Tip pinches of each sample of ``sample`` with some configuration of ``partner``, per span.
+
+    Each sample is answered on its own: the search run on consecutive slices of ``sample_q``
+    (with the matching rows of the per-row bounds) returns, joined, the same arrays to the last
+    bit as one run on all of them, so the samples may be split across processes.
 
     What is proven. ``proven[i, n]`` holds only if ``partner_q[i, n]`` lies in the partner's box
     and in the row's bounds, and there (as evaluated in float64, by the same expressions as
