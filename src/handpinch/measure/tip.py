@@ -9,9 +9,10 @@ the distance exactly ``s`` instead of within eps)::
 The partner's grid seeds three searches, all vectorised over samples and grid nodes:
 
 * ``s > 0``: an edge of the grid (two nodes adjacent along one joint axis) whose ends both meet
-  the y/z conditions and across which ``|p_et - p_ef| - s`` changes sign is bisected; where no
-  edge does (the feasible part of the shell is small), Levenberg-Marquardt on the distance and
-  hinge terms of the posture, started from the nodes with the smallest residual.
+  the y/z conditions and across which ``|p_et - p_ef| - s`` changes sign is searched for the
+  crossing by regula falsi; where no edge does (the feasible part of the shell is small),
+  Levenberg-Marquardt on the distance and hinge terms of the posture, started from the nodes
+  with the smallest residual, one start at a time until one succeeds.
 * ``s = 0``: Levenberg-Marquardt on ``p_eB(q) - p_eA`` from the nearest grid tips.
 * the upper bound: a grid cell (the box points within ``h_j / 2`` of a node per joint) can hold a
   partner only if its node is within the Lipschitz radius of the shell and of the posture
@@ -34,7 +35,7 @@ from .search import SpanSearch
 __all__ = ["search_tip"]
 
 _WORK_BYTES = 64 * 2**20  # work arrays per chunk of samples
-_PAIRS = 2**18  # sample-node pairs per chunk, for speed
+_PAIRS = 2**15  # sample-node pairs per chunk, for speed
 _BLOCK = 1024  # samples per block: candidates are bisected and refined block by block
 # Refinement starts are ranked by (d - s)^2 + W * (posture violation)^2: with W large, a node in
 # posture near the shell ranks first (the solver then only has to move along the shell), and a
@@ -52,13 +53,17 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
                hint_q: np.ndarray | None = None) -> SpanSearch:
     """Tip pinches of each sample of ``sample`` with some configuration of ``partner``, per span.
 
+    Each sample is answered on its own: the search run on consecutive slices of ``sample_q``
+    (with the matching rows of the per-row bounds) returns, joined, the same arrays to the last
+    bit as one run on all of them, so the samples may be split across processes.
+
     What is proven. ``proven[i, n]`` holds only if ``partner_q[i, n]`` lies in the partner's box
     and in the row's bounds, and there (as evaluated in float64, by the same expressions as
     ``handpinch.detect.tip``) ``p_et.y >= p_ef.y``, ``p_ef.z >= p_et.z``, ``1 - |v_t . v_f| > 0``
     and ``| |p_et - p_ef| - s | <= contact_tol`` (at span 0 only the distance and the non-parallel
-    test: touching tips meet the y/z conditions with equality, to within ``contact_tol``). For a
-    grid-edge detection the distance moreover equals ``s`` exactly at some point of the edge within
-    ``2**-40`` of the edge's length of ``partner_q`` (intermediate value theorem).
+    test: touching tips meet the y/z conditions with equality, to within ``contact_tol``). A
+    grid-edge detection is a point of a grid edge across which the distance crosses ``s``
+    (intermediate value theorem), found by regula falsi to within ``contact_tol / 4``.
 
     What is excluded. ``possible[i, n]`` is False only if no configuration of the box within the
     row's bounds is within ``contact_tol`` of span ``s`` while meeting the y/z conditions: every box
@@ -174,8 +179,18 @@ def _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out) -> None:
     q0 = np.concatenate([f[2] for f in failed] + [s[2] for s in starts])
     keep = possible[si, li] & ~proven[si, li] & (ss[si] > 0)
     li, si, q0 = li[keep], si[keep], q0[keep]
-    q, ok = refine(pb, rows[li], ss[si], q0)
-    accept(li[ok], si[ok], q[ok], REFINED)
+    # One start per (sample, span) at a time, in the order above (failed edges, then starts by
+    # rank): a later start runs only where the earlier ones failed. A row's starts come from its
+    # own sample, so the result does not depend on the other rows of the block.
+    key = li * ss.size + si
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size) - np.searchsorted(sorted_key, sorted_key, side="left")
+    for r in range(int(rank.max(initial=-1)) + 1):
+        sel = np.flatnonzero((rank == r) & ~proven[si, li])
+        q, ok = refine(pb, rows[li[sel]], ss[si[sel]], q0[sel])
+        accept(li[sel[ok]], si[sel[ok]], q[ok], REFINED)
 
 
 def _screen(pb, grid, rows, ss, bounded, seeds, possible, local):
@@ -199,7 +214,8 @@ def _screen(pb, grid, rows, ss, bounded, seeds, possible, local):
     del dy, dz
     np.sqrt(d, out=d)
     # The distance is computed coordinate-wise, so its rounding is a few ulps of the positions.
-    scale = float(np.max(np.abs(a), initial=0.0) + np.max(np.abs(grid.tip), initial=0.0))
+    # Per row, so a sample's answer does not depend on the other samples of its chunk.
+    scale = np.max(np.abs(a), axis=1, keepdims=True) + np.max(np.abs(grid.tip), initial=0.0)
     reach = grid.rho + pb.tol + 1e-12 * (1.0 + scale)
     ok = viol <= 0
     near = viol <= reach
