@@ -146,6 +146,7 @@ def _refine(p: Problem, partner: _Partner, rows: Segs, state: Open) -> None:
         fun = _residual(p, partner, rows.take(ri), d, 2.0 * p.tol)
         sol = box_least_squares(fun, x0, lower, upper, tol=p.tol, max_iter=_QUICK)
         start = sol.start
+        assert start is not None  # box_least_squares always records it
         # A start that has not halved its residual by then sits at a positive local minimum (most
         # spans a node could not prove are out of reach): only the others go on.
         go = np.flatnonzero((sol.cost >= p.tol) & (sol.cost < 0.5 * start))
