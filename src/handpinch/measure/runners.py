@@ -185,9 +185,13 @@ def _in_parallel(ws: Workspace, pairs: list[tuple[str, str]], search: Callable[.
     return {pair: _join([p for _, p in sorted(found, key=lambda x: x[0])]) for pair, found in parts.items()}
 
 
-#: Fewest samples per parallel block, and blocks per process at least (see ``_in_parallel``).
+#: Fewest samples per parallel block, and blocks per process of each pair. A search pays its
+#: set-up (the partner grid's screens and index) once per block, so each pair's samples are cut
+#: into one block per process and the pairs balance the load: measured on Case 4 (4,096
+#: samples, alignment and tip), four blocks per process cost 1.7 x the CPU of one process, one
+#: block per process the same CPU (2.05 x faster on two processes).
 _MIN_BLOCK = 256
-_BLOCKS_PER_JOB = 4
+_BLOCKS_PER_JOB = 1
 
 
 def _join(parts: list[Any]) -> Any:
