@@ -10,7 +10,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from handpinch.detect import _screen, lateral
-from handpinch.detect._lateral_parts import SpanRange, _morton, cells
 from handpinch.detect._screen import _max_norm
 from handpinch.detect.blocks import Collector, run_whole
 from handpinch.detect.geometry import spans
@@ -136,8 +135,7 @@ def test_progress_counts_thumb_configurations():
     n = 9000
     distal = rng.normal(size=(n, 3))
     calls: list[int] = []
-    with mock.patch.object(lateral, "_BLOCK", 4096):
-        detect_lateral(distal, distal + 0.1, INDEX, progress=calls.append)
+    detect_lateral(distal, distal + 0.1, INDEX, progress=calls.append)
     assert calls == sorted(calls) and calls[-1] == n and len(calls) >= 2
 
 
@@ -168,13 +166,14 @@ def tie_case(draw):
 @given(case=tie_case(), samples=st.sampled_from([2, 3, 5]),
        eps=st.sampled_from([0.0625, 0.125, 0.03125]),
        grid=st.sampled_from([spans(1.0, 0.0625), spans(1.0, 0.125), np.array([0.5625, 0.6875])]),
-       caps=st.sampled_from([(1, 1), (3, 2), (256, 64)]))
-def test_pruning_keeps_ties_and_boundaries(case, samples, eps, grid, caps):
+       tiles=st.sampled_from([(1, 1, 1), (3, 2, 5), (2048, 32, 8192)]))
+def test_pruning_keeps_ties_and_boundaries(case, samples, eps, grid, tiles):
     # Distances exactly span +- eps (not hits: the test is strict), thumb x exactly at a
-    # segment's x_lo or x_hi and y equal to an index point's (hits), with cells of every size,
-    # so each bound the pruning takes falls on such a point somewhere.
-    thumb_cap, index_cap = caps
-    with mock.patch.object(lateral, "_THUMB_CAP", thumb_cap), mock.patch.object(lateral, "_INDEX_CAP", index_cap):
+    # segment's x_lo or x_hi and y equal to an index point's (hits), with slabs, blocks and
+    # tiles of every size, so each cut the pruning makes falls on such a point somewhere.
+    slab, rows, cols = tiles
+    with (mock.patch.object(lateral, "_SLAB", slab), mock.patch.object(lateral, "_ROWS", rows),
+          mock.patch.object(lateral, "_COLS", cols)):
         fast = detect_lateral(*case, spans=grid, eps=eps, samples=samples)
     assert_same(fast, detect_lateral_reference(*case, spans=grid, eps=eps, samples=samples))
 
@@ -226,9 +225,8 @@ def blocks(draw, n: int) -> tuple[list[int], list[int]]:
 @given(data=st.data(), case=lateral_case(), samples=st.integers(2, 6),
        eps=st.sampled_from([1e-5, 1e-3, 0.02]),
        grid=st.sampled_from([None, spans(0.6, 0.05), np.array([0.1, 0.33])]),
-       far=st.sampled_from([1.0, 2.5]), indexed=st.sampled_from(["first", "blocks", "zero"]),
-       caps=st.sampled_from([(1, 1), (2, 3), (256, 64)]))
-def test_blocks_in_any_order_equal_whole_and_twin(data, case, samples, eps, grid, far, indexed, caps):
+       far=st.sampled_from([1.0, 2.5]), indexed=st.sampled_from(["first", "blocks", "zero"]))
+def test_blocks_in_any_order_equal_whole_and_twin(data, case, samples, eps, grid, far, indexed):
     # As for tip pinch: the first block run fixes the indexed reference radius, or each block
     # builds a screen for its own extent, or the index is built for none; the last block run is
     # pushed ``far`` out, past them.
@@ -241,9 +239,8 @@ def test_blocks_in_any_order_equal_whole_and_twin(data, case, samples, eps, grid
     first = slice(bounds[order[0]], bounds[order[0] + 1])
     radius = {"first": max(_max_norm(distal[first]), _max_norm(tip[first])), "blocks": None,
               "zero": 0.0}[indexed]
-    with mock.patch.object(lateral, "_THUMB_CAP", caps[0]), mock.patch.object(lateral, "_INDEX_CAP", caps[1]):
-        index = LateralIndex(points, grid, eps, samples, reference_radius=radius)
-        result = run_blocks(index, distal, tip, cuts, order)
+    index = LateralIndex(points, grid, eps, samples, reference_radius=radius)
+    result = run_blocks(index, distal, tip, cuts, order)
     assert_same(result, detect_lateral(distal, tip, points, spans=grid, eps=eps, samples=samples))
     assert_same(result, detect_lateral_reference(distal, tip, points, spans=grid, eps=eps, samples=samples))
 
@@ -326,39 +323,3 @@ def test_index_pickles_for_worker_processes():
     np.testing.assert_array_equal(first.reference, again.reference)
     assert first.reference.any()
     assert all(np.array_equal(first.partner[k], again.partner[k]) for k in first.partner)
-
-
-# --- The pruning's pieces: spans a distance interval may hit, and the cells. ---
-
-
-@settings(max_examples=200, deadline=None)
-@given(near=st.floats(-0.5, 2.0), width=st.floats(0.0, 0.5), eps=st.sampled_from([1e-6, 1e-3, 0.05]),
-       grid=st.sampled_from([spans(1.0, 0.1), spans(1.2, 0.125), np.array([0.05, 0.1, 0.33, 0.7]),
-                             np.array([0.3]), np.array([-0.2, 0.0, 0.25])]))
-def test_span_range_keeps_every_span_within_eps(near, width, eps, grid):
-    values = np.unique(grid)
-    far = near + width
-    first, last = SpanRange(values, eps)(np.array([near]), np.array([far]))
-    inside = np.flatnonzero((values > near - eps) & (values < far + eps))
-    assert all(first[0] <= i < last[0] for i in inside)
-    assert last[0] - first[0] <= inside.size + 2  # rounded outwards by one span at most per side
-
-
-@settings(max_examples=40, deadline=None)
-@given(n=st.integers(1, 400), cap=st.sampled_from([1, 3, 16, 64]), seed=st.integers(0, 99),
-       quantised=st.booleans())
-def test_cells_partition_the_points_and_bound_them(n, cap, seed, quantised):
-    rng = np.random.default_rng(seed)
-    points = rng.normal(size=(n, 3))
-    if quantised:
-        points = np.round(points, 1)  # repeated points, cells of one key
-    c = cells(points, cap)
-    assert np.array_equal(np.sort(c.order), np.arange(n))
-    assert np.array_equal(c.starts, np.concatenate(([0], np.cumsum(c.sizes)[:-1])))
-    cell_of = np.repeat(np.arange(c.sizes.size), c.sizes)
-    member = points[c.order]
-    assert np.all(np.linalg.norm(member - c.centre[cell_of], axis=1) <= c.radius[cell_of])
-    assert np.all((member >= c.lo[cell_of]) & (member <= c.hi[cell_of]))
-    code = _morton(points)[c.order]
-    for i in np.flatnonzero(c.sizes > cap):  # only points of one finest key exceed the cap
-        assert np.unique(code[c.starts[i] : c.starts[i] + c.sizes[i]]).size == 1

@@ -11,66 +11,51 @@ hit at span ``d`` when
 
 A thumb (index) configuration is detected at ``(d, k)`` when any of its points has a hit.
 
-These facts keep this fast while the masks stay those of the plain loops
+Four facts keep this fast while the masks stay those of the plain loops
 (``tests/reference/lateral.py``), bit for bit:
 
 * a phalanx depends only on the joints before it, so the index grid has few distinct proximal
-  segments (66 and 594 of 5,346 at Res 1); identical segments are evaluated once;
-* thumb points, and each phalanx's sample points, are bucketed into small spatial cells
-  (``handpinch.detect._lateral_parts``; the index cells also by their segments' x range): a
-  thumb cell and an index cell bound the distance of every pair between them, so only the one
-  or two spans near that interval can be hit, and their x and y ranges rule out most pairs the
-  posture test would refuse;
-* only masks are needed: a pair is screened only while it could change one, i.e. its thumb
-  configuration or its index segment is still undetected at a span its cells may hit. Index
-  segments are detected within a few thumb cells, and a thumb configuration within a few of its
-  points, so many pairs of a large block are skipped unseen; what remains are the pairs of
-  configurations never detected at a span, within the cells' bounds of its shell. The gain
-  grows with the block: on LEAP at Res 1 (blocks of 65,536 thumb configurations) lateral pinch
-  takes about two thirds of the time of screening every posture-compatible pair, on a hand as
-  small as Shadow's about as long;
-* a single-precision matrix product and a table of squared distances screen the pairs left for
-  a distance near a span (see ``handpinch.detect._screen._SpanScreen``); the exact test, in
-  double precision with the reference's expressions, runs on the few survivors only.
+  segments (66 and 594 of 5,346 at Res 1); identical segments, and identical thumb points, are
+  evaluated once;
+* thumb points are sorted by x and go by slabs, so the x-range condition leaves about a fifth
+  of the segments as a slab's candidates, whose points are gathered once, sorted by y;
+* within a slab the thumb points go by y, so a block's candidates are the prefix not above its
+  highest point (``p_lat[1] >= p_lai[1]``): half of them on LEAP's distal phalanx;
+* a single-precision matrix product and a table of squared distances screen every remaining
+  pair for a distance near a span (see ``handpinch.detect._screen._SpanScreen``); the exact
+  test, in double precision with the reference's expressions, runs on the few survivors only.
 
-Every pruning step keeps a superset of the pairs that pass the exact test, ties included, and a
-pair is skipped only when both its sides are already detected at every span it may hit.
+Every pruning step keeps a superset of the pairs that pass the exact test, ties included.
 The index phalanges are indexed once (``LateralIndex``); the thumb's configurations then come in
 blocks of any size and order (``handpinch.detect.blocks``), and ``detect_lateral`` is that index
-run over the whole thumb, so the whole-array and the block paths are one code path. What a
-block has detected is kept for that block only, so its answer is its own whatever ran before.
+run over the whole thumb, so the whole-array and the block paths are one code path.
+A spatial index does not help further: at Res 1 the sample points lie a millimetre or more
+apart, against spans two centimetres apart, so cells small enough to separate the spans'
+shells hold about one point each.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
 
 from handpinch import paper
-from handpinch.detect._lateral_parts import (
-    Cells,
-    IndexCells,
-    Side,
-    SpanRange,
-    WalkState,
-    cells,
-    index_cells,
-    walk,
-)
 from handpinch.detect._screen import _check_pair, _check_spans, _max_norm, _Screens, _SpanScreen
 from handpinch.detect.blocks import BlockHits, run_whole
-from handpinch.detect.geometry import sample_parameters
+from handpinch.detect.geometry import norm3, sample_parameters
 from handpinch.detect.geometry import spans as make_spans
 
 __all__ = ["LateralIndex", "LateralResult", "detect_lateral", "lateral_pairs"]
 
-_BLOCK = 1 << 16  # thumb configurations per block of detect_lateral, and per progress step
-_THUMB_CAP = 256  # thumb points per cell at most
-_INDEX_CAP = 64  # index points per cell at most
+_CHUNK = 4096  # thumb configurations whose distinct points are screened together
+_BLOCK = 4096  # thumb configurations per block of detect_lateral, and per progress step
+_SLAB = 2048  # thumb points sharing one gather of candidate index points
+_ROWS = 32  # thumb points per screened block
+_COLS = 8192  # candidate points per screened tile: 32 x 8192 pairs keep the work arrays in cache
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,28 +106,38 @@ def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class _Segments:
-    """The distinct segments of one index phalanx, with their sample points in cells."""
+    """The distinct segments of one index phalanx, with their sample points."""
 
-    flat: np.ndarray  # (U * n_s, 3), the reference's expression for p_lai
+    points: np.ndarray  # (U, n_s, 3), the reference's expression for p_lai
+    x_lo: np.ndarray  # (U,)
+    x_hi: np.ndarray
+    y_lo: np.ndarray  # lowest sample y, for a slab's cheap y test
+    order: np.ndarray  # segments sorted by x_lo
+    lo_sorted: np.ndarray  # x_lo[order]
+    flat_y: np.ndarray  # (U * n_s,) sample y, NaN where a point is not finite
     finite: np.ndarray  # (U * n_s,) whether a sample point is finite
-    cells: IndexCells
     inverse: np.ndarray  # (M,) configuration -> distinct segment
-    count: int  # U
 
 
 def _segments(index_points: np.ndarray, k: int, s: np.ndarray) -> _Segments:
     a_all, b_all = index_points[:, k], index_points[:, k + 1]
     first, inverse = _unique_rows(np.concatenate([a_all, b_all], axis=1))
     a, b = a_all[first], b_all[first]
-    flat = (a[:, None, :] + s[None, :, None] * (b - a)[:, None, :]).reshape(-1, 3)
+    points = a[:, None, :] + s[None, :, None] * (b - a)[:, None, :]
     x_lo, x_hi = np.minimum(a[:, 0], b[:, 0]), np.maximum(a[:, 0], b[:, 0])
+    order = np.argsort(x_lo, kind="stable")
+    flat = points.reshape(-1, 3)
     finite = np.isfinite(flat).all(axis=1)
-    return _Segments(flat, finite, index_cells(flat, finite, x_lo, x_hi, s.size, _INDEX_CAP), inverse, first.size)
+    return _Segments(points, x_lo, x_hi, np.nanmin(points[..., 1], axis=1, initial=np.inf),
+                     order, x_lo[order], np.where(finite, flat[:, 1], np.nan), finite, inverse)
 
 
 def _lift(screen: _SpanScreen, seg: _Segments) -> np.ndarray:
-    """The segment's finite sample points lifted for ``screen``, in cell order, (m, 5)."""
-    return np.ascontiguousarray(screen.lift_q(seg.cells.points).T)
+    """The segment's sample points lifted for ``screen``, (5, U * n_s), NaN where not finite."""
+    flat = seg.points.reshape(-1, 3)
+    lifted = screen.lift_q(np.where(seg.finite[:, None], flat, 0.0))
+    lifted[:, ~seg.finite] = np.nan  # a NaN column is never a candidate
+    return lifted
 
 
 def _lift_all(segments: list[_Segments], screen: _SpanScreen) -> list[np.ndarray]:
@@ -150,14 +145,85 @@ def _lift_all(segments: list[_Segments], screen: _SpanScreen) -> list[np.ndarray
     return [_lift(screen, g) for g in segments]
 
 
+def _slab_candidates(seg: _Segments, x0: float, x1: float, y1: float) -> tuple[np.ndarray, np.ndarray]:
+    """Flat point ids ``u * n_s + j`` that may pair with thumb points in ``[x0, x1]`` of y at most
+    ``y1``, sorted by their y, and those y.
+
+    A superset of the exact conditions: the segment's x range meets the slab, and the point is not
+    above the highest thumb point (``p_lat[1] >= p_lai[1]``). Points that are not finite are left
+    out, since their distance fails every comparison.
+    """
+    n_s = seg.points.shape[1]
+    head = seg.order[: np.searchsorted(seg.lo_sorted, x1, side="right")]
+    cand = head[(seg.x_hi[head] >= x0) & (seg.y_lo[head] <= y1)]
+    ids = (cand[:, None] * n_s + np.arange(n_s)).reshape(-1)
+    y = seg.flat_y[ids]
+    keep = y <= y1  # False for NaN
+    ids, y = ids[keep], y[keep]
+    order = np.argsort(y, kind="stable")
+    return ids[order], y[order]
+
+
+def _segment_hits(
+    p: np.ndarray,
+    lifted_p: np.ndarray,
+    seg: _Segments,
+    lifted: np.ndarray,
+    screen: _SpanScreen,
+    spans: np.ndarray,
+    eps: float,
+) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Yield ``(point_ids, segment_ids, span_ids)`` of the hits; ``p`` is sorted by x, ``lifted``
+    is ``seg``'s points lifted for ``screen``.
+
+    Thumb points go by slabs of ``_SLAB`` consecutive in x; a slab's candidate index points are
+    gathered once, sorted by y. Within the slab the thumb points go by y, ``_ROWS`` at a time (more
+    when the candidates are few), so
+    a block's candidates are the prefix of those not above its highest point, screened in tiles
+    of ``_COLS`` columns that stay in cache.
+    """
+    n_s = seg.points.shape[1]
+    flat = seg.points.reshape(-1, 3)
+    for start in range(0, p.shape[0], _SLAB):
+        slab = np.arange(start, min(start + _SLAB, p.shape[0]))
+        by_y = slab[np.argsort(p[slab, 1], kind="stable")]
+        ids, cand_y = _slab_candidates(seg, p[slab[0], 0], p[slab[-1], 0], p[by_y[-1], 1])
+        if ids.size == 0:
+            continue
+        lifted_q = lifted[:, ids]
+        # Few candidates: more thumb points per block, so each screen call has work enough.
+        step = int(np.clip(_ROWS * _COLS // ids.size, _ROWS, _SLAB))
+        for r0 in range(0, by_y.size, step):
+            rows = by_y[r0 : r0 + step]
+            width = int(np.searchsorted(cand_y, p[rows[-1], 1], side="right"))
+            lp = lifted_p[rows]
+            for c0 in range(0, width, _COLS):
+                pi, qi = screen.pairs(lp, lifted_q[:, c0 : min(c0 + _COLS, width)])
+                if pi.size == 0:
+                    continue
+                pid, fid = rows[pi], ids[c0 + qi]
+                u = fid // n_s
+                p_lat, p_lai = p[pid], flat[fid]
+                # The contract's test, with the reference's expressions.
+                dist = norm3(p_lat - p_lai)
+                posture = (p_lat[:, 1] >= p_lai[:, 1]) & (
+                    (seg.x_lo[u] <= p_lat[:, 0]) & (p_lat[:, 0] <= seg.x_hi[u])
+                )
+                hit, si = np.nonzero((np.abs(dist[:, None] - spans) < eps) & posture[:, None])
+                if hit.size:
+                    yield pid[hit], u[hit], si
+
+
 @dataclass(frozen=True)
-class _Rows:
-    """A block's finite thumb sample points in cells, lifted for the screen that bounds them."""
+class _Chunk:
+    """The distinct finite thumb points of some configurations, sorted by x, lifted for the
+    screen that bounds them."""
 
     points: np.ndarray  # (n, 3)
-    owner: np.ndarray  # (n,) the thumb configuration of each point
-    cells: Cells
     lifted: np.ndarray  # (n, 5)
+    keep: np.ndarray  # (n,) point -> distinct point
+    inverse: np.ndarray  # (configurations * n_s,) sample point -> distinct point
+    distinct: int
     screen: _SpanScreen
     segments: list[np.ndarray]  # per phalanx, its points lifted for ``screen``
 
@@ -205,12 +271,9 @@ class LateralIndex:
         self.eps = float(eps)
         self._s = sample_parameters(samples)
         self._segments = segs = [_segments(index_points, k, self._s) for k in range(index_points.shape[1] - 1)]
-        # The walk works on the distinct spans in order; duplicates share their value's masks.
-        self._values, self._position = np.unique(self.spans, return_inverse=True)
-        self._span_range = SpanRange(self._values, self.eps)
         self.reference_rows = self.spans.size * len(segs)
         self.partner_shapes: dict[str, tuple[int, ...]] = {
-            f"segment{k}": (self.spans.size, g.count) for k, g in enumerate(segs)}
+            f"segment{k}": (self.spans.size, g.points.shape[0]) for k, g in enumerate(segs)}
         radius = _max_norm(index_points.reshape(-1, 3))
         if reference_radius is not None and not (np.isfinite(reference_radius) and reference_radius >= 0):
             raise ValueError(f"reference_radius must be a finite norm >= 0, got {reference_radius}")
@@ -221,38 +284,38 @@ class LateralIndex:
         """Thumb sample points ``p_lat`` per configuration, (n, n_s, 3), the reference's expression."""
         return distal[:, None, :] + self._s[None, :, None] * (tip - distal)[:, None, :]
 
-    def _rows(self, distal: np.ndarray, tip: np.ndarray) -> _Rows:
+    def _chunk(self, distal: np.ndarray, tip: np.ndarray) -> _Chunk:
         pts = self._points(distal, tip).reshape(-1, 3)
-        ids = np.flatnonzero(np.isfinite(pts).all(axis=1))
-        c = cells(pts[ids], _THUMB_CAP)
-        ids = ids[c.order]  # rows cell by cell: a cell's rows are a range
-        points = pts[ids]
+        first, inverse = _unique_rows(pts)
+        unique = pts[first]
+        keep = np.flatnonzero(np.isfinite(unique).all(axis=1))
+        keep = keep[np.argsort(unique[keep, 0], kind="stable")]
+        points = unique[keep]
         screen, lifted = self._screens.get(_max_norm(points))
-        return _Rows(points, ids // self._s.size, replace(c, order=np.arange(ids.size)), screen.lift_p(points),
-                     screen, lifted)
+        return _Chunk(points, screen.lift_p(points), keep, inverse, first.size, screen, lifted)
 
-    def _hits(self, rows: _Rows, k: int, state: WalkState | None) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """``(row_ids, segment_ids, sorted_span_positions)`` of hits of ``rows`` on segment ``k``."""
-        side = Side(rows.points, rows.lifted, rows.cells, rows.owner, self._segments[k].cells, rows.segments[k],
-                    rows.screen)
-        return walk(side, self._span_range, self.eps, state)
+    def _hits(self, chunk: _Chunk, k: int) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """``(point_ids, segment_ids, span_ids)`` of the chunk's hits on segment ``k``."""
+        return _segment_hits(chunk.points, chunk.lifted, self._segments[k], chunk.segments[k],
+                             chunk.screen, self.spans, self.eps)
 
     def block(self, distal: np.ndarray, tip: np.ndarray) -> BlockHits:
         """Test thumb configurations given by their distal-joint and tip positions, (B, 3)."""
         distal, tip = _check_pair("thumb", distal, tip)
-        n, k_count = tip.shape[0], len(self._segments)
-        thumb = np.zeros((self.spans.size, k_count, n), dtype=bool)
-        found = {}
-        rows = self._rows(distal, tip)
-        for k, seg in enumerate(self._segments):
-            state = WalkState(n, seg.cells, self._values.size, self._s.size)
-            for _ in self._hits(rows, k, state):
-                pass  # the walk records its hits in ``state``
-            thumb[:, k] = state.thumb[self._position]
-            detected = np.zeros((self._values.size, seg.count), dtype=bool)
-            detected[:, : state.index.shape[1]] = state.index
-            found[f"segment{k}"] = np.flatnonzero(detected[self._position])
-        return BlockHits(thumb.reshape(self.reference_rows, n), found)
+        n, s_count, n_s = tip.shape[0], self.spans.size, self._s.size
+        thumb = np.zeros((s_count, len(self._segments), n), dtype=bool)
+        index_u = [np.zeros(shape, dtype=bool) for shape in self.partner_shapes.values()]
+        for start in range(0, n, _CHUNK):
+            stop = min(start + _CHUNK, n)
+            chunk = self._chunk(distal[start:stop], tip[start:stop])
+            for k in range(len(self._segments)):
+                hit_p = np.zeros((s_count, chunk.distinct), dtype=bool)
+                for pid, u, si in self._hits(chunk, k):
+                    hit_p[si, chunk.keep[pid]] = True
+                    index_u[k][si, u] = True
+                thumb[:, k, start:stop] = hit_p[:, chunk.inverse].reshape(s_count, -1, n_s).any(axis=2)
+        return BlockHits(thumb.reshape(self.reference_rows, n),
+                         {name: np.flatnonzero(m) for name, m in zip(self.partner_shapes, index_u, strict=True)})
 
     def finish(self, reference: np.ndarray, partner: dict[str, np.ndarray]) -> LateralResult:
         """The ``LateralResult`` of the reference masks (S * K, N) and the segments' (S, U_k) masks."""
@@ -337,13 +400,18 @@ def lateral_pairs(
                          reference_radius=_reach(thumb_distal, thumb_tip))
     if not 0 <= segment < len(index._segments):
         raise ValueError(f"segment must be in 0..{len(index._segments) - 1}, got {segment}")
-    fingers = index._segments[segment].inverse
-    rows = index._rows(thumb_distal, thumb_tip)
+    seg = index._segments[segment]
+    n, n_s = thumb_tip.shape[0], index._s.size
     found: list[np.ndarray] = []
-    for pid, u, _ in index._hits(rows, segment, None):
-        for thumb, segment_id in zip(rows.owner[pid], u, strict=True):
-            found.append(np.stack(np.meshgrid([thumb], np.flatnonzero(fingers == segment_id),
-                                              indexing="ij"), -1).reshape(-1, 2))
-            if sum(len(f) for f in found) >= limit:
-                return np.concatenate(found)[:limit]
+    for start in range(0, n, _CHUNK):
+        stop = min(start + _CHUNK, n)
+        chunk = index._chunk(thumb_distal[start:stop], thumb_tip[start:stop])
+        owner = np.repeat(np.arange(start, stop), n_s)  # chunk point -> thumb configuration
+        for pid, u, _ in index._hits(chunk, segment):
+            for point, segment_id in zip(chunk.keep[pid], u, strict=True):
+                thumbs = owner[chunk.inverse == point]
+                fingers = np.flatnonzero(seg.inverse == segment_id)
+                found.append(np.stack(np.meshgrid(thumbs, fingers, indexing="ij"), -1).reshape(-1, 2))
+                if sum(len(f) for f in found) >= limit:
+                    return np.concatenate(found)[:limit]
     return np.concatenate(found)[:limit] if found else np.zeros((0, 2), dtype=np.intp)
