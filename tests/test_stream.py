@@ -30,9 +30,10 @@ def _assert_masks(ev, expected, reference):
     np.testing.assert_array_equal(digits[reference].mask, expected.reference_mask)
 
 
-@pytest.mark.parametrize("jobs", [1, 2])
-def test_streamed_res3_equals_the_whole_grid_in_memory(case1, jobs, monkeypatch):
-    """Case 1 at Res 3 (810,000 thumb configurations), in blocks of 65,536 over ``jobs``."""
+def test_streamed_res3_equals_the_whole_grid_in_memory(case1, monkeypatch):
+    """Case 1 at Res 3 (810,000 thumb configurations), in blocks of at most 65,536 over two
+    processes (one process is the Res 2 test's)."""
+    jobs = 2
     monkeypatch.setattr("handpinch.stream.MAX_BLOCK", 1 << 16)
     expected, _ = _in_memory(case1, "res3")
     ev = handpinch.evaluate(case1, resolution="res3", pinches=("alignment",), jobs=jobs)
