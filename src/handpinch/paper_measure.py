@@ -14,7 +14,7 @@ before the detectors see model-unit positions.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,10 +65,10 @@ class Digits:
         frames = [d.distal, d.tip, *(d.points if points else ())]
         return sample_digit(self.hand, name, grid if grid is not None else self.grids[name], frames=frames)
 
-    def coupled(self, partners: Sequence[str] | None = None) -> bool:
+    def coupled(self) -> bool:
         """True when a partner shares a joint with the reference (a cross-branch driver)."""
         ref = self.grids[self.reference]
-        return any(shared_joints(ref, self.grids[f]) for f in (partners or self.partners))
+        return any(shared_joints(ref, self.grids[f]) for f in self.partners)
 
 
 def partner_groups(sizes: Mapping[str, int], budget: int) -> list[list[str]]:

@@ -9,8 +9,7 @@ One process per core rather than threads: the detectors spend much of their time
 calls on small tiles, where the interpreter lock, not the arithmetic, would bound threads.
 Forking rather than spawning: a spawned worker would have to rebuild or receive the partners'
 index (gigabytes on fine grids) and could not run a closure. Where forking is not available
-(Windows, macOS's default), or inside a process that may not have children (a daemonic
-worker, such as a Dask worker's), the items run here, one after the other, with the same result.
+(Windows), or inside a daemonic process, which may not have children, the items run here, one after the other, with the same result.
 
 Ctrl-C stops the workers at once: they ignore SIGINT, and the parent terminates them when its
 own KeyboardInterrupt unwinds ``map_blocks``.
@@ -23,6 +22,7 @@ import os
 import signal
 import sys
 from collections.abc import Callable, Iterable, Iterator
+from functools import partial
 from typing import Any, TypeVar
 
 from .errors import OptionError
@@ -105,7 +105,7 @@ def map_blocks(task: Callable[[T], R], items: Iterable[T], *, jobs: int = 1) -> 
     _TASKS[token] = task
     pool = multiprocessing.get_context("fork").Pool(min(jobs, len(items)), initializer=_init)
     try:
-        yield from pool.imap_unordered(_Bound(token), items)
+        yield from pool.imap_unordered(partial(_call, token), items)
         pool.close()
     except BaseException:
         pool.terminate()
@@ -113,13 +113,3 @@ def map_blocks(task: Callable[[T], R], items: Iterable[T], *, jobs: int = 1) -> 
     finally:
         pool.join()
         del _TASKS[token]
-
-
-class _Bound:
-    """``_call`` with its token, picklable by reference."""
-
-    def __init__(self, token: int) -> None:
-        self.token = token
-
-    def __call__(self, item: Any) -> Any:
-        return _call(self.token, item)
