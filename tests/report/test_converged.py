@@ -172,15 +172,18 @@ def _fake_tip(hand, settings, *, pinches, progress=None, jobs=1):
     return Evaluation(hand.name, {}, settings, {"tip": pr})
 
 
-def test_tip_section_on_fake_searches(paper_hands, monkeypatch, tmp_path):
+def test_tip_section_on_fake_searches(paper_hands, tmp_path):
     from handpinch.report import converged as module
+    from handpinch.report.runs import Runs
 
-    monkeypatch.setattr(module, "evaluate", _fake_tip)
     r = Reproduction(quick=True, hands=dict(paper_hands))
     case = SMALL.span_case
     r.evaluations["tip_model_ranges"] = {case: evaluate(paper_hands[case], resolution="res1", pinches=("tip",))}
     out = module.Converged(SMALL)
-    module._tip(r, out, None, lambda _m: None)
+    runs = Runs()
+    keys = module.plan(SMALL, runs, r.hands, "res1")["tip"]
+    module._tip(r, out, {c: _fake_tip(r.hands[c], runs.wanted[k].settings, pinches=runs.wanted[k].pinches)
+                         for c, k in keys.items()})
     table = out.data["tip"]["cases"]
     assert set(table) == set(paper.CASES)
     for case_data in table.values():

@@ -15,7 +15,6 @@ reproducible; ``ConvergedConfig`` lets tests run the same code on a reduced conf
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -23,10 +22,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from .. import paper
-from ..evaluate import ProgressFactory, evaluate
+from ..evaluate import ProgressFactory
 from ..hand import Hand
 from ..results import DigitResult, Evaluation, replicate_stderr
 from ..settings import Settings
+from .runs import Run, Runs, grid_scale
 from .tables import Table, fmt_bounds, fmt_percent
 
 Log = Callable[[str], None]
@@ -177,28 +177,80 @@ def converged_section(rep: Reproduction, config: ConvergedConfig | None = None,
     progress, log : as ``reproduce``'s.
     """
     cfg = config or ConvergedConfig()
-    say = log or (lambda _msg: None)
+    runs = Runs()
+    for case, ev in rep.evaluations.get("alignment", {}).items():
+        runs.done[paper_alignment_key(case)] = ev
+    keys = plan(cfg, runs, rep.hands, rep.data.get("table12", {}).get("resolution", ""))
+    runs.compute(rep.hands, jobs=rep.jobs, progress=progress, log=log)
+    return assemble(rep, cfg, runs, keys)
+
+
+def paper_alignment_key(case: str) -> str:
+    """The key (``handpinch.report.runs``) of the paper measure's alignment run of Tables 12-13."""
+    return f"alignment/{case}"
+
+
+def plan(cfg: ConvergedConfig, runs: Runs, hands: Mapping[str, Hand], paper_res: str) -> dict[str, dict[str, str]]:
+    """Ask ``runs`` for the section's evaluations of ``hands``; returns their keys, per part and
+    case or grid.
+
+    ``paper_res`` is the resolution of the paper-measure alignment runs (``paper_alignment_key``),
+    which the resolution figure reuses at that resolution.
+    """
+    keys: dict[str, dict[str, str]] = {"alignment": {}, "sweep_converged": {}, "sweep_paper": {}, "tip": {}}
+    scale = {case: grid_scale(hands[case], cfg.seed_resolution) for case in cfg.cases}
+    for case in cfg.cases:
+        keys["alignment"][case] = runs.add(f"converged/alignment/{case}", Run(
+            case, cfg.settings(cfg.seed_resolution), ("alignment", "no_thumb"),
+            f"converged alignment {case} ({cfg.samples} samples)", _COST["alignment"] * cfg.samples * scale[case]))
+    case = cfg.sweep_case
+    for res in cfg.sweep_resolutions:
+        if res == cfg.seed_resolution and case in keys["alignment"]:
+            keys["sweep_converged"][res] = keys["alignment"][case]  # the same samples and seed grid
+        else:
+            keys["sweep_converged"][res] = runs.add(f"converged/sweep/{res}", Run(
+                case, cfg.settings(res), ("alignment",), f"converged sweep {case} {res}",
+                _COST["alignment"] * cfg.samples * grid_scale(hands[case], res)))
+        if res == paper_res and runs.has(paper_alignment_key(case)):
+            keys["sweep_paper"][res] = paper_alignment_key(case)
+        else:
+            # The paper's way: both digits' grids at this resolution, eps 1e-5.
+            keys["sweep_paper"][res] = runs.add(f"converged/sweep_paper/{res}", Run(
+                case, Settings(resolution=res, eps=paper.ALIGNMENT_EPS), ("alignment",),
+                f"paper measure sweep {case} {res}", 5e-3 * grid_scale(hands[case], res)))
+    for case in cfg.cases:
+        spans = paper.TIP.spans_hl if case == cfg.span_case else TIP_TABLE_SPANS
+        settings = cfg.settings(cfg.seed_resolution, cfg.tip_samples).with_options(tip_spans=spans)
+        keys["tip"][case] = runs.add(f"converged/tip/{case}", Run(
+            case, settings, ("tip",), f"converged tip {case} ({len(spans)} spans, {cfg.tip_samples} samples)",
+            _COST["tip"] * cfg.tip_samples * len(spans) * scale[case]))
+    return keys
+
+
+#: Seconds per sample and unit of ``grid_scale``, roughly (the Case 4 runs on one core): they
+#: only order the runs, longest first.
+_COST = {"alignment": 1.4e-5, "tip": 5e-6}
+
+
+def assemble(rep: Reproduction, cfg: ConvergedConfig, runs: Runs, keys: dict[str, dict[str, str]]) -> Converged:
+    """The section's tables and data from the evaluations ``plan`` asked for, once computed."""
     out = Converged(cfg)
     out.data["settings"] = cfg.as_dict()
-    _alignment(rep, out, progress, say)
-    _sweep(rep, out, progress, say)
-    _tip(rep, out, progress, say)
+    evs = {part: {k: runs.get(key) for k, key in ks.items()} for part, ks in keys.items()}
+    _alignment(rep, out, evs["alignment"])
+    _sweep(rep, out, evs["sweep_converged"], evs["sweep_paper"])
+    _tip(rep, out, evs["tip"])
+    for part, ks in keys.items():
+        out.timing_s[part] = runs.total(list(ks.values()))
     return out
 
 
-def _alignment(rep: Reproduction, out: Converged, progress: ProgressFactory | None, say: Log) -> None:
+def _alignment(rep: Reproduction, out: Converged, evs: dict[str, Evaluation]) -> None:
     """Alignment and no-thumb per case beside Tables 12-13 and our paper-measure values."""
-    t = time.perf_counter()
     cfg, pub = out.config, paper.published()
     sizes = pub["table11_evaluated_points_res3"]
     paper_evs = rep.evaluations.get("alignment", {})
     paper_res = rep.data.get("table12", {}).get("resolution", "")
-    evs: dict[str, Evaluation] = {}
-    for case in cfg.cases:
-        tc = time.perf_counter()
-        evs[case] = evaluate(rep.hands[case], cfg.settings(cfg.seed_resolution),
-                             pinches=("alignment", "no_thumb"), progress=progress, jobs=rep.jobs)
-        say(f"converged alignment {case} ({cfg.samples} samples): {time.perf_counter() - tc:.1f} s")
     out.evaluations["alignment"] = evs
     for pinch, key, title in (("alignment", "table12_alignment_detected_res3_eps1e-5", "Table 12"),
                               ("no_thumb", "table13_no_thumb_detected_res3_eps1e-5", "Table 13")):
@@ -225,35 +277,15 @@ def _alignment(rep: Reproduction, out: Converged, progress: ProgressFactory | No
             f"continuous box aligns (angle < {paper.CONVERGED_ANGLE_TOL:g} rad, overlap > 0); seed "
             f"{cfg.seed}, {cfg.replicates} replicates, partner grid {_res(cfg.seed_resolution)} as seeds. "
             f"The paper measure: grid against grid, eps {paper.ALIGNMENT_EPS:g}.")
-    out.timing_s["alignment"] = time.perf_counter() - t
 
 
 def _res(key: str) -> str:
     return f"Res {key[3:]}" if key.startswith("res") else key
 
 
-def _sweep(rep: Reproduction, out: Converged, progress: ProgressFactory | None, say: Log) -> None:
+def _sweep(rep: Reproduction, out: Converged, conv: dict[str, Evaluation], pap: dict[str, Evaluation]) -> None:
     """The resolution figure's data: both measures on one hand, partner grid Res 1 -> N."""
-    t = time.perf_counter()
     cfg, case = out.config, out.config.sweep_case
-    hand = rep.hands[case]
-    paper_ev = rep.evaluations.get("alignment", {}).get(case)
-    paper_res = rep.data.get("table12", {}).get("resolution")
-    conv: dict[str, Evaluation] = {}
-    pap: dict[str, Evaluation] = {}
-    for res in cfg.sweep_resolutions:
-        tr = time.perf_counter()
-        if res == cfg.seed_resolution and case in out.evaluations.get("alignment", {}):
-            conv[res] = out.evaluations["alignment"][case]  # the same samples and seed grid
-        else:
-            conv[res] = evaluate(hand, cfg.settings(res), pinches=("alignment",), progress=progress, jobs=rep.jobs)
-        if res == paper_res and paper_ev is not None:
-            pap[res] = paper_ev
-        else:
-            # The paper's way: both digits' grids at this resolution, eps 1e-5.
-            pap[res] = evaluate(hand, resolution=res, eps=paper.ALIGNMENT_EPS, pinches=("alignment",),
-                                progress=progress, jobs=rep.jobs)
-        say(f"converged sweep {case} {res}: {time.perf_counter() - tr:.1f} s")
     out.evaluations["sweep_converged"], out.evaluations["sweep_paper"] = conv, pap
     data: dict[str, Any] = {"case": case, "pinch": "alignment", "resolutions": list(cfg.sweep_resolutions),
                             "converged": {}, "paper_measure": {}}
@@ -264,22 +296,11 @@ def _sweep(rep: Reproduction, out: Converged, progress: ProgressFactory | None, 
         fingers = [v for d, v in ratios.items() if d != "thumb"]
         data["paper_measure"][res] = {**ratios, "finger_mean": float(np.mean(fingers)) if fingers else math.nan}
     out.data["resolution_sweep"] = data
-    out.timing_s["sweep"] = time.perf_counter() - t
 
 
-def _tip(rep: Reproduction, out: Converged, progress: ProgressFactory | None, say: Log) -> None:
+def _tip(rep: Reproduction, out: Converged, evs: dict[str, Evaluation]) -> None:
     """Converged tip pinch: a table at ``TIP_TABLE_SPANS`` for every case, curves for ``span_case``."""
-    t = time.perf_counter()
     cfg = out.config
-    all_spans = paper.TIP.spans_hl
-    evs: dict[str, Evaluation] = {}
-    for case in cfg.cases:
-        tc = time.perf_counter()
-        spans = all_spans if case == cfg.span_case else TIP_TABLE_SPANS
-        settings = cfg.settings(cfg.seed_resolution, cfg.tip_samples).with_options(tip_spans=spans)
-        evs[case] = evaluate(rep.hands[case], settings, pinches=("tip",), progress=progress, jobs=rep.jobs)
-        say(f"converged tip {case} ({len(spans)} spans, {cfg.tip_samples} samples): "
-            f"{time.perf_counter() - tc:.1f} s")
     out.evaluations["tip"] = evs
     table: dict[str, Any] = {}
     rows: list[list[str]] = []
@@ -301,7 +322,6 @@ def _tip(rep: Reproduction, out: Converged, progress: ProgressFactory | None, sa
         f"that span (contact tol {paper.CONVERGED_CONTACT_TOL_HL:g} HL), the Table 9 finger ranges; "
         f"ratio ± stderr [lower, upper], partner grid {_res(cfg.seed_resolution)} as seeds.")
     out.data["tip_spans"] = _span_curves(rep, evs[cfg.span_case], cfg.span_case)
-    out.timing_s["tip"] = time.perf_counter() - t
 
 
 def _span_curves(rep: Reproduction, ev: Evaluation, case: str) -> dict[str, Any]:

@@ -6,6 +6,7 @@ Every number here is computed from the generated URDFs; the paper's published va
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -14,13 +15,15 @@ from typing import Any
 import numpy as np
 
 from .. import paper
-from ..evaluate import ProgressFactory, evaluate
+from ..evaluate import ProgressFactory
 from ..grid import JointGrid
 from ..hand import Hand
 from ..load import load_hand
 from ..results import Evaluation
 from ..settings import Settings
-from .converged import Converged, ConvergedConfig, config_for, converged_section, summary_line
+from . import converged as conv
+from .converged import Converged, ConvergedConfig, config_for, summary_line
+from .runs import Run, Runs, grid_scale
 from .tables import Table, comparison_table
 
 Log = Callable[[str], None]
@@ -36,7 +39,8 @@ class Reproduction:
     tables : name -> Table (side by side with the paper).
     data : plain data for ``results.json``.
     hands, evaluations : the hands and Evaluations behind the tables (for figures).
-    timing_s : seconds per stage.
+    timing_s : per stage, the seconds its evaluations took summed over processes; ``wall``: the
+        seconds of the whole computation.
     converged : the section "converged measures" (``handpinch.report.converged``), or None.
     jobs : processes each evaluation runs on (the results do not depend on it).
     """
@@ -66,29 +70,91 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
     Parameters
     ----------
     quick : run alignment at Res 1 (seconds) instead of Res 3 (minutes).
-    progress : optional progress factory passed to ``evaluate``.
-    log : optional callable receiving one line per finished stage.
+    progress : optional progress factory (per evaluation with one process, else one bar).
+    log : optional callable receiving one line per finished evaluation.
     full : the converged section's resolution figure goes on to Res 4 (about 80 s more).
     converged : True: the section as ``config_for(quick, full)``; False: no section; a
         ``ConvergedConfig``: that configuration (e.g. fewer samples).
-    jobs : processes per evaluation (``handpinch.parallel``); every table is the same for any.
+    jobs : processes (``handpinch.parallel``), each running whole evaluations
+        (``handpinch.report.runs``); every table is the same for any.
     """
-    say = log or (lambda _msg: None)
     pub = paper.published()
     rep = Reproduction(quick=quick, jobs=jobs)
     rep.hands = {case: load_hand(case) for case in paper.CASES}
     align_res = "res1" if quick else paper.ALIGNMENT_RESOLUTION
+    cfg = None if converged is False else (config_for(quick, full) if converged is True else converged)
+
+    runs = Runs()
+    stages = {"tables12_13": _plan_tables12_13(rep, runs, align_res), "fig8": _plan_fig8(rep, runs, align_res),
+              "tables14_15": _plan_tables14_15(rep, runs)}
+    if cfg is not None:
+        stages["converged"] = conv.plan(cfg, runs, rep.hands, align_res)
+    rep.timing_s["wall"] = runs.compute(rep.hands, jobs=jobs, progress=progress, log=log)
 
     _table11(rep, pub)
-    align = _tables12_13(rep, pub, align_res, progress, say)
-    _fig8(rep, pub, align, align_res, progress, say)
-    _tables14_15(rep, pub, progress, say)
-    if converged is not False:
-        t = time.perf_counter()
-        cfg = config_for(quick, full) if converged is True else converged
-        rep.converged = converged_section(rep, cfg, progress, say)
-        rep.timing_s["converged"] = time.perf_counter() - t
+    _tables12_13(rep, pub, runs, stages["tables12_13"])
+    _fig8(rep, pub, runs, stages["fig8"], align_res)
+    _tables14_15(rep, pub, runs, stages["tables14_15"])
+    if cfg is not None:
+        rep.converged = conv.assemble(rep, cfg, runs, stages["converged"])
+    owned: set[str] = set()
+    for stage, keys in stages.items():  # a run reused by a later stage counts for the first
+        mine = [k for ks in keys.values() for k in ks.values() if k not in owned]
+        owned.update(mine)
+        rep.timing_s[stage] = runs.total(mine)
     return rep
+
+
+#: Seconds per unit of ``grid_scale`` of the paper-measure runs, roughly (Case 4 at Res 3 and
+#: Res 1 on one core); they only order the runs, longest first.
+_COST = {"alignment": 5e-3, "lateral": 1e-3, "tip": 1e-4}
+
+
+def _weight(rep: Reproduction, kind: str, case: str, res: str, eps: float = paper.ALIGNMENT_EPS) -> float:
+    # A wider tolerance lets more pairs reach the exact test.
+    return _COST[kind] * grid_scale(rep.hands[case], res) * (eps / paper.ALIGNMENT_EPS) ** 0.5
+
+
+def _plan_tables12_13(rep: Reproduction, runs: Runs, align_res: str) -> dict[str, dict[str, str]]:
+    """Alignment and no-thumb at the paper's Res 3, eps 1e-5, per case."""
+    keys = {}
+    for case in rep.hands:
+        keys[case] = runs.add(conv.paper_alignment_key(case), Run(
+            case, Settings(resolution=align_res, eps=paper.ALIGNMENT_EPS), ("alignment", "no_thumb"),
+            f"alignment {case} {align_res}", _weight(rep, "alignment", case, align_res)))
+    return {"alignment": keys}
+
+
+def _plan_fig8(rep: Reproduction, runs: Runs, align_res: str) -> dict[str, dict[str, str]]:
+    """Fig. 8(a): Case 4 alignment per resolution; Fig. 8(b): Case 1 per eps (the tables' runs reused)."""
+    by_res, by_eps = {}, {}
+    for res in ("res1", "res2", "res3")[: (2 if rep.quick else 3)]:
+        by_res[res] = conv.paper_alignment_key("case4") if res == align_res else runs.add(f"fig8a/{res}", Run(
+            "case4", Settings(resolution=res, eps=paper.ALIGNMENT_EPS), ("alignment",), f"fig8a case4 {res}",
+            _weight(rep, "alignment", "case4", res)))
+    for eps in paper.FIG8B_EPS:
+        by_eps[f"{eps:g}"] = conv.paper_alignment_key("case1") if eps == paper.ALIGNMENT_EPS else runs.add(f"fig8b/{eps:g}", Run(
+            "case1", Settings(resolution=align_res, eps=eps), ("alignment",), f"fig8b case1 eps {eps:g}",
+            _weight(rep, "alignment", "case1", align_res, eps)))
+    return {"res": by_res, "eps": by_eps}
+
+
+def _plan_tables14_15(rep: Reproduction, runs: Runs) -> dict[str, dict[str, str]]:
+    """Lateral and tip pinch at Res 1: tip with the inferred finger range and with Table 9's."""
+    # The lateral and tip families default to the paper's sweeps (paper.LATERAL, paper.TIP).
+    lat = Settings(resolution=paper.LATERAL.resolution)
+    model_ranges = Settings(resolution=paper.TIP.resolution)
+    inferred = model_ranges.with_options(tip_ranges=paper.TIP_FINGER_RANGE,
+                                         tip_full_denominator=paper.TIP_FULL_DENOMINATOR)
+    keys: dict[str, dict[str, str]] = {"lateral": {}, "tip": {}, "tip_model_ranges": {}}
+    for case in rep.hands:
+        keys["lateral"][case] = runs.add(f"lateral/{case}", Run(case, lat, ("lateral",), f"lateral {case}",
+                                                                 _weight(rep, "lateral", case, paper.LATERAL.resolution)))
+        w = _weight(rep, "tip", case, paper.TIP.resolution)
+        keys["tip"][case] = runs.add(f"tip/{case}", Run(case, inferred, ("tip",), f"tip {case}", w))
+        keys["tip_model_ranges"][case] = runs.add(f"tip_model_ranges/{case}", Run(
+            case, model_ranges, ("tip",), f"tip {case} (Table 9 ranges)", w))
+    return keys
 
 
 def _table11(rep: Reproduction, pub: dict[str, Any]) -> None:
@@ -109,15 +175,10 @@ def _table11(rep: Reproduction, pub: dict[str, Any]) -> None:
     rep.timing_s["table11"] = time.perf_counter() - t
 
 
-def _tables12_13(rep: Reproduction, pub: dict[str, Any], align_res: str, progress: ProgressFactory | None,
-                 say: Log) -> dict[str, Evaluation]:
-    """Tables 12 and 13: alignment and no-thumb at the paper's Res 3, eps 1e-5; returns the evaluations."""
-    t = time.perf_counter()
-    align: dict[str, Evaluation] = {}
-    for case, hand in rep.hands.items():
-        align[case] = evaluate(hand, resolution=align_res, eps=paper.ALIGNMENT_EPS,
-                               pinches=("alignment", "no_thumb"), progress=progress, jobs=rep.jobs)
-        say(f"alignment {case} {align_res}: {align[case].timing_s['total']:.1f} s")
+def _tables12_13(rep: Reproduction, pub: dict[str, Any], runs: Runs, keys: dict[str, dict[str, str]]) -> None:
+    """Tables 12 and 13: alignment and no-thumb at the paper's Res 3, eps 1e-5."""
+    align = {case: runs.get(k) for case, k in keys["alignment"].items()}
+    align_res = next(iter(align.values())).settings.grid.resolution
     rep.evaluations["alignment"] = align
     ours12 = {c: {d: r.detected for d, r in ev.pinches["alignment"].digits.items()} for c, ev in align.items()}
     ours13 = {c: {d: r.detected for d, r in ev.pinches["no_thumb"].digits.items()} for c, ev in align.items()}
@@ -132,54 +193,25 @@ def _tables12_13(rep: Reproduction, pub: dict[str, Any], align_res: str, progres
     rep.tables["table13"] = comparison_table(
         f"Table 13: detected configurations, no-thumb pinch ({res_note}, eps 1e-5)", p13, ours13,
         note="The index finger is the reference; its count is its detections against middle, ring or little.")
-    rep.timing_s["tables12_13"] = time.perf_counter() - t
-    return align
 
 
-def _fig8(rep: Reproduction, pub: dict[str, Any], align: dict[str, Evaluation], align_res: str,
-          progress: ProgressFactory | None, say: Log) -> None:
-    """Fig. 8(a): Case 4 ratio vs resolution; Fig. 8(b): Case 1 ratio vs eps (reusing ``align``)."""
-    t = time.perf_counter()
-    by_res = {}
-    for res in ("res1", "res2", "res3")[: (2 if rep.quick else 3)]:
-        if res == align_res:
-            by_res[res] = align["case4"]
-        else:
-            by_res[res] = evaluate(rep.hands["case4"], resolution=res, eps=paper.ALIGNMENT_EPS,
-                                   pinches=("alignment",), progress=progress, jobs=rep.jobs)
-        say(f"fig8a case4 {res}: done")
-    by_eps = {}
-    for eps in paper.FIG8B_EPS:
-        if eps == paper.ALIGNMENT_EPS:
-            by_eps[eps] = align["case1"]
-        else:
-            by_eps[eps] = evaluate(rep.hands["case1"], resolution=align_res, eps=eps,
-                                   pinches=("alignment",), progress=progress, jobs=rep.jobs)
-        say(f"fig8b case1 eps {eps:g}: done")
+def _fig8(rep: Reproduction, pub: dict[str, Any], runs: Runs, keys: dict[str, dict[str, str]],
+          align_res: str) -> None:
+    """Fig. 8(a): Case 4 ratio vs resolution; Fig. 8(b): Case 1 ratio vs eps."""
+    by_res = {res: runs.get(k) for res, k in keys["res"].items()}
+    by_eps = {eps: runs.get(keys["eps"][f"{eps:g}"]) for eps in paper.FIG8B_EPS}
     rep.evaluations["fig8a"] = by_res
     rep.evaluations["fig8b"] = by_eps
     rep.data["fig8a"] = {res: _ratios(ev, "alignment") for res, ev in by_res.items()}
     rep.data["fig8b"] = {f"{eps:g}": _ratios(ev, "alignment") for eps, ev in by_eps.items()}
     rep.data["fig8b"]["paper"] = pub["fig8b_alignment_percent_res3"]
     rep.tables["fig8b"] = _fig8b_table(rep.data["fig8b"], pub["fig8b_alignment_percent_res3"], align_res)
-    rep.timing_s["fig8"] = time.perf_counter() - t
 
 
-def _tables14_15(rep: Reproduction, pub: dict[str, Any], progress: ProgressFactory | None, say: Log) -> None:
+def _tables14_15(rep: Reproduction, pub: dict[str, Any], runs: Runs, keys: dict[str, dict[str, str]]) -> None:
     """Tables 14 and 15: lateral and tip pinch at Res 1."""
-    t = time.perf_counter()
-    lateral, tip, tip_model = {}, {}, {}
-    # The lateral and tip families default to the paper's sweeps (paper.LATERAL, paper.TIP).
-    lat = Settings(resolution=paper.LATERAL.resolution)
-    model_ranges = Settings(resolution=paper.TIP.resolution)
-    inferred = model_ranges.with_options(tip_ranges=paper.TIP_FINGER_RANGE,
-                                         tip_full_denominator=paper.TIP_FULL_DENOMINATOR)
-    for case, hand in rep.hands.items():
-        lateral[case] = evaluate(hand, lat, pinches=("lateral",), progress=progress, jobs=rep.jobs)
-        say(f"lateral {case}: {lateral[case].timing_s['total']:.1f} s")
-        tip[case] = evaluate(hand, inferred, pinches=("tip",), progress=progress, jobs=rep.jobs)
-        tip_model[case] = evaluate(hand, model_ranges, pinches=("tip",), progress=progress, jobs=rep.jobs)
-        say(f"tip {case}: {tip[case].timing_s['total']:.1f} s")
+    lateral, tip, tip_model = ({case: runs.get(k) for case, k in keys[name].items()}
+                               for name in ("lateral", "tip", "tip_model_ranges"))
     rep.evaluations.update(lateral=lateral, tip=tip, tip_model_ranges=tip_model)
     ours14 = {c: {d: 100 * r.ratio for d, r in ev.pinches["lateral"].digits.items()} for c, ev in lateral.items()}
     ours15 = {c: {d: 100 * r.ratio for d, r in ev.pinches["tip"].digits.items()} for c, ev in tip.items()}
@@ -198,7 +230,6 @@ def _tables14_15(rep: Reproduction, pub: dict[str, Any], progress: ProgressFacto
     rep.tables["table15_model_ranges"] = comparison_table(
         "Table 15 with the Table 9 finger ranges (no tip-specific range)", p15, ours15m, percent=True,
         tolerance=0.005, note="The same detector on the full finger grid, for comparison.")
-    rep.timing_s["tables14_15"] = time.perf_counter() - t
 
 
 def _ratios(ev: Evaluation, pinch: str) -> dict[str, float]:
@@ -235,5 +266,7 @@ def summary_lines(rep: Reproduction) -> list[str]:
         lines.append(f"{name}: {total - len(table.mismatches)}/{total} cells match the paper")
     if rep.converged is not None:
         lines.append(summary_line(rep.converged))
-    lines.append("time: " + ", ".join(f"{k} {v:.1f} s" for k, v in rep.timing_s.items()))
+    stages = {k: v for k, v in rep.timing_s.items() if k not in ("wall", "table11")}
+    lines.append(f"time: {rep.timing_s.get('wall', math.nan):.1f} s on {rep.jobs} process(es); seconds of "
+                 "evaluation per stage: " + ", ".join(f"{k} {v:.1f}" for k, v in stages.items()))
     return lines
