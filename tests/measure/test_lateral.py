@@ -9,11 +9,12 @@ from hypothesis import strategies as st
 
 from handpinch.errors import OptionError
 from handpinch.grid import JointGrid
-from handpinch.measure._lateral_polygon import Segs, intervals
+from handpinch.measure._lateral_polygon import Segs, intervals, prove, slab_empty
 from handpinch.measure.chain import ChainModel, chain_model
 from handpinch.measure.lateral import lateral_holds, search_lateral
 from handpinch.measure.samples import grid_samples, sobol_samples
 from handpinch.measure.search import SpanSearch
+from hands_catalog import needs_shared, shared
 from reference.converged_lateral import converged_lateral_reference
 
 SPANS = np.array([0.0, 0.1, 0.2, 0.3, 0.5, 0.7])
@@ -181,3 +182,45 @@ def test_bad_arguments_name_the_option(chains):
     with pytest.raises(OptionError, match="partner_upper"):
         search_lateral(q, thumb, index, grid, SPANS, sample_is_thumb=True,
                        partner_lower=np.ones((2, 3)), partner_upper=np.zeros((2, 3)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(p0=vec, u=vec, q0=vec, w=vec, thin=st.sampled_from([0.0, 1e-14, 5e-14]))
+def test_a_slab_too_thin_never_proves(p0, u, q0, w, thin):
+    """``slab_empty`` index segments (x range below ``shrink``) fail ``prove`` at every span."""
+    shrink = 1e-13
+    t = Segs(np.array([p0]) * 0.1, np.array([u]) * 0.1)
+    w_ = np.array([w]) * 0.1
+    w_[0, 0] = thin
+    i = Segs(np.array([q0]) * 0.1, w_)
+    assert slab_empty(i, shrink)[0]
+    for d in (0.0, 0.01, 0.05, 0.1, 0.3):
+        ok, _ = prove(t, i, np.array([d]), 1e-10, shrink)
+        assert not ok[0]
+
+
+@needs_shared
+def test_allegro_unprovable_phalanges_are_skipped_without_loss(monkeypatch):
+    """Allegro's index has a segment of zero x width (both ends on the first joint's axis) and
+    one of zero length (distal joint and tip coincide): neither can pass ``prove``, so the
+    search skips them, and its masks equal those of the search that tries them."""
+    import handpinch.measure.lateral as lat
+    from handpinch.load import load_hand
+
+    hand = load_hand(shared("allegro_hand_menagerie/right_hand.xml"))
+    thumb, index = chain_model(hand, "thumb"), chain_model(hand, "index")
+    spans = hand.span_m(np.array([0.0, 0.2, 0.5]))
+    runs = []
+    for skip in (True, False):
+        if not skip:
+            monkeypatch.setattr(lat, "slab_empty", lambda i, shrink: np.zeros(len(i.p0), dtype=bool))
+            monkeypatch.setattr(lat, "_provable", lambda *a: True)
+        for sample, partner, is_thumb in ((thumb, index, True), (index, thumb, False)):
+            q = sobol_samples(sample.lower, sample.upper, 24, seed=5).angles
+            grid = seeds(hand, partner.digit, 40.0)
+            runs.append(search_lateral(q, sample, partner, grid, spans, sample_is_thumb=is_thumb))
+    for a, b in zip(runs[:2], runs[2:], strict=True):
+        assert np.array_equal(a.proven, b.proven) and np.array_equal(a.possible, b.possible)
+    # The thumb's samples skip the zero-length phalanx, the index's the zero-width one: never proven.
+    assert not runs[0].proven[:, 3].any() and not runs[1].proven[:, 0].any()
+    assert runs[0].possible[:, 3].any() and runs[1].possible[:, 0].any()

@@ -133,6 +133,14 @@ def x_range(t: Segs, i: Segs, rho) -> tuple[np.ndarray, np.ndarray]:
     return np.maximum(a1, 0.0), np.minimum(b1, 1.0)
 
 
+def slab_empty(i: Segs, shrink: float) -> np.ndarray:
+    """Rows whose index segment is too thin in x for ``prove``: its x range shrunk by ``shrink``
+    on each side is empty with ``shrink`` to spare, so ``x_range(., i, -shrink)`` gives
+    ``a1 > b1`` and no thumb segment meets the x condition (rounding is far below ``shrink``)."""
+    q1x = i.p0[:, 0] + i.u[:, 0]
+    return np.maximum(i.p0[:, 0], q1x) - np.minimum(i.p0[:, 0], q1x) < shrink
+
+
 def bounds(t: Segs, i: Segs, rho) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cheap enclosure of ``intervals``: the x condition's ``s1`` range, y at the best corner,
     bounding spheres below and the farthest corner above."""

@@ -11,7 +11,7 @@ from ._lateral_polygon import Segs, bisect, bounds, intervals, lateral_holds, no
 
 _SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
 _PAIRS = 1 << 12  # pairs per polygon computation (about 60 work arrays of this length stay in cache)
-_FIRST = 1024  # nodes in the first chunk; each next chunk is twice as wide
+_FIRST = 128  # nodes in the first chunk; each next chunk is twice as wide
 
 
 def open_pairs(open_: np.ndarray, ii: np.ndarray, lo: np.ndarray, hi: np.ndarray,
@@ -42,13 +42,19 @@ class Open:
     seed_score: np.ndarray  # (r, S, n) the best starts for the refinement, lowest first
     seed_q: np.ndarray  # (r, S, n, kB)
     seed_s: np.ndarray  # (r, S, n, 2)
+    provable: np.ndarray  # (r,) False where no partner configuration can pass ``prove``
 
     @classmethod
-    def empty(cls, r: int, s: int, kb: int, starts: int, exclude: bool) -> Open:
+    def empty(cls, r: int, s: int, kb: int, starts: int, exclude: bool,
+              provable: np.ndarray | None = None) -> Open:
         return cls(np.zeros((r, s), dtype=bool), np.full((r, s), not exclude),
                    np.full((r, s, kb), np.nan), np.full((r, s, 2), np.nan),
                    np.full((r, s, starts), np.inf), np.zeros((r, s, starts, kb)),
-                   np.zeros((r, s, starts, 2)))
+                   np.zeros((r, s, starts, 2)), np.ones(r, dtype=bool) if provable is None else provable)
+
+    def unproven(self) -> np.ndarray:
+        """(r, S) spans a proof may still close."""
+        return ~self.proven & self.provable[:, None]
 
     def offer(self, span: int, rows: np.ndarray, score: np.ndarray, q: np.ndarray, s: np.ndarray) -> None:
         """Keep, per row, the ``n`` lowest-scoring starts among the current and the offered ones."""
@@ -56,11 +62,13 @@ class Open:
         rows, score, q, s = rows[keep], score[keep], q[keep], s[keep]
         if rows.size == 0:
             return
-        r, n = self.seed_score.shape[0], self.seed_score.shape[2]
-        all_rows = np.concatenate([np.repeat(np.arange(r), n), rows])
-        all_score = np.concatenate([self.seed_score[:, span].reshape(-1), score])
-        all_q = np.concatenate([self.seed_q[:, span].reshape(r * n, -1), q])
-        all_s = np.concatenate([self.seed_s[:, span].reshape(r * n, 2), s])
+        # Only the rows offered to: their kept starts first, then the offers, as one sort.
+        n = self.seed_score.shape[2]
+        mine = np.unique(rows)
+        all_rows = np.concatenate([np.repeat(mine, n), rows])
+        all_score = np.concatenate([self.seed_score[mine, span].reshape(-1), score])
+        all_q = np.concatenate([self.seed_q[mine, span].reshape(mine.size * n, -1), q])
+        all_s = np.concatenate([self.seed_s[mine, span].reshape(mine.size * n, 2), s])
         order = np.lexsort((all_score, all_rows))
         sorted_rows = all_rows[order]
         rank = np.arange(order.size) - np.searchsorted(sorted_rows, sorted_rows, side="left")
@@ -83,6 +91,7 @@ class Problem:
     exclude: bool  # the seeds cover the box (a product grid)
     tol: float
     shrink: float
+    provable: bool = True  # False: the partner's segment can never pass ``prove`` (see ``lateral``)
 
     def pair(self, rows: Segs, ii: np.ndarray, uu: np.ndarray) -> tuple[Segs, Segs]:
         """Thumb and index segments of the pairs (row ``ii``, node ``uu``)."""
@@ -108,7 +117,7 @@ def scan(problem: Problem, rows: Segs, state: Open) -> None:
         width *= 2
         # A node proves a span near 0 only by touching within contact_tol; such spans are left
         # to the refinement, which starts from the nodes other spans bring in.
-        open_e = ~state.proven & (p.spans > 10.0 * p.tol)
+        open_e = state.unproven() & (p.spans > 10.0 * p.tol)
         open_r = ~state.possible
         live = np.flatnonzero(open_e.any(axis=1) | open_r.any(axis=1))
         if live.size == 0:
@@ -159,7 +168,7 @@ def _pairs(p: Problem, rows: Segs, state: Open, ii: np.ndarray, uu: np.ndarray) 
     make an open span possible: proofs, exclusions and starts for the refinement."""
     t, i = p.pair(rows, ii, uu)
     fb, lb, hb = bounds(t, i, 0.0)
-    exact = fb & open_pairs(~state.proven, ii, lb - p.tol, hb + p.tol, p.spans)
+    exact = fb & open_pairs(state.unproven(), ii, lb - p.tol, hb + p.tol, p.spans)
     if exact.any():
         _exact_pass(p, state, ii[exact], uu[exact], t.take(exact), i.take(exact))
     if p.exclude:
@@ -188,9 +197,12 @@ def _exact_pass(p: Problem, state: Open, ii: np.ndarray, uu: np.ndarray, t: Segs
         # Starts for the refinement: the nodes nearest d on the exact polygon.
         j = np.flatnonzero(open_ & ~state.proven[ii, s])
         if j.size:
+            gap = np.maximum(np.maximum(le[j] - d, d - he[j]), 0.0)
+            if p.exclude:  # a start in a cell the relaxed bound excludes would have to leave it
+                keep = gap <= p.rho + p.tol
+                j, gap = j[keep], gap[keep]
             low = le[j] >= d
-            state.offer(s, ii[j], np.maximum(np.maximum(le[j] - d, d - he[j]), 0.0), p.node_q[uu[j]],
-                        np.where(low[:, None], sle[j], she[j]))
+            state.offer(s, ii[j], gap, p.node_q[uu[j]], np.where(low[:, None], sle[j], she[j]))
 
 
 def _relaxed_pass(p: Problem, state: Open, ii: np.ndarray, uu: np.ndarray, t: Segs, i: Segs) -> None:
@@ -201,7 +213,7 @@ def _relaxed_pass(p: Problem, state: Open, ii: np.ndarray, uu: np.ndarray, t: Se
         state.possible[ii[cov], s] = True
         # Starts from nodes that meet the conditions only relaxed, ranked with the exact ones by
         # how far (model units) the start is from the span plus how far it violates x and y.
-        j = np.flatnonzero(cov & ~state.proven[ii, s])
+        j = np.flatnonzero(cov & ~state.proven[ii, s] & state.provable[ii])
         if j.size:
             low = lr[j] >= d
             start = np.where(low[:, None], slr[j], shr[j])

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import OptionError
-from ._lateral_polygon import Segs, lateral_holds, prove, segs
+from ._lateral_polygon import Segs, lateral_holds, prove, segs, slab_empty
 from ._lateral_search import Open, Problem, scan
 from .chain import ChainModel
 from .search import SpanSearch, cell_halfwidths
@@ -137,7 +137,7 @@ def _refine(p: Problem, partner: _Partner, rows: Segs, state: Open) -> None:
     lower = np.concatenate([partner.lower, [0.0, 0.0]])
     upper = np.concatenate([partner.upper, [1.0, 1.0]])
     for m in range(state.seed_score.shape[2]):
-        ri, si = np.nonzero(state.possible & ~state.proven & np.isfinite(state.seed_score[:, :, m]))
+        ri, si = np.nonzero(state.possible & state.unproven() & np.isfinite(state.seed_score[:, :, m]))
         if ri.size == 0:
             return
         d = p.spans[si]
@@ -267,7 +267,9 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
             for k, (part, prob) in enumerate(problems):
                 frames = thumb_frames if sample_is_thumb else segment_frames[k]
                 rows = segs({f: v[chunk] for f, v in spos.items()}, *frames)
-                state = Open.empty(chunk.size, d.size, kb, starts, prob.exclude)
+                provable = (np.full(chunk.size, prob.provable) if sample_is_thumb
+                            else ~slab_empty(rows, prob.shrink))
+                state = Open.empty(chunk.size, d.size, kb, starts, prob.exclude, provable)
                 if known is not None:
                     _recheck(prob, part, rows, state, known, order, k, chunk)
                 scan(prob, rows, state)
@@ -292,9 +294,19 @@ def _problems(partner: ChainModel, frames: list[tuple[str, str]], nodes: np.ndar
         first = _distinct(cache[pair])
         lip = np.maximum(partner.point_lipschitz(pair[0]), partner.point_lipschitz(pair[1]))
         rho = float(lip @ cover) if cover is not None else 0.0
+        shrink = tol * 1e-3
         out.append((part, Problem(rows_thumb, spans, cache[pair].take(first), nodes[first], rho,
-                                  cover is not None, tol, tol * 1e-3)))
+                                  cover is not None, tol, shrink,
+                                  not rows_thumb or _provable(partner, pair, cache[pair], shrink))))
     return out
+
+
+def _provable(partner: ChainModel, pair: tuple[str, str], at_nodes: Segs, shrink: float) -> bool:
+    """False when the partner's segment is an index phalanx that no configuration can prove
+    on: both ends on one link (a rigid motion keeps its length) and shorter than ``shrink / 2``,
+    so its x range is thinner than ``prove`` needs (``slab_empty``) everywhere in the box."""
+    rigid = partner._frame(pair[0])[0] == partner._frame(pair[1])[0]
+    return not (rigid and bool(np.all(np.linalg.norm(at_nodes.u, axis=1) < 0.5 * shrink)))
 
 
 def _recheck(p: Problem, partner: _Partner, rows: Segs, state: Open, known: SpanSearch,
