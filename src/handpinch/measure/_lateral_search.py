@@ -133,14 +133,13 @@ def _chunk(p: Problem, rows: Segs, state: Open, live: np.ndarray, nid: np.ndarra
     """Rows ``live`` against nodes ``nid``: the cheap screen, then the polygons of the pairs left."""
     (mid_r, half_r, box_r), (mid_g, half_g, box_g) = screen_r, screen_g
     relax = p.rho + p.tol
-    rb = [v[live, None] for v in box_r]
-    gb = [v[None, nid] for v in box_g]
-    (txlo, txhi, _, tyhi), (ixlo, ixhi, iylo, _) = (rb, gb) if p.rows_thumb else (gb, rb)
-    # x ranges and y extremes first: the distances only of the pairs they leave.
-    ok = (txhi >= ixlo) & (txlo <= ixhi) & (tyhi >= iylo)
+    # x ranges and y extremes first: the distances only of the pairs they leave. The exact screen
+    # only for rows with a span to prove, the relaxed one only for rows with one to make possible.
+    need_e = open_e[live].any(axis=1)
+    ok = _slab_screen(p, box_r, box_g, live, need_e, nid, 0.0)
     loose = p.exclude and bool(open_r[live].any())
     if loose:
-        ok_r = (txhi >= ixlo - relax) & (txlo <= ixhi + relax) & (tyhi >= iylo - relax)
+        ok_r = _slab_screen(p, box_r, box_g, live, open_r[live].any(axis=1), nid, relax)
         li, jj = np.nonzero(ok | ok_r)
     else:
         li, jj = np.nonzero(ok)
@@ -161,6 +160,21 @@ def _chunk(p: Problem, rows: Segs, state: Open, live: np.ndarray, nid: np.ndarra
                 b1 = int(np.searchsorted(ii, ii[b0], side="right"))
         _pairs(p, rows, state, ii[b0:b1], uu[b0:b1])
         b0 = b1
+
+
+def _slab_screen(p: Problem, box_r, box_g, live: np.ndarray, need: np.ndarray, nid: np.ndarray,
+                 relax: float) -> np.ndarray:
+    """(live, nid) pairs whose x ranges overlap and whose y extremes allow the y condition, both
+    relaxed by ``relax``; rows not ``need``-ed are all False."""
+    ok = np.zeros((live.size, nid.size), dtype=bool)
+    sel = live[need]
+    if sel.size == 0:
+        return ok
+    rb = [v[sel, None] for v in box_r]
+    gb = [v[None, nid] for v in box_g]
+    (txlo, txhi, _, tyhi), (ixlo, ixhi, iylo, _) = (rb, gb) if p.rows_thumb else (gb, rb)
+    ok[need] = (txhi >= ixlo - relax) & (txlo <= ixhi + relax) & (tyhi >= iylo - relax)
+    return ok
 
 
 def _pairs(p: Problem, rows: Segs, state: Open, ii: np.ndarray, uu: np.ndarray) -> None:
