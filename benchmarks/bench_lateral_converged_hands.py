@@ -3,7 +3,8 @@
 Run: ``python benchmarks/bench_lateral_converged_hands.py HAND [HAND ...] [--stride 8]
 [--save DIR] [--against DIR]``. HAND is a model file or ``caseN``. The thumb's Res 1 samples
 against the index's continuous box (its Res 1 grid seeding), then the index's against the thumb's,
-each in a fresh process, CPU seconds of the search alone. Samples are answered independently, so a
+each in a fresh process, CPU seconds of the search alone (an earlier run on a denser stride is
+compared on this run's samples, its CPU scaled by the sample count). Samples are answered independently, so a
 strided subset gives the same per-sample answers as the full run. ``--save`` writes the proven and
 possible arrays; ``--against`` reads an earlier ``--save`` and prints CPU before/after as a ratio
 and the proven and possible counts per digit and span, before and after.
@@ -71,12 +72,17 @@ def main() -> None:
             tag = f"{_name(ref)}_{a}"
             if args.save:
                 args.save.mkdir(parents=True, exist_ok=True)
-                np.savez(args.save / f"{tag}.npz", cpu=cpu, proven=proven, possible=possible)
+                np.savez(args.save / f"{tag}.npz", cpu=cpu, proven=proven, possible=possible, stride=args.stride)
             line = f"{_name(ref)} {a} vs {b} ({proven.shape[2]} samples): CPU {cpu:.1f} s"
             old = None
             if args.against and (args.against / f"{tag}.npz").exists():
-                old = np.load(args.against / f"{tag}.npz")
-                line += f"  before {float(old['cpu']):.1f} s  ratio {float(old['cpu']) / cpu:.2f}x"
+                old = dict(np.load(args.against / f"{tag}.npz"))
+                # An earlier run on every sample is compared on this run's samples, its CPU scaled.
+                step = args.stride // int(old.get("stride", args.stride))
+                scale = old["proven"].shape[2] / old["proven"][..., ::step].shape[2]
+                old["proven"], old["possible"] = old["proven"][..., ::step], old["possible"][..., ::step]
+                before = float(old["cpu"]) / scale
+                line += f"  before {before:.1f} s  ratio {before / cpu:.2f}x"
             print(line, flush=True)
             for si, d in enumerate(spans):
                 new = (proven[si].any(axis=0).sum(), possible[si].any(axis=0).sum())

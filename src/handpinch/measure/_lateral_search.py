@@ -11,7 +11,7 @@ from ._lateral_polygon import Segs, bisect, bounds, intervals, lateral_holds, no
 
 _SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
 _PAIRS = 1 << 12  # pairs per polygon computation (about 60 work arrays of this length stay in cache)
-_FIRST = 128  # nodes in the first chunk; each next chunk is twice as wide
+_FIRST = 1024  # nodes in the first chunk; each next chunk is twice as wide
 
 
 def open_pairs(open_: np.ndarray, ii: np.ndarray, lo: np.ndarray, hi: np.ndarray,

@@ -21,7 +21,10 @@ polygon's nearest to its farthest point is the root of a quadratic, in closed fo
   distance from ``d`` plus the violation of x and y at their start. This replaces crossing
   partner-joint edges one by one: it follows the crossing through all joints at once, and it
   finds small feasible sets that no edge of the grid crosses. The end configuration is proven
-  as at a node. A start that has not halved its residual in 15 iterations is dropped.
+  as at a node. A start that has not halved its residual in 15 iterations is dropped. Starts
+  come only from cells the exclusion below leaves open. An index segment whose x range is
+  thinner than the shrink (``slab_empty``: a segment along y or z, or of zero length, which
+  rigid motion keeps so) can pass no proof, so neither the node pass nor least squares tries.
 * exclusion (upper bound): a configuration of the partner's box lies within the covering radius
   ``h_j`` of a node along every joint, so each partner point moves at most
   ``rho = sum_j L_j h_j`` from the node's (``ChainModel.point_lipschitz``). Relaxing x and y by
