@@ -78,7 +78,7 @@ def main() -> None:
             if args.against and (args.against / f"{tag}.npz").exists():
                 old = dict(np.load(args.against / f"{tag}.npz"))
                 # An earlier run on every sample is compared on this run's samples, its CPU scaled.
-                step = args.stride // int(old.get("stride", args.stride))
+                step = args.stride // int(old.get("stride", 1))
                 scale = old["proven"].shape[2] / old["proven"][..., ::step].shape[2]
                 old["proven"], old["possible"] = old["proven"][..., ::step], old["possible"][..., ::step]
                 before = float(old["cpu"]) / scale
