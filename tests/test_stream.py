@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import handpinch
 from handpinch.detect.alignment import AlignmentIndex, detect_alignment
+from handpinch.detect.lateral import LateralIndex, detect_lateral
+from handpinch.detect.tip import TipIndex, detect_tip
 from handpinch.errors import MemoryBudgetError
 from handpinch.grid import JointGrid
 from handpinch.kinematics import grid_blocks, sample_digit
 from handpinch.paper_measure import partner_groups
-from handpinch.stream import stream
+from handpinch.stream import parts, stream
 
 
 def _in_memory(hand, res, reference="thumb"):
@@ -110,3 +114,55 @@ def test_a_grid_sample_set_past_the_budget_is_refused_before_allocating(case4, m
         grid_samples(grid)
     monkeypatch.setenv("HANDPINCH_MEMORY_LIMIT", str(100 * 2**20))
     assert grid_samples(grid).size == grid.size
+
+
+@given(st.lists(st.integers(1, 70_000), min_size=1, max_size=4), st.integers(1, 20_000))
+@settings(max_examples=60, deadline=None)
+def test_parts_cut_every_kinematic_block_into_near_equal_pieces(sizes, size):
+    bounds = np.cumsum([0, *sizes])
+    ranges = tuple((int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True))
+    cut = parts(ranges, size)
+    for i, (lo, hi) in enumerate(ranges):
+        mine = [(a, b) for j, a, b in cut if j == i]
+        assert mine[0][0] == 0 and mine[-1][1] == hi - lo
+        assert all(p[1] == q[0] for p, q in zip(mine[:-1], mine[1:], strict=True))
+        lengths = [b - a for a, b in mine]
+        assert max(lengths) - min(lengths) <= 1 and min(lengths) >= 1
+        assert len(mine) == -(-(hi - lo) // size)
+    assert [j for j, _, _ in cut] == sorted(j for j, _, _ in cut)
+
+
+@pytest.mark.parametrize("pinch", ["lateral", "tip"])
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_one_unit_grid_streams_in_parts_with_the_masks_of_the_whole(case1, monkeypatch, pinch, jobs):
+    """Case 1's Res 1 thumb is one kinematic unit; its parts (many, with a small ``min_block``)
+    on one or two processes give the in-memory detector's masks."""
+    grids = {d: JointGrid.for_digit(case1.digit(d), "res1") for d in case1.digits}
+    s = {d: sample_digit(case1, d, g, frames=list(dict.fromkeys(
+        [case1.digit(d).distal, case1.digit(d).tip, *case1.digit(d).points]))) for d, g in grids.items()}
+    thumb = s["thumb"]
+    assert len(grid_blocks(case1, "thumb", grids["thumb"]).ranges) == 1
+    if pinch == "lateral":
+        points = s["index"].phalanx_points()
+        index = LateralIndex(points)
+        whole = detect_lateral(thumb.distal, thumb.tip, points)
+        pairs = [(whole.thumb, "thumb"), (whole.index, "index")]
+    else:
+        fingers = {f: (s[f].distal, s[f].tip) for f in case1.fingers}
+        index = TipIndex(fingers)
+        whole = detect_tip(thumb.distal, thumb.tip, fingers)
+        pairs = [(np.stack(list(whole.thumb.values())), "thumb"), (np.concatenate(list(whole.finger.values()), 1),
+                                                                   "finger")]
+    monkeypatch.setattr(index, "min_block", 500, raising=False)
+    calls = []
+    block = index.block
+    monkeypatch.setattr(index, "block", lambda d, t: calls.append(len(t)) or block(d, t))
+    got = stream(case1, "thumb", grids["thumb"], index, jobs=jobs)
+    if jobs == 1:
+        assert len(calls) == -(-thumb.size // 820) and max(calls) <= 821  # 6,561 / 8 per part
+    if pinch == "lateral":
+        np.testing.assert_array_equal(got.thumb, pairs[0][0])
+        np.testing.assert_array_equal(got.index, pairs[1][0])
+    else:
+        np.testing.assert_array_equal(np.stack(list(got.thumb.values())), pairs[0][0])
+        np.testing.assert_array_equal(np.concatenate(list(got.finger.values()), 1), pairs[1][0])

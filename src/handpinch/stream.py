@@ -8,6 +8,14 @@ and each block is composed and tested against the detector's partner index
 (``handpinch.parallel.map_blocks``). Memory is bounded by the partner index, the masks and one
 block per process, not by the grid. The masks do not depend on the blocks, their order or the
 number of processes: they are those of the detector run on the whole grid, bit for bit.
+
+The kinematics composes a grid in units of up to 65,536 configurations, so a Res 1 thumb
+(Case 4: 39,366 configurations; LEAP: 77,112) is one or two kinematic blocks. The work items
+are therefore parts of them (``parts``): each process composes a kinematic block once, keeps
+it while its parts come (the pool hands out items in order), and tests one part at a time, so
+two processes share even a one-unit grid, and parts small enough for the processes to finish
+together cost no more than whole blocks. A detector whose per-block set-up is cheap says so
+with a smaller ``min_block`` (configurations); the default is ``MIN_BLOCK``.
 """
 
 from __future__ import annotations
@@ -15,6 +23,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from typing import Any
+
+import numpy as np
 
 from .detect.blocks import BlockDetector, BlockHits, Collector
 from .grid import JointGrid
@@ -32,17 +42,26 @@ MIN_BLOCK = 1 << 13
 BLOCKS_PER_JOB = 8
 
 
-def block_size(n: int, jobs: int) -> int:
+def block_size(n: int, jobs: int, min_block: int = MIN_BLOCK) -> int:
     """Configurations per block for a grid of ``n`` over ``jobs`` processes."""
-    return int(min(MAX_BLOCK, max(MIN_BLOCK, n // max(1, BLOCKS_PER_JOB * jobs))))
+    return int(min(MAX_BLOCK, max(min_block, n // max(1, BLOCKS_PER_JOB * jobs))))
+
+
+def parts(ranges: tuple[tuple[int, int], ...], size: int) -> list[tuple[int, int, int]]:
+    """The kinematic blocks ``ranges`` cut into near-equal parts of at most about ``size``
+    configurations: ``(block, start, stop)``, offsets within the block, in grid order."""
+    out = []
+    for i, (lo, hi) in enumerate(ranges):
+        n = hi - lo
+        cuts = np.linspace(0, n, max(1, -(-n // max(1, size))) + 1).round().astype(int)
+        out.extend((i, int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a)
+    return out
 
 
 def mask_bytes(detector: BlockDetector, n: int) -> int:
     """Bytes of the masks ``stream`` keeps for a reference of ``n`` configurations."""
     partner = sum(math.prod(s) for s in detector.partner_shapes.values())
     return detector.reference_rows * n + partner
-
-
 
 
 def stream(
@@ -80,19 +99,25 @@ def stream(
     check_memory(mask_bytes(detector, grid.size),
                  f"{d.name} masks of {detector.reference_rows} partner rows over {grid.size:,} configurations",
                  memory_limit)
-    per_block = block_size(grid.size, jobs)
+    per_block = block_size(grid.size, jobs, int(getattr(detector, "min_block", MIN_BLOCK)))
     blocks = grid_blocks(hand, d, grid, frames=[d.distal, d.tip], block_bytes=per_block * 2 * BYTES_PER_POINT)
+    items = parts(blocks.ranges, per_block)
     out = Collector(detector, grid.size)
+    # The kinematic block last composed in this process (each worker has its own copy).
+    kept: dict[int, dict[str, Any]] = {}
 
-    def task(i: int) -> tuple[int, BlockHits]:
-        positions = blocks.positions(i)
-        return i, detector.block(positions[d.distal], positions[d.tip])
+    def task(item: tuple[int, int, int]) -> tuple[tuple[int, int, int], BlockHits]:
+        i, lo, hi = item
+        if i not in kept:
+            kept.clear()
+            kept[i] = blocks.positions(i)
+        positions = kept[i]
+        return item, detector.block(positions[d.distal][lo:hi], positions[d.tip][lo:hi])
 
     done = 0
-    for i, hits in map_blocks(task, range(len(blocks)), jobs=jobs):
-        start, stop = blocks.ranges[i]
-        out.add(start, hits)
-        done += stop - start
+    for (i, lo, hi), hits in map_blocks(task, items, jobs=jobs):
+        out.add(blocks.ranges[i][0] + lo, hits)
+        done += hi - lo
         if progress is not None:
             progress(done)
     return out.result()

@@ -262,6 +262,10 @@ class LateralIndex:
         for their own extent (``_Screens``): this changes the time they take, never what is found.
     """
 
+    #: Fewest thumb configurations per streamed block (``handpinch.stream``): a block's set-up
+    #: (its points gathered, sorted and lifted) is a small share of its screening from here on.
+    min_block = 2048
+
     def __init__(self, index_points: np.ndarray, spans: np.ndarray | None = None,
                  eps: float = paper.LATERAL.eps_hl, samples: int = paper.LATERAL_SAMPLES,
                  reference_radius: float | None = None) -> None:

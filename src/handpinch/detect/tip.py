@@ -196,6 +196,10 @@ class TipIndex:
         extent (``_Screens``): this changes the time a block takes, never what it finds.
     """
 
+    #: Fewest thumb configurations per streamed block (``handpinch.stream``): a block's set-up
+    #: (its tips sorted and lifted) is a small share of its screening from here on.
+    min_block = 2048
+
     def __init__(self, fingers: Mapping[str, tuple[np.ndarray, np.ndarray]], spans: np.ndarray | None = None,
                  eps: float = paper.TIP.eps_hl, reference_radius: float | None = None) -> None:
         checked = _check_fingers(fingers)
