@@ -48,6 +48,17 @@ class _SpanScreen:
     puts a computed square in ``[true, true + 2E]``. Every bin that meets a span's interval of
     squares, widened by the twin's own rounding below and by ``2E`` above, with one bin to
     spare on each side, is marked: no pair that passes the exact test can be screened out.
+
+    When the spans are whole steps ``0, h, 2h, ..., K h`` (the paper's, and every span list
+    ``geometry.spans`` makes), the table is replaced by arithmetic, which costs about half as
+    much per pair as a gather: with ``c = 1`` and ``b = 2E`` a computed square ``x`` lies in
+    ``[D^2 + E, D^2 + 3E]`` (``D`` the true scaled distance), and a pair is kept when
+    ``|x - k^2| <= w`` for ``k = rint(sqrt(x))``, ``w = 2 K t + t^2 + 3E`` (``t`` the tolerance
+    below, widened by the spans' distance to whole steps), with a quarter to spare. A pair the
+    exact test passes has ``|D - k| < t`` for a span ``k``, hence ``sqrt(x)`` within half a
+    step of ``k`` (checked when the screen is built) and ``|x - k^2| <= 2 k t + t^2 + 3E``;
+    ``k^2`` is exact in single precision and, ``x`` lying within a factor two of it,
+    so is ``x - k^2`` (Sterbenz).
     """
 
     def __init__(self, spans: np.ndarray, eps: float, radius: float) -> None:
@@ -66,6 +77,34 @@ class _SpanScreen:
         # a computed square lies in [true, true + 2 b].
         tol = (eps / step * (1 + 8 * _UNIT) + 16.0 * _UNIT * (radius_s + scaled.max(initial=0) + 1)
                ) * 1.01 + 1e-12
+        self._width = self._whole_steps(scaled, tol, radius_s, self._bias)
+        if self._width is not None:
+            self._bias *= 2.0
+            self._scale = 1.0
+            self._table = np.zeros(0, dtype=bool)
+        else:
+            self._build_table(scaled, tol, radius_s)
+        self._step = step
+        self._buffer = np.empty(0)
+        self._bins = np.empty(0, dtype=np.intp)
+        self._work = np.empty(0, dtype=self._dtype)
+        self._keep = np.empty(0, dtype=bool)
+
+    def _whole_steps(self, scaled: np.ndarray, tol: float, radius_s: float, bias: float) -> float | None:
+        """``w`` of the arithmetic test when the spans are the whole steps 0..K, else None."""
+        whole = np.rint(scaled)
+        if (self._dtype is not np.float32 or scaled.size < 1 or whole[0] != 0
+                or not np.array_equal(whole, np.arange(scaled.size))):
+            return None
+        t = tol + float(np.abs(scaled - whole).max())
+        # A kept pair's root within half a step of its span, and squares exact in float32.
+        if t + np.sqrt(3.0 * bias) >= 0.45 or radius_s + 2.0 >= 2048.0:
+            return None
+        width = (2.0 * float(whole[-1]) * t + t * t + 3.0 * bias) * 1.25
+        return float(np.nextafter(np.float32(width), np.float32(np.inf)))
+
+    def _build_table(self, scaled: np.ndarray, tol: float, radius_s: float) -> None:
+        """The table of bins near a span, and the scale ``c`` of the bins."""
         # Squared scaled distances reach at most about radius_s**2; bins that fine enough to
         # keep the table within _TABLE entries, and no finer than 2**-_FINEST.
         top = radius_s**2 * (1 + 1e-6) + 2.0 * self._bias + 1.0
@@ -77,10 +116,6 @@ class _SpanScreen:
             table[max(int(np.floor(lo)) - 1, 0) : int(np.floor(hi)) + 2] = True
         table[-1] = True  # anything past the bound, which only rounding far from it could give
         self._table = table
-        self._step = step
-        self._buffer = np.empty(0)
-        self._bins = np.empty(0, dtype=np.intp)
-        self._keep = np.empty(0, dtype=bool)
 
     def lift_p(self, p: np.ndarray) -> np.ndarray:
         """Rows ``c [p/h, |p|^2/h^2 + b, 1]``, shape (n, 5)."""
@@ -112,21 +147,16 @@ class _SpanScreen:
         row blocks pays numpy's per-call costs once per tile, with no split or merge on top.
         """
         n = lp.shape[0]
-        if self._buffer.size < n * cols:
-            self._buffer = np.empty(n * cols, dtype=self._dtype)
-            self._bins = np.empty(n * cols, dtype=np.intp)
-            self._keep = np.empty(n * cols, dtype=bool)
+        self._reserve(n * cols)
         found_p: list[np.ndarray] = []
         found_q: list[np.ndarray] = []
-        with np.errstate(invalid="ignore"):  # see _pairs
+        with np.errstate(invalid="ignore"):  # see _mark
             for c0 in range(0, width, cols):
                 w = min(cols, width - c0)
                 r = self._buffer[: n * w].reshape(n, w)
-                bins = self._bins[: n * w].reshape(n, w)
                 keep = self._keep[: n * w]
                 np.matmul(lp, lq[:, c0 : c0 + w], out=r)
-                np.copyto(bins, r, casting="unsafe")
-                np.take(self._table, bins, mode="clip", out=keep.reshape(n, w))
+                self._mark(r, keep.reshape(n, w))
                 flat = keep.nonzero()[0]
                 if flat.size:
                     found_p.append(flat // w)
@@ -143,25 +173,48 @@ class _SpanScreen:
         if n * m == 0:
             empty = np.zeros(0, dtype=np.intp)
             return empty, empty
-        if self._buffer.size < n * m:
-            self._buffer = np.empty(n * m, dtype=self._dtype)
-            self._bins = np.empty(n * m, dtype=np.intp)
-            self._keep = np.empty(n * m, dtype=bool)
+        self._reserve(n * m)
         r = self._buffer[: n * m].reshape(n, m)
-        bins = self._bins[: n * m].reshape(n, m)
         keep = self._keep[: n * m].reshape(n, m)
         # Small products run on one BLAS thread; threaded ones spin and starve numpy's own
         # loops on a busy machine (ten times slower on two cores), so split by rows.
         rows = max(1, _BLAS_SINGLE // (5 * m))
         for i in range(0, n, rows):
             np.matmul(lp[i : i + rows], lq, out=r[i : i + rows])
-        # Truncation is the floor of a non-negative product; NaN and values past int64 become
-        # INT64_MIN, which clips to bin 0: their distance fails every exact test anyway.
         with np.errstate(invalid="ignore"):
-            np.copyto(bins, r, casting="unsafe")
-        np.take(self._table, bins, mode="clip", out=keep)
+            self._mark(r, keep)
         flat = np.flatnonzero(keep)
         return flat // m, flat % m
+
+    def _reserve(self, size: int) -> None:
+        """Work arrays for ``size`` pairs."""
+        if self._buffer.size < size:
+            self._buffer = np.empty(size, dtype=self._dtype)
+            self._keep = np.empty(size, dtype=bool)
+            if self._width is None:
+                self._bins = np.empty(size, dtype=np.intp)
+            else:
+                self._work = np.empty(size, dtype=self._dtype)
+
+    def _mark(self, r: np.ndarray, keep: np.ndarray) -> None:
+        """``keep`` = the pairs whose computed square ``r`` may be near a span (both (n, m)).
+
+        Table: truncation is the floor of a non-negative product; NaN and values past int64
+        become INT64_MIN, which clips to bin 0, and fail every exact test anyway. Arithmetic:
+        NaN fails the comparison, as it fails the exact test.
+        """
+        if self._width is None:
+            bins = self._bins[: r.size].reshape(r.shape)
+            np.copyto(bins, r, casting="unsafe")
+            np.take(self._table, bins, mode="clip", out=keep)
+            return
+        k = self._work[: r.size].reshape(r.shape)
+        np.sqrt(r, out=k)
+        np.rint(k, out=k)
+        np.multiply(k, k, out=k)
+        np.subtract(r, k, out=k)
+        np.abs(k, out=k)
+        np.less_equal(k, self._width, out=keep)
 
 
 Lifted = TypeVar("Lifted")
