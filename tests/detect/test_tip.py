@@ -351,3 +351,59 @@ def test_index_pickles_for_worker_processes():
         np.testing.assert_array_equal(a.reference, b.reference)
         assert a.partner.keys() == b.partner.keys()
         assert all(np.array_equal(a.partner[k], b.partner[k]) for k in a.partner)
+
+
+@st.composite
+def _screen_case(draw):
+    """Points, spans (whole steps or not, a step of any size), a tolerance, and partners planted
+    just inside and just outside it around every span."""
+    whole = draw(st.booleans())
+    step = draw(st.sampled_from([1e-3, 0.0207, 0.1, 3.0]))
+    count = draw(st.integers(1, 13))
+    values = np.arange(count) * step if whole else np.sort(
+        np.asarray(draw(st.lists(st.one_of(st.just(0.0), st.floats(0.01, 12.0)), min_size=1, max_size=6)))) * step
+    eps = step * draw(st.sampled_from([1e-6, 1e-4, 1e-2]))
+    seed = draw(st.integers(0, 2**16))
+    offset = draw(st.sampled_from([0.0, 10.0]))  # far from the origin: a wider rounding bound
+    rng = np.random.default_rng(seed)
+    extent = step * (count + 1)
+    p = rng.uniform(-extent, extent, (60, 3)) + offset * step
+    q = rng.uniform(-extent, extent, (80, 3)) + offset * step
+    direction = rng.normal(size=(80, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    target = values[rng.integers(0, values.size, 80)] + eps * rng.choice([-0.999, -1.0, 0.0, 0.999, 1.0], 80)
+    q[:60] = p + direction[:60] * target[:60, None]
+    return p, q, values, eps, whole and eps <= 1e-4 * step and offset == 0.0
+
+
+@given(_screen_case())
+@settings(max_examples=80, deadline=None)
+def test_span_screen_keeps_every_pair_the_exact_test_passes(case):
+    """Both the table and the whole-step arithmetic keep a superset of the exact test's pairs,
+    planted at spans plus or minus the tolerance, far from the origin or not."""
+    p, q, values, eps, arithmetic = case
+    radius = _max_norm(p) + _max_norm(q)
+    screen = _screen._SpanScreen(values, eps, radius)
+    if arithmetic:  # whole steps, a tight tolerance: the arithmetic test, not the table
+        assert screen._width is not None
+    rows, cols = screen.pairs(screen.lift_p(p), screen.lift_q(q))
+    kept = set(zip(rows.tolist(), cols.tolist(), strict=True))
+    d = np.sqrt(((p[:, None, :] - q[None, :, :]) ** 2).sum(axis=2))  # as norm3 does
+    exact = (np.abs(d[..., None] - values) < eps).any(axis=2)
+    assert set(zip(*np.nonzero(exact), strict=True)) <= kept
+    tiled = screen.prefix(screen.lift_p(p), screen.lift_q(q), q.shape[0], 7)
+    assert set(zip(tiled[0].tolist(), tiled[1].tolist(), strict=True)) == kept
+
+
+@given(st.lists(st.floats(-2.0, 2.0), min_size=1, max_size=6), st.integers(0, 2**16),
+       st.sampled_from([1e-9, 1e-5, 0.3]))
+@settings(max_examples=100, deadline=None)
+def test_near_span_is_the_test_against_every_span(values, seed, eps):
+    """Two neighbours decide as every span does, at the tolerance's edges, on duplicates and NaN."""
+    spans_ = np.asarray(values)
+    rng = np.random.default_rng(seed)
+    base = spans_[rng.integers(0, spans_.size, 200)]
+    d = np.concatenate([base + eps * rng.choice([-1.0, -0.999999, 0.0, 0.999999, 1.0], 200),
+                        rng.uniform(-3, 3, 50), np.nextafter(base + eps, np.inf)[:20], [np.nan]])
+    expected = (np.abs(d[:, None] - spans_) < eps).any(axis=1)
+    np.testing.assert_array_equal(_screen._near_span(d, np.unique(spans_), eps), expected)

@@ -51,14 +51,14 @@ class _SpanScreen:
 
     When the spans are whole steps ``0, h, 2h, ..., K h`` (the paper's, and every span list
     ``geometry.spans`` makes), the table is replaced by arithmetic, which costs about half as
-    much per pair as a gather: with ``c = 1`` and ``b = 2E`` a computed square ``x`` lies in
-    ``[D^2 + E, D^2 + 3E]`` (``D`` the true scaled distance), and a pair is kept when
-    ``|x - k^2| <= w`` for ``k = rint(sqrt(x))``, ``w = 2 K t + t^2 + 3E`` (``t`` the tolerance
-    below, widened by the spans' distance to whole steps), with a quarter to spare. A pair the
-    exact test passes has ``|D - k| < t`` for a span ``k``, hence ``sqrt(x)`` within half a
-    step of ``k`` (checked when the screen is built) and ``|x - k^2| <= 2 k t + t^2 + 3E``;
-    ``k^2`` is exact in single precision and, ``x`` lying within a factor two of it,
-    so is ``x - k^2`` (Sterbenz).
+    much per pair as a gather: with ``c = 1`` and ``b = 0`` a computed square ``x`` lies in
+    ``[D^2 - E, D^2 + E]`` (``D`` the true scaled distance), and a pair is kept when
+    ``|x - k^2| <= w`` for ``k = rint(sqrt(|x|))``, ``w = 2 K t + t^2 + E`` (``t`` the tolerance
+    below, widened by the spans' distance to whole steps), with a sixteenth to spare. A pair the
+    exact test passes has ``|D - k| < t`` for a span ``k``, hence ``sqrt(|x|)`` within half a
+    step of ``k`` (checked when the screen is built) and ``|x - k^2| <= 2 k t + t^2 + E``;
+    ``k^2`` is exact in single precision and, ``x`` lying within a factor two of it (or
+    ``k = 0``), so is ``x - k^2`` (Sterbenz).
     """
 
     def __init__(self, spans: np.ndarray, eps: float, radius: float) -> None:
@@ -79,7 +79,7 @@ class _SpanScreen:
                ) * 1.01 + 1e-12
         self._width = self._whole_steps(scaled, tol, radius_s, self._bias)
         if self._width is not None:
-            self._bias *= 2.0
+            self._bias = 0.0
             self._scale = 1.0
             self._table = np.zeros(0, dtype=bool)
         else:
@@ -98,9 +98,9 @@ class _SpanScreen:
             return None
         t = tol + float(np.abs(scaled - whole).max())
         # A kept pair's root within half a step of its span, and squares exact in float32.
-        if t + np.sqrt(3.0 * bias) >= 0.45 or radius_s + 2.0 >= 2048.0:
+        width = (2.0 * float(whole[-1]) * t + t * t + bias) * (1.0 + 2.0**-4)
+        if t + np.sqrt(bias) >= 0.45 or width >= 0.25 or radius_s + 2.0 >= 2048.0:
             return None
-        width = (2.0 * float(whole[-1]) * t + t * t + 3.0 * bias) * 1.25
         return float(np.nextafter(np.float32(width), np.float32(np.inf)))
 
     def _build_table(self, scaled: np.ndarray, tol: float, radius_s: float) -> None:
@@ -209,7 +209,8 @@ class _SpanScreen:
             np.take(self._table, bins, mode="clip", out=keep)
             return
         k = self._work[: r.size].reshape(r.shape)
-        np.sqrt(r, out=k)
+        np.abs(r, out=k)
+        np.sqrt(k, out=k)
         np.rint(k, out=k)
         np.multiply(k, k, out=k)
         np.subtract(r, k, out=k)
@@ -289,6 +290,22 @@ def _check_spans(spans: np.ndarray | None, default: np.ndarray, eps: float) -> n
     if not (np.isfinite(eps) and eps > 0):
         raise ValueError(f"eps must be a positive finite tolerance, got {eps}")
     return values
+
+
+def _near_span(d: np.ndarray, values: np.ndarray, eps: float) -> np.ndarray:
+    """Whether ``|d - v| < eps`` for some of the sorted distinct spans ``values``, as the exact
+    test evaluates it, from the two spans either side of each ``d``.
+
+    For a fixed ``d`` the rounded difference ``d - v`` is monotone in ``v``, so a span further
+    from ``d`` than its neighbour on the same side never passes where the neighbour fails: the
+    survivors of a screen pay for the test against every span only when one of these two passes.
+    NaN fails, as it does in the exact test.
+    """
+    i = np.searchsorted(values, d)
+    top = values.size - 1
+    lo = values[np.clip(i - 1, 0, top)]
+    hi = values[np.minimum(i, top)]
+    return (np.abs(d - lo) < eps) | (np.abs(d - hi) < eps)
 
 
 def _max_norm(a: np.ndarray) -> float:

@@ -21,9 +21,11 @@ Four facts keep this fast while the masks stay those of the plain loops
   of the segments as a slab's candidates, whose points are gathered once, sorted by y;
 * within a slab the thumb points go by y, so a block's candidates are the prefix not above its
   highest point (``p_lat[1] >= p_lai[1]``): half of them on LEAP's distal phalanx;
-* a single-precision matrix product and a table of squared distances screen every remaining
-  pair for a distance near a span (see ``handpinch.detect._screen._SpanScreen``); the exact
-  test, in double precision with the reference's expressions, runs on the few survivors only.
+* a single-precision matrix product and a test of its squared distances screen every remaining
+  pair for a distance near a span (see ``handpinch.detect._screen._SpanScreen``), in tiles of
+  many thumb points by a few hundred candidates that stay in the core's cache; the exact test,
+  in double precision with the reference's expressions, runs on the few survivors only, and
+  against every span only for those near one (``_near_span``).
 
 Every pruning step keeps a superset of the pairs that pass the exact test, ties included.
 The index phalanges are indexed once (``LateralIndex``); the thumb's configurations then come in
@@ -44,7 +46,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handpinch import paper
-from handpinch.detect._screen import _check_pair, _check_spans, _max_norm, _Screens, _SpanScreen
+from handpinch.detect._screen import (
+    _check_pair,
+    _check_spans,
+    _max_norm,
+    _near_span,
+    _Screens,
+    _SpanScreen,
+)
 from handpinch.detect.blocks import BlockHits, run_whole
 from handpinch.detect.geometry import norm3, sample_parameters
 from handpinch.detect.geometry import spans as make_spans
@@ -54,8 +63,12 @@ __all__ = ["LateralIndex", "LateralResult", "detect_lateral", "lateral_pairs"]
 _CHUNK = 4096  # thumb configurations whose distinct points are screened together
 _BLOCK = 4096  # thumb configurations per block of detect_lateral, and per progress step
 _SLAB = 2048  # thumb points sharing one gather of candidate index points
-_ROWS = 32  # thumb points per screened block
-_COLS = 8192  # candidate points per screened tile: 32 x 8192 pairs keep the work arrays in cache
+# Thumb points per screened block, and candidate points per tile: 192 x 256 pairs keep the
+# screen's work arrays in the core's cache, and the product on one BLAS thread. Many rows per
+# tile make each product worth its call (a 32 x 8,192 tile took twice as long per pair); the
+# block's columns are those not above its highest point, a few per cent more than each row's.
+_ROWS = 192
+_COLS = 256
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,13 +190,13 @@ def _segment_hits(
     is ``seg``'s points lifted for ``screen``.
 
     Thumb points go by slabs of ``_SLAB`` consecutive in x; a slab's candidate index points are
-    gathered once, sorted by y. Within the slab the thumb points go by y, ``_ROWS`` at a time (more
-    when the candidates are few), so
+    gathered once, sorted by y. Within the slab the thumb points go by y, ``_ROWS`` at a time, so
     a block's candidates are the prefix of those not above its highest point, screened in tiles
-    of ``_COLS`` columns that stay in cache.
+    of ``_COLS`` columns that stay in cache (``_SpanScreen.prefix``).
     """
     n_s = seg.points.shape[1]
     flat = seg.points.reshape(-1, 3)
+    values = np.unique(spans)
     for start in range(0, p.shape[0], _SLAB):
         slab = np.arange(start, min(start + _SLAB, p.shape[0]))
         by_y = slab[np.argsort(p[slab, 1], kind="stable")]
@@ -191,27 +204,25 @@ def _segment_hits(
         if ids.size == 0:
             continue
         lifted_q = lifted[:, ids]
-        # Few candidates: more thumb points per block, so each screen call has work enough.
-        step = int(np.clip(_ROWS * _COLS // ids.size, _ROWS, _SLAB))
-        for r0 in range(0, by_y.size, step):
-            rows = by_y[r0 : r0 + step]
+        for r0 in range(0, by_y.size, _ROWS):
+            rows = by_y[r0 : r0 + _ROWS]
             width = int(np.searchsorted(cand_y, p[rows[-1], 1], side="right"))
-            lp = lifted_p[rows]
-            for c0 in range(0, width, _COLS):
-                pi, qi = screen.pairs(lp, lifted_q[:, c0 : min(c0 + _COLS, width)])
-                if pi.size == 0:
-                    continue
-                pid, fid = rows[pi], ids[c0 + qi]
-                u = fid // n_s
-                p_lat, p_lai = p[pid], flat[fid]
-                # The contract's test, with the reference's expressions.
-                dist = norm3(p_lat - p_lai)
-                posture = (p_lat[:, 1] >= p_lai[:, 1]) & (
-                    (seg.x_lo[u] <= p_lat[:, 0]) & (p_lat[:, 0] <= seg.x_hi[u])
-                )
-                hit, si = np.nonzero((np.abs(dist[:, None] - spans) < eps) & posture[:, None])
-                if hit.size:
-                    yield pid[hit], u[hit], si
+            pi, qi = screen.prefix(lifted_p[rows], lifted_q, width, _COLS)
+            if pi.size == 0:
+                continue
+            pid, fid = rows[pi], ids[qi]
+            # The contract's test, with the reference's expressions, on the pairs near a span.
+            dist = norm3(p[pid] - flat[fid])
+            near = np.flatnonzero(_near_span(dist, values, eps))
+            pid, fid, dist = pid[near], fid[near], dist[near]
+            u = fid // n_s
+            p_lat, p_lai = p[pid], flat[fid]
+            posture = (p_lat[:, 1] >= p_lai[:, 1]) & (
+                (seg.x_lo[u] <= p_lat[:, 0]) & (p_lat[:, 0] <= seg.x_hi[u])
+            )
+            hit, si = np.nonzero((np.abs(dist[:, None] - spans) < eps) & posture[:, None])
+            if hit.size:
+                yield pid[hit], u[hit], si
 
 
 @dataclass(frozen=True)

@@ -20,8 +20,9 @@ The screen touches every pair in posture, so its cost per pair is the detector's
   all fingers, and ``p_et[1] >= p_ef[1]`` leaves each block of thumb tips (sorted by y) a
   prefix of the columns, screened in tiles of ``_ROWS`` x ``_COLS`` pairs whose work arrays
   stay in cache and whose product runs on one BLAS thread;
-* the survivors of many tiles are tested together (up to ``_BATCH``), every span in one
-  broadcast comparison, so the per-call cost of numpy is paid per batch, not per tile.
+* the survivors of many tiles are tested together (up to ``_BATCH``), so the per-call cost of
+  numpy is paid per batch, not per tile; only those within ``eps`` of their nearest spans
+  (``_near_span``) are compared with every span.
 
 The fingers are indexed once (``TipIndex``); the thumb's configurations then come in blocks of
 any size and order (``handpinch.detect.blocks``), each sorted by y on its own. ``detect_tip`` is
@@ -42,7 +43,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handpinch import paper
-from handpinch.detect._screen import _check_pair, _check_spans, _max_norm, _Screens, _SpanScreen
+from handpinch.detect._screen import (
+    _check_pair,
+    _check_spans,
+    _max_norm,
+    _near_span,
+    _Screens,
+    _SpanScreen,
+)
 from handpinch.detect.blocks import BlockHits, run_whole
 from handpinch.detect.geometry import dot3, norm3, unit_directions
 from handpinch.detect.geometry import spans as make_spans
@@ -52,8 +60,8 @@ __all__ = ["TipIndex", "TipResult", "detect_tip", "tip_pairs"]
 _BLOCK = 8192  # thumb configurations per block of detect_tip, and per progress step
 _CHUNK = 8192  # thumb rows screened per exact test, at most
 _BATCH = 1 << 18  # screened pairs per exact test, at most (plus one tile)
-_ROWS = 12  # thumb configurations per screened tile
-_COLS = 4096  # finger configurations per screened tile: 12 x 4096 pairs stay in cache
+_ROWS = 192  # thumb configurations per screened tile
+_COLS = 256  # finger configurations per screened tile: 192 x 256 pairs stay in cache
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,14 +162,17 @@ def _screened(
 def _exact(thumb_tip: np.ndarray, v_t: np.ndarray, p: np.ndarray, q: np.ndarray, f: _Partners,
            spans: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The contract's test on the screened pairs (thumb ``p``, column ``q``), with the
-    reference's expressions: ``(thumb_ids, columns, span_ids)`` of the hits."""
+    reference's expressions: ``(thumb_ids, columns, span_ids)`` of the hits. Only the pairs
+    near a span (``_near_span``) and in posture are compared with every span."""
     t_tip, f_tip = thumb_tip[p], f.tip[q]
+    d_f = norm3(t_tip - f_tip)
+    near = np.flatnonzero(_near_span(d_f, np.unique(spans), eps))
+    p, q, t_tip, f_tip, d_f = p[near], q[near], t_tip[near], f_tip[near], d_f[near]
     posture = (
         (1.0 - np.abs(dot3(v_t[p], f.direction[q])) > 0)
         & (t_tip[:, 1] >= f_tip[:, 1])
         & (f_tip[:, 2] >= t_tip[:, 2])
     )
-    d_f = norm3(t_tip - f_tip)
     hit, s = np.nonzero((np.abs(d_f[:, None] - spans) < eps) & posture[:, None])
     return p[hit], q[hit], s
 
