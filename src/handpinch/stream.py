@@ -14,8 +14,9 @@ The kinematics composes a grid in units of up to 65,536 configurations, so a Res
 are therefore parts of them (``parts``): each process composes a kinematic block once, keeps
 it while its parts come (the pool hands out items in order), and tests one part at a time, so
 two processes share even a one-unit grid, and parts small enough for the processes to finish
-together cost no more than whole blocks. A detector whose per-block set-up is cheap says so
-with a smaller ``min_block`` (configurations); the default is ``MIN_BLOCK``.
+together cost no more than whole blocks. A detector opts in by saying how small a part may be
+(``min_block``, configurations: lateral and tip pinch); any other detector gets its kinematic
+blocks whole, of at least ``MIN_BLOCK``.
 """
 
 from __future__ import annotations
@@ -99,9 +100,10 @@ def stream(
     check_memory(mask_bytes(detector, grid.size),
                  f"{d.name} masks of {detector.reference_rows} partner rows over {grid.size:,} configurations",
                  memory_limit)
-    per_block = block_size(grid.size, jobs, int(getattr(detector, "min_block", MIN_BLOCK)))
+    least = getattr(detector, "min_block", None)
+    per_block = block_size(grid.size, jobs, MIN_BLOCK if least is None else int(least))
     blocks = grid_blocks(hand, d, grid, frames=[d.distal, d.tip], block_bytes=per_block * 2 * BYTES_PER_POINT)
-    items = parts(blocks.ranges, per_block)
+    items = parts(blocks.ranges, per_block if least is not None else grid.size)
     out = Collector(detector, grid.size)
     # The kinematic block last composed in this process (each worker has its own copy).
     kept: dict[int, dict[str, Any]] = {}
