@@ -50,9 +50,9 @@ class _SpanScreen:
     spare on each side, is marked: no pair that passes the exact test can be screened out.
 
     When the spans are whole steps ``0, h, 2h, ..., K h`` (the paper's, and every span list
-    ``geometry.spans`` makes), the table is replaced by arithmetic, which costs about half as
-    much per pair as a gather: with ``c = 1`` and ``b = 0`` a computed square ``x`` lies in
-    ``[D^2 - E, D^2 + E]`` (``D`` the true scaled distance), and a pair is kept when
+    ``geometry.spans`` makes), the table is replaced by arithmetic, which costs about a fifth
+    less per pair than the gather in cache-sized tiles: with ``c = 1`` and ``b = 0`` a computed
+    square ``x`` lies in ``[D^2 - E, D^2 + E]`` (``D`` the true scaled distance), and a pair is kept when
     ``|x - k^2| <= w`` for ``k = rint(sqrt(|x|))``, ``w = 2 K t + t^2 + E`` (``t`` the tolerance
     below, widened by the spans' distance to whole steps), with a sixteenth to spare. A pair the
     exact test passes has ``|D - k| < t`` for a span ``k``, hence ``sqrt(|x|)`` within half a
