@@ -115,6 +115,42 @@ def partner_grid(partner: ChainModel, seed_q: np.ndarray) -> Grid:
                  h / 2, rho)
 
 
+@dataclass(frozen=True, eq=False)
+class Tiles:
+    """The fine grid seen two nodes per joint at a time, so that most of the screen runs on a
+    grid ``2^k`` times smaller.
+
+    ``coarse`` keeps every other value of each joint and the last one (a grid of its own, with
+    its own cells): its edges are pairs of fine edges through a fine node, and it seeds the
+    bisections and the solvers. The blocks
+    ``{2a, 2a + 1}`` per joint partition the fine grid; a block's nodes lie within ``radius`` of
+    its first node ``rep`` (a node of ``coarse``), which lets the upper bound skip whole blocks.
+    """
+
+    coarse: Grid
+    rep: np.ndarray  # (B,) each block's first node, as an index into coarse
+    members: np.ndarray  # (B, 2^k) the block's nodes in the fine grid (repeated at an odd end)
+    radius: np.ndarray  # (B,) max |tip(member) - tip(rep)|
+    scale: float  # max |tip| over the fine grid, for rounding bounds
+
+
+def tiles(partner: ChainModel, grid: Grid) -> Tiles:
+    """The :class:`Tiles` of ``partner``'s fine grid (with at least one joint)."""
+    shape = grid.shape
+    keep = [np.unique(np.r_[np.arange(0, n, 2), n - 1]) for n in shape]
+    cols = np.ravel_multi_index(np.ix_(*keep), shape).reshape(-1)
+    coarse = partner_grid(partner, grid.q[cols])
+    starts = [np.arange(0, n, 2) for n in shape]
+    rep = np.ravel_multi_index(np.ix_(*[np.arange(s.size) for s in starts]), coarse.shape).reshape(-1)
+    offsets = np.array(np.meshgrid(*[[0, 1]] * len(shape), indexing="ij")).reshape(len(shape), -1)
+    base = np.array(np.meshgrid(*starts, indexing="ij")).reshape(len(shape), -1)
+    limit = np.array(shape)[:, None, None] - 1
+    multi = np.minimum(base[:, :, None] + offsets[:, None, :], limit)
+    members = np.ravel_multi_index(tuple(multi), shape)
+    radius = np.linalg.norm(grid.tip[members] - coarse.tip[rep][:, None], axis=2).max(axis=1)
+    return Tiles(coarse, rep, members, radius, float(np.max(np.abs(grid.tip), initial=0.0)))
+
+
 def row_bounds(option: str, value, shape: tuple[int, ...]) -> np.ndarray:
     a = np.asarray(value, dtype=float)
     try:
@@ -230,15 +266,18 @@ def refine(pb, rows, s, q0):
     return q, holds(pb, rows, q, s)
 
 
-def touch(target, partner, grid, tree, lower, upper, seeds, tol):
+def touch(target, partner, grid, tree, lower, upper, seeds, tol, limit=np.inf):
     """Minimise ``|p_tip(q) - target|`` over the box ``[lower, upper]`` (per row) from the ``seeds``
-    grid tips nearest each target. Returns the best ``q`` (n, k) and its distance (n,)."""
+    grid tips nearest each target (after the nearest, only those within ``limit`` of it).
+    Returns the best ``q`` (n, k) and its distance (n,)."""
     n, k = target.shape[0], grid.q.shape[1]
     if n == 0:
         return np.zeros((0, k)), np.zeros(0)
     kk = min(seeds, grid.q.shape[0])
-    _, near = tree.query(target, k=kk)
+    gap, near = tree.query(target, k=kk)
     near = np.asarray(near).reshape(n, kk)
+    far = np.asarray(gap).reshape(n, kk) > limit
+    far[:, 0] = False
     rep = np.repeat(np.arange(n), kk)
 
     def fun(q, live):
@@ -250,6 +289,9 @@ def touch(target, partner, grid, tree, lower, upper, seeds, tol):
     cost = np.full(n * kk, np.inf)
     open_ = np.arange(n)
     for r in range(kk):
+        open_ = open_[~far[open_, r]]
+        if open_.size == 0:
+            break
         idx = open_ * kk + r
         qr, cr = _solve(lambda x, live, idx=idx: fun(x, idx[live]), q[idx], lower[rep[idx]], upper[rep[idx]],
                         tol / 2)

@@ -28,7 +28,17 @@ from scipy.spatial import cKDTree
 
 from ..detect.geometry import unit_directions
 from ..errors import OptionError
-from ._tip_parts import Problem, Spans, bisect, holds, partner_grid, refine, row_bounds, touch
+from ._tip_parts import (
+    Problem,
+    Spans,
+    bisect,
+    holds,
+    partner_grid,
+    refine,
+    row_bounds,
+    tiles,
+    touch,
+)
 from .chain import ChainModel
 from .search import SpanSearch
 
@@ -42,6 +52,13 @@ _BLOCK = 1024  # samples per block: candidates are bisected and refined block by
 # violating node only where none is in posture. W = 1 loses samples whose shell barely reaches
 # the posture region.
 _HINGE_WEIGHT = 100.0
+# After the best start of a (sample, span), a start whose ranking residual is above this
+# fraction of the seeding grid's Lipschitz radius is not tried: such starts were most of the
+# solver's work and, on the shared hands, almost never reached a partner (see the report of
+# ``benchmarks/bench_tip_hands.py``).
+_LIMIT = 0.15
+# Partner grids of at least this many nodes are screened by blocks (``_tip_parts.Tiles``).
+_TILED = 64
 # How a (span, sample) was proven, in ``extra["method"]``.
 NONE, EDGE, REFINED, TOUCH, HINT = 0, 1, 2, 3, 4
 
@@ -122,12 +139,13 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
     method = np.zeros((ss.size, n), dtype=np.int8)
     found = np.full((ss.size, n, k), np.nan)
     tree = cKDTree(grid.tip)
+    tl = tiles(partner, grid) if not bounded and grid.q.shape[0] >= _TILED and grid.shape else None
     sp = Spans.make(ss)
     for start in range(0, n, _BLOCK):
         rows = np.arange(start, min(start + _BLOCK, n))
         out = (proven[:, rows], possible[:, rows], method[:, rows], found[:, rows])
         hints = None if hint_q is None else np.asarray(hint_q, dtype=float)[order][:, rows]
-        _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out)
+        _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out)
         proven[:, rows], possible[:, rows], method[:, rows], found[:, rows] = out
         if progress is not None:
             progress(int(rows[-1]) + 1)
@@ -137,11 +155,11 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
     return SpanSearch(spans, proven[back], possible[back], found[back], {"method": method[back]})
 
 
-def _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out) -> None:
+def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out) -> None:
     """Search one block of samples; fill ``out = (proven, possible, method, found)`` in place."""
     proven, possible, method, found = out
     ss = sp.values
-    m = grid.q.shape[0]
+    m = grid.q.shape[0] if tl is None else tl.coarse.q.shape[0]
     per = 96 if not bounded else 96 + 2 * grid.q.shape[1]
     # Chunks of a few hundred thousand sample-node pairs stay in cache; 64 MB bounds them.
     chunk = max(1, min(_WORK_BYTES // (m * per), _PAIRS // m))
@@ -149,7 +167,7 @@ def _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out) -> None:
     starts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     for c0 in range(0, rows.size, chunk):
         local = np.arange(c0, min(c0 + chunk, rows.size))
-        ea, eb, st = _screen(pb, grid, rows[local], sp, bounded, seeds, possible, local)
+        ea, eb, st = _screen(pb, grid, tl, rows[local], sp, bounded, seeds, possible, local)
         edges_a.append(ea)
         edges_b.append(eb)
         starts.append(st)
@@ -165,13 +183,13 @@ def _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out) -> None:
     for z in zero:
         li = np.flatnonzero(possible[z] & ~proven[z])
         q, _ = touch(pb.tip[rows[li]], pb.partner, grid, tree, pb.lower[rows[li]],
-                      pb.upper[rows[li]], seeds, pb.tol)
+                      pb.upper[rows[li]], seeds, pb.tol, limit=_LIMIT * grid.rho)
         ok = holds(pb, rows[li], q, np.zeros(li.size))
         accept(li[ok], np.full(ok.sum(), z), q[ok], TOUCH)
     failed = []
     for edges in (np.concatenate(edges_a), np.concatenate(edges_b)):
         todo = edges[~proven[edges[:, 1], edges[:, 0]]]
-        q, ok = bisect(pb, grid, rows, ss, todo)
+        q, ok = bisect(pb, grid if tl is None else tl.coarse, rows, ss, todo)
         accept(todo[ok, 0], todo[ok, 1], q[ok], EDGE)
         failed.append((todo[~ok, 0], todo[~ok, 1], q[~ok]))
     li = np.concatenate([f[0] for f in failed] + [s[0] for s in starts])
@@ -193,50 +211,38 @@ def _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out) -> None:
         accept(li[sel[ok]], si[sel[ok]], q[ok], REFINED)
 
 
-def _screen(pb, grid, rows, ss, bounded, seeds, possible, local):
+def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, local):
     """Grid screen of a chunk of samples: possible cells, bracketing edges, refinement starts.
 
+    With tiles ``tl`` (unbounded rows), the edges and starts come from the coarse grid and the
+    fine nodes are visited only in the blocks that may decide an exclusion; without, every fine
+    node is screened.
+
     Returns two edge candidates ``(local, span, code)`` per bracketed (sample, span) (code =
-    ``axis * M + node``), and ``(local, span, q0)`` solver starts for the possible (sample, span)
-    pairs that no edge brackets.
+    ``axis * M + node`` in the seeding grid), and ``(local, span, q0)`` solver starts for the
+    possible (sample, span) pairs that no edge brackets.
     """
     n, s_count = rows.size, ss.size
     a = pb.tip[rows]
-    dy = grid.tip[None, :, 1] - a[:, 1, None]
-    dz = grid.tip[None, :, 2] - a[:, 2, None]
-    viol = np.maximum(pb.sign * dy, -pb.sign * dz)
-    d = grid.tip[None, :, 0] - a[:, 0, None]
-    d *= d
-    dy *= dy
-    dz *= dz
-    d += dy
-    d += dz
-    del dy, dz
-    np.sqrt(d, out=d)
     # The distance is computed coordinate-wise, so its rounding is a few ulps of the positions.
     # Per row, so a sample's answer does not depend on the other samples of its chunk.
     scale = np.max(np.abs(a), axis=1, keepdims=True) + np.max(np.abs(grid.tip), initial=0.0)
-    reach = grid.rho + pb.tol + 1e-12 * (1.0 + scale)
+    eps = 1e-12 * (1.0 + scale)
+    reach = grid.rho + pb.tol + eps
+    seeder = grid if tl is None else tl.coarse
+    d, viol = _gaps(a, seeder.tip, pb.sign)
     ok = viol <= 0
-    near = viol <= reach
-    if bounded:
-        lo, hi = pb.lower[rows][:, None], pb.upper[rows][:, None]
-        ok &= np.all((grid.q[None] >= lo) & (grid.q[None] <= hi), axis=2)
-        near &= np.all((grid.q[None] >= lo - grid.half) & (grid.q[None] <= hi + grid.half), axis=2)
-    # Upper bound: a node covers the spans i with |d - s_i| <= reach, indices [first, last).
-    first, last = ss.cover(d, reach)
-    width = s_count + 2
-    base = (np.arange(n) * width)[:, None]
-    dump = n * width  # the bin of nodes outside every possible cell
-    first += base
-    last += base
-    first[~near] = dump
-    last[~near] = dump
-    cover = (np.bincount(first.reshape(-1), minlength=dump + 1)
-             - np.bincount(last.reshape(-1), minlength=dump + 1))[:dump]
-    poss = np.cumsum(cover.reshape(n, width), axis=1)[:, :s_count] > 0
+    if tl is None:
+        near = viol <= reach
+        if bounded:
+            lo, hi = pb.lower[rows][:, None], pb.upper[rows][:, None]
+            ok &= np.all((grid.q[None] >= lo) & (grid.q[None] <= hi), axis=2)
+            near &= np.all((grid.q[None] >= lo - grid.half) & (grid.q[None] <= hi + grid.half), axis=2)
+        poss = _covered(*ss.cover(d, reach), near, None, n, s_count)
+    else:
+        poss = _possible_tiled(a, d[:, tl.rep], viol[:, tl.rep], reach, eps, pb.sign, grid, tl, ss)
     possible[:, local] = poss.T
-    del first, last, near, cover
+    grid = seeder
     # Lower bound: an edge brackets span i when i is in [min(c), max(c)) of its ends, c the number
     # of spans below the node's distance.
     c = ss.below(d)
@@ -326,11 +332,91 @@ def _starts(d, viol, grid, ss, poss, bracketed, seeds):
         pick = np.argsort(value, axis=1)[:, :kk]
         w = np.take_along_axis(inside, pick, axis=1)
         best = (w // after) * (slabs * after) + pick * after + w % after
-        ls.append(np.repeat(li, kk))
-        ss_.append(np.full(li.size * kk, i))
-        qs.append(grid.q[best.reshape(-1)])
+        good = np.take_along_axis(value, pick, axis=1) <= np.float32(_LIMIT * grid.rho) ** 2
+        good[:, 0] = True  # the best start is always tried
+        good = good.reshape(-1)
+        ls.append(np.repeat(li, kk)[good])
+        ss_.append(np.full(li.size * kk, i)[good])
+        qs.append(grid.q[best.reshape(-1)[good]])
     if not ls:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, grid.q.shape[1]))
     return np.concatenate(ls), np.concatenate(ss_), np.concatenate(qs)
 
 
+
+
+def _gaps(a, tips, sign):
+    """Tip distances ``(n, M)`` of samples ``a`` to ``tips``, and the posture violation
+    ``max(sign * dy, -sign * dz)``; every caller evaluates them by these same expressions, so a
+    node's values do not depend on which screen computed them."""
+    dy = tips[None, :, 1] - a[:, 1, None]
+    dz = tips[None, :, 2] - a[:, 2, None]
+    viol = np.maximum(sign * dy, -sign * dz)
+    d = tips[None, :, 0] - a[:, 0, None]
+    d *= d
+    dy *= dy
+    dz *= dz
+    d += dy
+    d += dz
+    del dy, dz
+    np.sqrt(d, out=d)
+    return d, viol
+
+
+def _covered(first, last, mask, row, n, s_count):
+    """(n, S) whether some entry with ``mask`` covers each span: entry ``(r, x)`` covers spans
+    ``[first, last)`` of row ``row[r]`` (``row`` None: row ``r``)."""
+    width = s_count + 2
+    base = (np.arange(first.shape[0]) if row is None else row) * width
+    dump = n * width  # the bin of entries outside every possible cell
+    first = np.where(mask, first + base[:, None], dump)
+    last = np.where(mask, last + base[:, None], dump)
+    cover = (np.bincount(first.reshape(-1), minlength=dump + 1)
+             - np.bincount(last.reshape(-1), minlength=dump + 1))[:dump]
+    return np.cumsum(cover.reshape(n, width), axis=1)[:, :s_count] > 0
+
+
+def _possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
+    """The upper bound of ``_screen`` over the fine grid, visiting few fine nodes: the same
+    answer as screening every node.
+
+    A block's first node is a fine node and is screened as such. The other nodes of a block lie
+    within ``radius`` of it, so their distance and posture violation differ from its by at most
+    that: a block whose first node misses a span's shell, or the posture half-spaces, by more than
+    ``reach + radius`` holds no node that covers the span. Only the blocks that may still cover a
+    span no first node covers are screened node by node.
+    """
+    n, s_count = d.shape[0], ss.size
+    poss = _covered(*ss.cover(d, reach), viol <= reach, None, n, s_count)
+    wide = reach + tl.radius[None, :] + eps
+    maybe = viol - tl.radius[None, :] - eps <= reach
+    first, last = ss.cover(d, wide)
+    undecided = _covered(first, last, maybe, None, n, s_count) & ~poss
+    if not undecided.any():
+        return poss
+    count = np.zeros((n, s_count + 1), dtype=np.int32)
+    np.cumsum(undecided, axis=1, out=count[:, 1:])
+    hit = maybe & (np.take_along_axis(count, last, axis=1) > np.take_along_axis(count, first, axis=1))
+    row, block = np.nonzero(hit)
+    for r0 in range(0, row.size, _PAIRS // tl.members.shape[1] + 1):
+        r, b = row[r0:r0 + _PAIRS // tl.members.shape[1] + 1], block[r0:r0 + _PAIRS // tl.members.shape[1] + 1]
+        tips = grid.tip[tl.members[b]]  # (P, T, 3)
+        dd, vv = _gaps_rows(a[r], tips, sign)
+        poss |= _covered(*ss.cover(dd, reach[r]), vv <= reach[r], r, n, s_count)
+    return poss
+
+
+def _gaps_rows(a, tips, sign):
+    """``_gaps`` for one sample per row of ``tips`` (P, T, 3)."""
+    dy = tips[:, :, 1] - a[:, 1, None]
+    dz = tips[:, :, 2] - a[:, 2, None]
+    viol = np.maximum(sign * dy, -sign * dz)
+    d = tips[:, :, 0] - a[:, 0, None]
+    d *= d
+    dy *= dy
+    dz *= dz
+    d += dy
+    d += dz
+    del dy, dz
+    np.sqrt(d, out=d)
+    return d, viol
