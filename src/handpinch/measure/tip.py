@@ -26,7 +26,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..detect.geometry import unit_directions
+from ..detect.geometry import norm3, unit_directions
 from ..errors import OptionError
 from ._tip_parts import (
     Problem,
@@ -57,6 +57,9 @@ _HINGE_WEIGHT = 100.0
 # solver's work and, on the shared hands, almost never reached a partner (see the report of
 # ``benchmarks/bench_tip_hands.py``).
 _LIMIT = 0.15
+# Shells holding at most this many fine nodes are searched for fine edges from their nodes.
+_BALL = 256
+_NEAREST = 16
 # Partner grids of at least this many nodes are screened by blocks (``_tip_parts.Tiles``).
 _TILED = 64
 # How a (span, sample) was proven, in ``extra["method"]``.
@@ -192,6 +195,14 @@ def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out) -> None:
         q, ok = bisect(pb, grid if tl is None else tl.coarse, rows, ss, todo)
         accept(todo[ok, 0], todo[ok, 1], q[ok], EDGE)
         failed.append((todo[~ok, 0], todo[~ok, 1], q[~ok]))
+    if tl is not None:
+        # The coarse grid's edges miss shells smaller than its cells; the fine grid's edges near
+        # a small shell are few, and found from the nodes inside it.
+        li, si = np.nonzero((possible & ~proven & (ss > 0)[:, None]).T)
+        todo, near = _ball_edges(pb, grid, tree, rows, ss, li, si)
+        q, ok = bisect(pb, grid, rows, ss, todo)
+        accept(todo[ok, 0], todo[ok, 1], q[ok], EDGE)
+        failed.append(near)
     li = np.concatenate([f[0] for f in failed] + [s[0] for s in starts])
     si = np.concatenate([f[1] for f in failed] + [s[1] for s in starts])
     q0 = np.concatenate([f[2] for f in failed] + [s[2] for s in starts])
@@ -209,6 +220,64 @@ def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out) -> None:
         sel = np.flatnonzero((rank == r) & ~proven[si, li])
         q, ok = refine(pb, rows[li[sel]], ss[si[sel]], q0[sel])
         accept(li[sel[ok]], si[sel[ok]], q[ok], REFINED)
+
+
+def _ball_edges(pb, grid, tree, rows, ss, li, si):
+    """Fine-grid edges ``(local, span, code)`` bracketing the (sample ``li``, span ``si``) pairs
+    whose shell holds at most ``_BALL`` nodes: an edge from a node inside the shell (in posture)
+    to an axis neighbour outside it (in posture), one per pair; and for those pairs a solver
+    start ``(local, span, q0)``, the fine node of least ranking residual among the ``_NEAREST``
+    nodes nearest the sample's tip (a shell that small may hold no node, or no edge)."""
+    empty = np.zeros((0, 3), dtype=np.int64)
+    k = grid.q.shape[1]
+    none = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, k)))
+    if li.size == 0:
+        return empty, none
+    centre, radius = pb.tip[rows[li]], ss[si]
+    count = tree.query_ball_point(centre, radius, return_length=True)
+    few = np.flatnonzero(count <= _BALL)
+    starts = none
+    if few.size:
+        kk = min(_NEAREST, grid.q.shape[0])
+        gap, idx = tree.query(centre[few], k=kk)
+        idx = np.asarray(idx).reshape(few.size, kk)
+        b = grid.tip[idx]
+        off = np.maximum(pb.sign * (b[..., 1] - centre[few, None, 1]),
+                         -pb.sign * (centre[few, None, 2] - b[..., 2]))
+        res = (np.asarray(gap).reshape(few.size, kk) - radius[few, None]) ** 2
+        res += _HINGE_WEIGHT * np.maximum(off, 0.0) ** 2
+        best = idx[np.arange(few.size), np.argmin(res, axis=1)]
+        starts = (li[few], si[few], grid.q[best])
+    small = np.flatnonzero((count > 0) & (count <= _BALL))
+    if small.size == 0:
+        return empty, starts
+    inside = tree.query_ball_point(centre[small], radius[small])
+    pair = np.repeat(small, count[small])
+    node = np.concatenate([np.asarray(x, dtype=np.int64) for x in inside])
+    m, shape = grid.q.shape[0], grid.shape
+    stride = np.cumprod((1, *shape[::-1]))[:-1][::-1]
+    a = pb.tip[rows[li[pair]]]
+    sign = pb.sign
+
+    def in_posture(nodes):
+        b = grid.tip[nodes]
+        return np.maximum(sign * (b[:, 1] - a[:, 1]), -sign * (a[:, 2] - b[:, 2])) <= 0
+
+    ok = in_posture(node)
+    found = []
+    for j in range(len(shape)):
+        at = (node // stride[j]) % shape[j]
+        for step in (-1, 1):
+            other = node + step * stride[j]
+            valid = ok & (at + step >= 0) & (at + step < shape[j])
+            other = np.where(valid, other, node)
+            far = norm3(grid.tip[other] - a) > radius[pair]
+            sel = np.flatnonzero(valid & far & in_posture(other))
+            found.append(np.column_stack([pair[sel], j * m + np.minimum(node[sel], other[sel])]))
+    cand = np.concatenate(found)
+    _, first = np.unique(cand[:, 0], return_index=True)
+    cand = cand[first]
+    return np.column_stack([li[cand[:, 0]], si[cand[:, 0]], cand[:, 1]]), starts
 
 
 def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, local):
