@@ -198,3 +198,41 @@ def test_bad_arguments_name_the_option(case4):
                    hint_q=np.zeros((2, 8, b.dof)))
     empty = search_tip(q[:0], a, b, grid, SPANS, sample_is_thumb=True, contact_tol=TOL)
     assert empty.proven.shape == (SPANS.size, 0) and empty.partner_q.shape == (SPANS.size, 0, b.dof)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**16), pair=st.sampled_from([("thumb", "index"), ("middle", "thumb")]),
+       step=st.sampled_from([15.0, 20.0]))
+def test_the_block_screen_excludes_exactly_what_every_node_excludes(case4, monkeypatch, seed, pair,
+                                                                   step):
+    """The upper bound screened by blocks is the one of screening every fine node, to the bit,
+    and the proofs found from the coarse seeds still pass every check."""
+    import handpinch.measure.tip as tip
+
+    sample, partner = pair
+    a, b, q = setup(case4, sample, partner, 48, seed=seed)
+    grid = seeds(case4, partner, step)
+    assert grid.shape[0] >= tip._TILED  # the block screen runs
+    thumb = sample == "thumb"
+    blocks = search_tip(q, a, b, grid, SPANS, sample_is_thumb=thumb, contact_tol=TOL)
+    with monkeypatch.context() as m:
+        m.setattr(tip, "_TILED", grid.shape[0] + 1)
+        every = search_tip(q, a, b, grid, SPANS, sample_is_thumb=thumb, contact_tol=TOL)
+    np.testing.assert_array_equal(blocks.possible, every.possible)
+    assert np.all(blocks.proven.sum(axis=1) >= every.proven.sum(axis=1) - 2)
+    recheck(blocks, q, a, b, thumb)
+
+
+def test_blocks_partition_the_grid_within_their_radius(case4):
+    b = chain_model(case4, "index")
+    grid = parts.partner_grid(b, seeds(case4, "index", 20))
+    tl = parts.tiles(b, grid)
+    # Every fine node is in exactly one block (a block repeats its first node at an odd end).
+    owners = [np.unique(row) for row in tl.members]
+    np.testing.assert_array_equal(np.sort(np.concatenate(owners)), np.arange(grid.q.shape[0]))
+    np.testing.assert_array_equal(tl.coarse.tip[tl.rep], grid.tip[tl.members[:, 0]])
+    gap = np.linalg.norm(grid.tip[tl.members] - tl.coarse.tip[tl.rep][:, None], axis=2)
+    assert np.all(gap <= tl.radius[:, None])
+    # The coarse grid keeps the ends of every joint's range, so its edges span the fine box.
+    assert np.array_equal(tl.coarse.q.min(axis=0), grid.q.min(axis=0))
+    assert np.array_equal(tl.coarse.q.max(axis=0), grid.q.max(axis=0))

@@ -48,6 +48,21 @@ class ChainModel:
     _links: tuple[Link, ...] = field(repr=False)
     _frames: dict[str, tuple[int, np.ndarray]] = field(repr=False)
     _handedness: float = field(repr=False)
+    # Per revolute grid link, rotation @ Rod(x) = P + cos(x) Q + sin(x) S: (P, Q, S) as (3, 3, 1).
+    _rodrigues: tuple = field(init=False, repr=False, default=())
+
+    def __post_init__(self) -> None:
+        terms = []
+        for link in self._links:
+            if link.grid_axis is None or link.prismatic:
+                terms.append(None)
+                continue
+            u = link.axis
+            skew = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+            along = link.rotation @ np.outer(u, u)
+            terms.append((along[:, :, None], (link.rotation - along)[:, :, None],
+                          (link.rotation @ skew)[:, :, None]))
+        object.__setattr__(self, "_rodrigues", tuple(terms))
 
     @property
     def dof(self) -> int:
@@ -172,11 +187,8 @@ class ChainModel:
                     trans = trans + x * _apply(rot, link.axis)
                 else:
                     # rotation @ Rod(x) = P + c Q + s S, constant P, Q, S (Rodrigues' formula).
-                    u = link.axis
-                    skew = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-                    along = link.rotation @ np.outer(u, u)
-                    motion = (along[:, :, None] + np.cos(x) * (link.rotation - along)[:, :, None]
-                              + np.sin(x) * (link.rotation @ skew)[:, :, None])
+                    p_, q_, s_ = self._rodrigues[k]
+                    motion = p_ + np.cos(x) * q_ + np.sin(x) * s_
                     rot = _compose_rows(rot, motion)
             if jacobians and link.grid_axis is not None and link.scaling != 0.0:
                 motions.append((link.grid_axis, link.scaling, link.prismatic, _apply(rot, link.axis), trans))

@@ -226,8 +226,9 @@ def _ball_edges(pb, grid, tree, rows, ss, li, si):
     """Fine-grid edges ``(local, span, code)`` bracketing the (sample ``li``, span ``si``) pairs
     whose shell holds at most ``_BALL`` nodes: an edge from a node inside the shell (in posture)
     to an axis neighbour outside it (in posture), one per pair; and for those pairs a solver
-    start ``(local, span, q0)``, the fine node of least ranking residual among the ``_NEAREST``
-    nodes nearest the sample's tip (a shell that small may hold no node, or no edge)."""
+    start ``(local, span, q0)``: the fine node of least ranking residual among the ``_NEAREST``
+    nodes nearest the sample's tip (a shell that small may hold no node, or no edge, and the
+    coarse grid's nodes are far from it)."""
     empty = np.zeros((0, 3), dtype=np.int64)
     k = grid.q.shape[1]
     none = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, k)))
@@ -460,15 +461,14 @@ def _possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
     wide = reach + tl.radius[None, :] + eps
     maybe = viol - tl.radius[None, :] - eps <= reach
     first, last = ss.cover(d, wide)
-    undecided = _covered(first, last, maybe, None, n, s_count) & ~poss
-    if not undecided.any():
-        return poss
+    # A block that may cover a span no first node covers is screened node by node.
     count = np.zeros((n, s_count + 1), dtype=np.int32)
-    np.cumsum(undecided, axis=1, out=count[:, 1:])
+    np.cumsum(~poss, axis=1, out=count[:, 1:])
     hit = maybe & (np.take_along_axis(count, last, axis=1) > np.take_along_axis(count, first, axis=1))
     row, block = np.nonzero(hit)
-    for r0 in range(0, row.size, _PAIRS // tl.members.shape[1] + 1):
-        r, b = row[r0:r0 + _PAIRS // tl.members.shape[1] + 1], block[r0:r0 + _PAIRS // tl.members.shape[1] + 1]
+    step = _PAIRS // tl.members.shape[1] + 1
+    for r0 in range(0, row.size, step):
+        r, b = row[r0:r0 + step], block[r0:r0 + step]
         tips = grid.tip[tl.members[b]]  # (P, T, 3)
         dd, vv = _gaps_rows(a[r], tips, sign)
         poss |= _covered(*ss.cover(dd, reach[r]), vv <= reach[r], r, n, s_count)
