@@ -17,6 +17,14 @@ The partner's grid seeds three searches, all vectorised over samples and grid no
 * the upper bound: a grid cell (the box points within ``h_j / 2`` of a node per joint) can hold a
   partner only if its node is within the Lipschitz radius of the shell and of the posture
   half-spaces; a sample with no such cell is excluded.
+
+On a grid of ``_TILED`` nodes or more (and without per-row bounds) the screen works on a grid
+``2^k`` times smaller: edges and starts come from the grid of every other joint value (its edges
+are pairs of fine edges), and the upper bound screens the first node of each block of ``2^k``
+fine nodes, visiting the block's other nodes only where its radius leaves a span undecided, so
+the exclusions are those of screening every node. Shells holding few fine nodes, which the
+coarse grid misses, get the fine edges from their nodes (a k-d tree of the fine tips) and a
+fine start.
 """
 
 from __future__ import annotations
@@ -26,7 +34,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..detect.geometry import norm3, unit_directions
+from ..detect.geometry import unit_directions
 from ..errors import OptionError
 from ._tip_parts import (
     Problem,
@@ -39,6 +47,7 @@ from ._tip_parts import (
     tiles,
     touch,
 )
+from ._tip_screen import HINGE_WEIGHT, ball_edges, covered, gaps, possible_tiled
 from .chain import ChainModel
 from .search import SpanSearch
 
@@ -47,19 +56,12 @@ __all__ = ["search_tip"]
 _WORK_BYTES = 64 * 2**20  # work arrays per chunk of samples
 _PAIRS = 2**15  # sample-node pairs per chunk, for speed
 _BLOCK = 1024  # samples per block: candidates are bisected and refined block by block
-# Refinement starts are ranked by (d - s)^2 + W * (posture violation)^2: with W large, a node in
-# posture near the shell ranks first (the solver then only has to move along the shell), and a
-# violating node only where none is in posture. W = 1 loses samples whose shell barely reaches
-# the posture region.
-_HINGE_WEIGHT = 100.0
+_HINGE_WEIGHT = HINGE_WEIGHT  # the ranking of refinement starts (see _tip_screen)
 # After the best start of a (sample, span), a start whose ranking residual is above this
 # fraction of the seeding grid's Lipschitz radius is not tried: such starts were most of the
 # solver's work and, on the shared hands, almost never reached a partner (see the report of
 # ``benchmarks/bench_tip_hands.py``).
 _LIMIT = 0.15
-# Shells holding at most this many fine nodes are searched for fine edges from their nodes.
-_BALL = 256
-_NEAREST = 16
 # Partner grids of at least this many nodes are screened by blocks (``_tip_parts.Tiles``).
 _TILED = 64
 # How a (span, sample) was proven, in ``extra["method"]``.
@@ -199,7 +201,7 @@ def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out) -> None:
         # The coarse grid's edges miss shells smaller than its cells; the fine grid's edges near
         # a small shell are few, and found from the nodes inside it.
         li, si = np.nonzero((possible & ~proven & (ss > 0)[:, None]).T)
-        todo, near = _ball_edges(pb, grid, tree, rows, ss, li, si)
+        todo, near = ball_edges(pb, grid, tree, rows, ss, li, si)
         q, ok = bisect(pb, grid, rows, ss, todo)
         accept(todo[ok, 0], todo[ok, 1], q[ok], EDGE)
         failed.append(near)
@@ -222,65 +224,6 @@ def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out) -> None:
         accept(li[sel[ok]], si[sel[ok]], q[ok], REFINED)
 
 
-def _ball_edges(pb, grid, tree, rows, ss, li, si):
-    """Fine-grid edges ``(local, span, code)`` bracketing the (sample ``li``, span ``si``) pairs
-    whose shell holds at most ``_BALL`` nodes: an edge from a node inside the shell (in posture)
-    to an axis neighbour outside it (in posture), one per pair; and for those pairs a solver
-    start ``(local, span, q0)``: the fine node of least ranking residual among the ``_NEAREST``
-    nodes nearest the sample's tip (a shell that small may hold no node, or no edge, and the
-    coarse grid's nodes are far from it)."""
-    empty = np.zeros((0, 3), dtype=np.int64)
-    k = grid.q.shape[1]
-    none = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, k)))
-    if li.size == 0:
-        return empty, none
-    centre, radius = pb.tip[rows[li]], ss[si]
-    count = tree.query_ball_point(centre, radius, return_length=True)
-    few = np.flatnonzero(count <= _BALL)
-    starts = none
-    if few.size:
-        kk = min(_NEAREST, grid.q.shape[0])
-        gap, idx = tree.query(centre[few], k=kk)
-        idx = np.asarray(idx).reshape(few.size, kk)
-        b = grid.tip[idx]
-        off = np.maximum(pb.sign * (b[..., 1] - centre[few, None, 1]),
-                         -pb.sign * (centre[few, None, 2] - b[..., 2]))
-        res = (np.asarray(gap).reshape(few.size, kk) - radius[few, None]) ** 2
-        res += _HINGE_WEIGHT * np.maximum(off, 0.0) ** 2
-        best = idx[np.arange(few.size), np.argmin(res, axis=1)]
-        starts = (li[few], si[few], grid.q[best])
-    small = np.flatnonzero((count > 0) & (count <= _BALL))
-    if small.size == 0:
-        return empty, starts
-    inside = tree.query_ball_point(centre[small], radius[small])
-    pair = np.repeat(small, count[small])
-    node = np.concatenate([np.asarray(x, dtype=np.int64) for x in inside])
-    m, shape = grid.q.shape[0], grid.shape
-    stride = np.cumprod((1, *shape[::-1]))[:-1][::-1]
-    a = pb.tip[rows[li[pair]]]
-    sign = pb.sign
-
-    def in_posture(nodes):
-        b = grid.tip[nodes]
-        return np.maximum(sign * (b[:, 1] - a[:, 1]), -sign * (a[:, 2] - b[:, 2])) <= 0
-
-    ok = in_posture(node)
-    found = []
-    for j in range(len(shape)):
-        at = (node // stride[j]) % shape[j]
-        for step in (-1, 1):
-            other = node + step * stride[j]
-            valid = ok & (at + step >= 0) & (at + step < shape[j])
-            other = np.where(valid, other, node)
-            far = norm3(grid.tip[other] - a) > radius[pair]
-            sel = np.flatnonzero(valid & far & in_posture(other))
-            found.append(np.column_stack([pair[sel], j * m + np.minimum(node[sel], other[sel])]))
-    cand = np.concatenate(found)
-    _, first = np.unique(cand[:, 0], return_index=True)
-    cand = cand[first]
-    return np.column_stack([li[cand[:, 0]], si[cand[:, 0]], cand[:, 1]]), starts
-
-
 def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, local):
     """Grid screen of a chunk of samples: possible cells, bracketing edges, refinement starts.
 
@@ -300,7 +243,7 @@ def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, local):
     eps = 1e-12 * (1.0 + scale)
     reach = grid.rho + pb.tol + eps
     seeder = grid if tl is None else tl.coarse
-    d, viol = _gaps(a, seeder.tip, pb.sign)
+    d, viol = gaps(a, seeder.tip, pb.sign)
     ok = viol <= 0
     if tl is None:
         near = viol <= reach
@@ -308,9 +251,9 @@ def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, local):
             lo, hi = pb.lower[rows][:, None], pb.upper[rows][:, None]
             ok &= np.all((grid.q[None] >= lo) & (grid.q[None] <= hi), axis=2)
             near &= np.all((grid.q[None] >= lo - grid.half) & (grid.q[None] <= hi + grid.half), axis=2)
-        poss = _covered(*ss.cover(d, reach), near, None, n, s_count)
+        poss = covered(*ss.cover(d, reach), near, None, n, s_count)
     else:
-        poss = _possible_tiled(a, d[:, tl.rep], viol[:, tl.rep], reach, eps, pb.sign, grid, tl, ss)
+        poss = possible_tiled(a, d[:, tl.rep], viol[:, tl.rep], reach, eps, pb.sign, grid, tl, ss)
     possible[:, local] = poss.T
     grid = seeder
     # Lower bound: an edge brackets span i when i is in [min(c), max(c)) of its ends, c the number
@@ -411,81 +354,3 @@ def _starts(d, viol, grid, ss, poss, bracketed, seeds):
     if not ls:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, grid.q.shape[1]))
     return np.concatenate(ls), np.concatenate(ss_), np.concatenate(qs)
-
-
-
-
-def _gaps(a, tips, sign):
-    """Tip distances ``(n, M)`` of samples ``a`` to ``tips``, and the posture violation
-    ``max(sign * dy, -sign * dz)``; every caller evaluates them by these same expressions, so a
-    node's values do not depend on which screen computed them."""
-    dy = tips[None, :, 1] - a[:, 1, None]
-    dz = tips[None, :, 2] - a[:, 2, None]
-    viol = np.maximum(sign * dy, -sign * dz)
-    d = tips[None, :, 0] - a[:, 0, None]
-    d *= d
-    dy *= dy
-    dz *= dz
-    d += dy
-    d += dz
-    del dy, dz
-    np.sqrt(d, out=d)
-    return d, viol
-
-
-def _covered(first, last, mask, row, n, s_count):
-    """(n, S) whether some entry with ``mask`` covers each span: entry ``(r, x)`` covers spans
-    ``[first, last)`` of row ``row[r]`` (``row`` None: row ``r``)."""
-    width = s_count + 2
-    base = (np.arange(first.shape[0]) if row is None else row) * width
-    dump = n * width  # the bin of entries outside every possible cell
-    first = np.where(mask, first + base[:, None], dump)
-    last = np.where(mask, last + base[:, None], dump)
-    cover = (np.bincount(first.reshape(-1), minlength=dump + 1)
-             - np.bincount(last.reshape(-1), minlength=dump + 1))[:dump]
-    return np.cumsum(cover.reshape(n, width), axis=1)[:, :s_count] > 0
-
-
-def _possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
-    """The upper bound of ``_screen`` over the fine grid, visiting few fine nodes: the same
-    answer as screening every node.
-
-    A block's first node is a fine node and is screened as such. The other nodes of a block lie
-    within ``radius`` of it, so their distance and posture violation differ from its by at most
-    that: a block whose first node misses a span's shell, or the posture half-spaces, by more than
-    ``reach + radius`` holds no node that covers the span. Only the blocks that may still cover a
-    span no first node covers are screened node by node.
-    """
-    n, s_count = d.shape[0], ss.size
-    poss = _covered(*ss.cover(d, reach), viol <= reach, None, n, s_count)
-    wide = reach + tl.radius[None, :] + eps
-    maybe = viol - tl.radius[None, :] - eps <= reach
-    first, last = ss.cover(d, wide)
-    # A block that may cover a span no first node covers is screened node by node.
-    count = np.zeros((n, s_count + 1), dtype=np.int32)
-    np.cumsum(~poss, axis=1, out=count[:, 1:])
-    hit = maybe & (np.take_along_axis(count, last, axis=1) > np.take_along_axis(count, first, axis=1))
-    row, block = np.nonzero(hit)
-    step = _PAIRS // tl.members.shape[1] + 1
-    for r0 in range(0, row.size, step):
-        r, b = row[r0:r0 + step], block[r0:r0 + step]
-        tips = grid.tip[tl.members[b]]  # (P, T, 3)
-        dd, vv = _gaps_rows(a[r], tips, sign)
-        poss |= _covered(*ss.cover(dd, reach[r]), vv <= reach[r], r, n, s_count)
-    return poss
-
-
-def _gaps_rows(a, tips, sign):
-    """``_gaps`` for one sample per row of ``tips`` (P, T, 3)."""
-    dy = tips[:, :, 1] - a[:, 1, None]
-    dz = tips[:, :, 2] - a[:, 2, None]
-    viol = np.maximum(sign * dy, -sign * dz)
-    d = tips[:, :, 0] - a[:, 0, None]
-    d *= d
-    dy *= dy
-    dz *= dz
-    d += dy
-    d += dz
-    del dy, dz
-    np.sqrt(d, out=d)
-    return d, viol
