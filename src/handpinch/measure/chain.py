@@ -48,8 +48,9 @@ class ChainModel:
     _links: tuple[Link, ...] = field(repr=False)
     _frames: dict[str, tuple[int, np.ndarray]] = field(repr=False)
     _handedness: float = field(repr=False)
-    # Per revolute grid link, rotation @ Rod(x) = P + cos(x) Q + sin(x) S: (P, Q, S) as (3, 3, 1).
-    _rodrigues: tuple = field(init=False, repr=False, default=())
+    # Per revolute grid link, rotation @ Rod(x) = P + cos(x) Q + sin(x) S: (P, Q, S) as (3, 3, 1),
+    # always derived from the links (a value passed in, as ``replace`` does, is recomputed).
+    _rodrigues: tuple = field(repr=False, compare=False, default=())
 
     def __post_init__(self) -> None:
         terms = []
