@@ -100,3 +100,19 @@ def test_lipschitz_bounds_bound_the_jacobians(paper_hands, seed, case):
         _, jac = m.jacobians(q, (m.tip,))
         assert np.all(np.linalg.norm(jac[m.tip], axis=1) <= m.point_lipschitz(m.tip) + 1e-9)
         np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("case", ["case1", "case4"])
+def test_a_rigid_distal_segment_keeps_its_length(paper_hands, case):
+    hand = paper_hands[case]
+    rigid = 0
+    for digit in hand.digits:
+        m = chain_model(hand, digit)
+        length = m.rigid_distal_length()
+        rigid += length is not None
+        q = m.lower + np.random.default_rng(1).random((64, m.dof)) * (m.upper - m.lower)
+        p = m.positions(q, (m.distal, m.tip))
+        seen = np.linalg.norm(p[m.tip] - p[m.distal], axis=1)
+        if length is not None:
+            np.testing.assert_allclose(seen, length, rtol=0, atol=1e-12)
+    assert rigid > 0  # some digit has a rigid distal segment, or the test checks nothing

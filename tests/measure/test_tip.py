@@ -236,3 +236,19 @@ def test_blocks_partition_the_grid_within_their_radius(case4):
     # The coarse grid keeps the ends of every joint's range, so its edges span the fine box.
     assert np.array_equal(tl.coarse.q.min(axis=0), grid.q.min(axis=0))
     assert np.array_equal(tl.coarse.q.max(axis=0), grid.q.max(axis=0))
+
+
+def test_a_partner_without_a_distal_direction_is_only_screened(case4, monkeypatch):
+    """A zero-length distal segment has no direction, so the non-parallel test fails everywhere:
+    nothing is proven, and the upper bound is the one of the full search."""
+    a, b, q = setup(case4, "thumb", "index", 32, seed=4)
+    flat = b.__class__(**{**b.__dict__, "tip": b.distal})
+    assert flat.rigid_distal_length() == 0.0 and b.rigid_distal_length() > 0
+    grid = seeds(case4, "index", 20)
+    quick = search_tip(q, a, flat, grid, SPANS, sample_is_thumb=True, contact_tol=TOL)
+    with monkeypatch.context() as m:
+        m.setattr(type(flat), "rigid_distal_length", lambda self: None)
+        full = search_tip(q, a, flat, grid, SPANS, sample_is_thumb=True, contact_tol=TOL)
+    assert not quick.proven.any() and not full.proven.any()
+    assert quick.possible.any()
+    np.testing.assert_array_equal(quick.possible, full.possible)

@@ -91,6 +91,14 @@ class ChainModel:
         v, jv = unit_direction(pos[self.distal], pos[self.tip], jac[self.distal], jac[self.tip])
         return v, jv, pos
 
+    def rigid_distal_length(self) -> float | None:
+        """The length of the distal segment (distal joint to tip) when the two frames hang from
+        one joint, so that it is the same at every configuration; None when it may stretch."""
+        (kd, pd), (kt, pt) = self._frames[self.distal], self._frames[self.tip]
+        if kd != kt:
+            return None
+        return float(np.linalg.norm(pt[:3, 0] - pd[:3, 0]))
+
     def direction_lipschitz(self) -> np.ndarray:
         """(k,) bounds on ``|d v / d q_j|`` anywhere in the box.
 

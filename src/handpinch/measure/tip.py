@@ -132,6 +132,10 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
     pb = Problem(partner, pos[sample.tip], unit_directions(pos[sample.distal], pos[sample.tip]),
                   1.0 if sample_is_thumb else -1.0, lower, upper, float(contact_tol))
     grid = partner_grid(partner, seed_q)
+    # The non-parallel test needs both distal directions: a sample without one (a zero-length
+    # distal segment), or a partner whose rigid distal segment has zero length, proves nothing,
+    # so its rows are screened for the upper bound only.
+    alive = np.all(np.isfinite(pb.direction), axis=1) & (partner.rigid_distal_length() != 0.0)
     bounded = partner_lower is not None or partner_upper is not None
     if spans.size == 0 or n == 0:
         return SpanSearch(spans, np.zeros((spans.size, n), dtype=bool),
@@ -150,7 +154,7 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
         rows = np.arange(start, min(start + _BLOCK, n))
         out = (proven[:, rows], possible[:, rows], method[:, rows], found[:, rows])
         hints = None if hint_q is None else np.asarray(hint_q, dtype=float)[order][:, rows]
-        _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out)
+        _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out, alive)
         proven[:, rows], possible[:, rows], method[:, rows], found[:, rows] = out
         if progress is not None:
             progress(int(rows[-1]) + 1)
@@ -160,8 +164,9 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
     return SpanSearch(spans, proven[back], possible[back], found[back], {"method": method[back]})
 
 
-def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out) -> None:
-    """Search one block of samples; fill ``out = (proven, possible, method, found)`` in place."""
+def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out, alive) -> None:
+    """Search one block of samples; fill ``out = (proven, possible, method, found)`` in place.
+    Rows not ``alive`` are only screened (no partner can pass the checks there)."""
     proven, possible, method, found = out
     ss = sp.values
     m = grid.q.shape[0] if tl is None else tl.coarse.q.shape[0]
@@ -186,21 +191,21 @@ def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out) -> None:
         accept(li[ok], si[ok], hints[si[ok], li[ok]], HINT)
     zero = np.flatnonzero(ss == 0)
     for z in zero:
-        li = np.flatnonzero(possible[z] & ~proven[z])
+        li = np.flatnonzero(possible[z] & ~proven[z] & alive[rows])
         q, _ = touch(pb.tip[rows[li]], pb.partner, grid, tree, pb.lower[rows[li]],
                       pb.upper[rows[li]], seeds, pb.tol, limit=_LIMIT * grid.rho)
         ok = holds(pb, rows[li], q, np.zeros(li.size))
         accept(li[ok], np.full(ok.sum(), z), q[ok], TOUCH)
     failed = []
     for edges in (np.concatenate(edges_a), np.concatenate(edges_b)):
-        todo = edges[~proven[edges[:, 1], edges[:, 0]]]
+        todo = edges[~proven[edges[:, 1], edges[:, 0]] & alive[rows[edges[:, 0]]]]
         q, ok = bisect(pb, grid if tl is None else tl.coarse, rows, ss, todo)
         accept(todo[ok, 0], todo[ok, 1], q[ok], EDGE)
         failed.append((todo[~ok, 0], todo[~ok, 1], q[~ok]))
     if tl is not None:
         # The coarse grid's edges miss shells smaller than its cells; the fine grid's edges near
         # a small shell are few, and found from the nodes inside it.
-        li, si = np.nonzero((possible & ~proven & (ss > 0)[:, None]).T)
+        li, si = np.nonzero((possible & ~proven & (ss > 0)[:, None] & alive[rows]).T)
         todo, near = ball_edges(pb, grid, tree, rows, ss, li, si)
         q, ok = bisect(pb, grid, rows, ss, todo)
         accept(todo[ok, 0], todo[ok, 1], q[ok], EDGE)
@@ -208,7 +213,7 @@ def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out) -> None:
     li = np.concatenate([f[0] for f in failed] + [s[0] for s in starts])
     si = np.concatenate([f[1] for f in failed] + [s[1] for s in starts])
     q0 = np.concatenate([f[2] for f in failed] + [s[2] for s in starts])
-    keep = possible[si, li] & ~proven[si, li] & (ss[si] > 0)
+    keep = possible[si, li] & ~proven[si, li] & (ss[si] > 0) & alive[rows[li]]
     li, si, q0 = li[keep], si[keep], q0[keep]
     # One start per (sample, span) at a time, in the order above (failed edges, then starts by
     # rank): a later start runs only where the earlier ones failed. A row's starts come from its
