@@ -59,8 +59,8 @@ _BLOCK = 1024  # samples per block: candidates are bisected and refined block by
 _HINGE_WEIGHT = HINGE_WEIGHT  # the ranking of refinement starts (see _tip_screen)
 # After the best start of a (sample, span), a start whose ranking residual is above this
 # fraction of the seeding grid's Lipschitz radius is not tried: such starts were most of the
-# solver's work and, on the shared hands, almost never reached a partner (see the report of
-# ``benchmarks/bench_tip_hands.py``).
+# solver's work, and on the Shadow hand's thumb against its index grid none of the successful
+# starts had a residual above a fifth of the radius. The best start is always tried.
 _LIMIT = 0.15
 # Partner grids of at least this many nodes are screened by blocks (``_tip_parts.Tiles``).
 _TILED = 64
