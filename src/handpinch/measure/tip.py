@@ -17,6 +17,14 @@ The partner's grid seeds three searches, all vectorised over samples and grid no
 * the upper bound: a grid cell (the box points within ``h_j / 2`` of a node per joint) can hold a
   partner only if its node is within the Lipschitz radius of the shell and of the posture
   half-spaces; a sample with no such cell is excluded.
+
+On a grid of ``_TILED`` nodes or more (and without per-row bounds) the screen works on a grid
+``2^k`` times smaller: edges and starts come from the grid of every other joint value (its edges
+are pairs of fine edges), and the upper bound screens the first node of each block of ``2^k``
+fine nodes, visiting the block's other nodes only where its radius leaves a span undecided, so
+the exclusions are those of screening every node. Shells holding few fine nodes, which the
+coarse grid misses, get the fine edges from their nodes (a k-d tree of the fine tips) and a
+fine start.
 """
 
 from __future__ import annotations
@@ -28,7 +36,18 @@ from scipy.spatial import cKDTree
 
 from ..detect.geometry import unit_directions
 from ..errors import OptionError
-from ._tip_parts import Problem, Spans, bisect, holds, partner_grid, refine, row_bounds, touch
+from ._tip_parts import (
+    Problem,
+    Spans,
+    bisect,
+    holds,
+    partner_grid,
+    refine,
+    row_bounds,
+    tiles,
+    touch,
+)
+from ._tip_screen import HINGE_WEIGHT, ball_edges, covered, gaps, possible_tiled
 from .chain import ChainModel
 from .search import SpanSearch
 
@@ -37,11 +56,14 @@ __all__ = ["search_tip"]
 _WORK_BYTES = 64 * 2**20  # work arrays per chunk of samples
 _PAIRS = 2**15  # sample-node pairs per chunk, for speed
 _BLOCK = 1024  # samples per block: candidates are bisected and refined block by block
-# Refinement starts are ranked by (d - s)^2 + W * (posture violation)^2: with W large, a node in
-# posture near the shell ranks first (the solver then only has to move along the shell), and a
-# violating node only where none is in posture. W = 1 loses samples whose shell barely reaches
-# the posture region.
-_HINGE_WEIGHT = 100.0
+_HINGE_WEIGHT = HINGE_WEIGHT  # the ranking of refinement starts (see _tip_screen)
+# After the best start of a (sample, span), a start whose ranking residual is above this
+# fraction of the seeding grid's Lipschitz radius is not tried: such starts were most of the
+# solver's work, and on the Shadow hand's thumb against its index grid none of the successful
+# starts had a residual above a fifth of the radius. The best start is always tried.
+_LIMIT = 0.15
+# Partner grids of at least this many nodes are screened by blocks (``_tip_parts.Tiles``).
+_TILED = 64
 # How a (span, sample) was proven, in ``extra["method"]``.
 NONE, EDGE, REFINED, TOUCH, HINT = 0, 1, 2, 3, 4
 
@@ -110,6 +132,10 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
     pb = Problem(partner, pos[sample.tip], unit_directions(pos[sample.distal], pos[sample.tip]),
                   1.0 if sample_is_thumb else -1.0, lower, upper, float(contact_tol))
     grid = partner_grid(partner, seed_q)
+    # The non-parallel test needs both distal directions: a sample without one (a zero-length
+    # distal segment), or a partner whose rigid distal segment has zero length, proves nothing,
+    # so its rows are screened for the upper bound only.
+    alive = np.all(np.isfinite(pb.direction), axis=1) & (partner.rigid_distal_length() != 0.0)
     bounded = partner_lower is not None or partner_upper is not None
     if spans.size == 0 or n == 0:
         return SpanSearch(spans, np.zeros((spans.size, n), dtype=bool),
@@ -122,12 +148,13 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
     method = np.zeros((ss.size, n), dtype=np.int8)
     found = np.full((ss.size, n, k), np.nan)
     tree = cKDTree(grid.tip)
+    tl = tiles(partner, grid) if not bounded and grid.q.shape[0] >= _TILED and grid.shape else None
     sp = Spans.make(ss)
     for start in range(0, n, _BLOCK):
         rows = np.arange(start, min(start + _BLOCK, n))
         out = (proven[:, rows], possible[:, rows], method[:, rows], found[:, rows])
         hints = None if hint_q is None else np.asarray(hint_q, dtype=float)[order][:, rows]
-        _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out)
+        _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out, alive)
         proven[:, rows], possible[:, rows], method[:, rows], found[:, rows] = out
         if progress is not None:
             progress(int(rows[-1]) + 1)
@@ -137,11 +164,12 @@ def search_tip(sample_q: np.ndarray, sample: ChainModel, partner: ChainModel, se
     return SpanSearch(spans, proven[back], possible[back], found[back], {"method": method[back]})
 
 
-def _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out) -> None:
-    """Search one block of samples; fill ``out = (proven, possible, method, found)`` in place."""
+def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out, alive) -> None:
+    """Search one block of samples; fill ``out = (proven, possible, method, found)`` in place.
+    Rows not ``alive`` are only screened (no partner can pass the checks there)."""
     proven, possible, method, found = out
     ss = sp.values
-    m = grid.q.shape[0]
+    m = grid.q.shape[0] if tl is None else tl.coarse.q.shape[0]
     per = 96 if not bounded else 96 + 2 * grid.q.shape[1]
     # Chunks of a few hundred thousand sample-node pairs stay in cache; 64 MB bounds them.
     chunk = max(1, min(_WORK_BYTES // (m * per), _PAIRS // m))
@@ -149,7 +177,7 @@ def _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out) -> None:
     starts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     for c0 in range(0, rows.size, chunk):
         local = np.arange(c0, min(c0 + chunk, rows.size))
-        ea, eb, st = _screen(pb, grid, rows[local], sp, bounded, seeds, possible, local)
+        ea, eb, st = _screen(pb, grid, tl, rows[local], sp, bounded, seeds, possible, local)
         edges_a.append(ea)
         edges_b.append(eb)
         starts.append(st)
@@ -163,21 +191,29 @@ def _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out) -> None:
         accept(li[ok], si[ok], hints[si[ok], li[ok]], HINT)
     zero = np.flatnonzero(ss == 0)
     for z in zero:
-        li = np.flatnonzero(possible[z] & ~proven[z])
+        li = np.flatnonzero(possible[z] & ~proven[z] & alive[rows])
         q, _ = touch(pb.tip[rows[li]], pb.partner, grid, tree, pb.lower[rows[li]],
-                      pb.upper[rows[li]], seeds, pb.tol)
+                      pb.upper[rows[li]], seeds, pb.tol, limit=_LIMIT * grid.rho)
         ok = holds(pb, rows[li], q, np.zeros(li.size))
         accept(li[ok], np.full(ok.sum(), z), q[ok], TOUCH)
     failed = []
     for edges in (np.concatenate(edges_a), np.concatenate(edges_b)):
-        todo = edges[~proven[edges[:, 1], edges[:, 0]]]
-        q, ok = bisect(pb, grid, rows, ss, todo)
+        todo = edges[~proven[edges[:, 1], edges[:, 0]] & alive[rows[edges[:, 0]]]]
+        q, ok = bisect(pb, grid if tl is None else tl.coarse, rows, ss, todo)
         accept(todo[ok, 0], todo[ok, 1], q[ok], EDGE)
         failed.append((todo[~ok, 0], todo[~ok, 1], q[~ok]))
+    if tl is not None:
+        # The coarse grid's edges miss shells smaller than its cells; the fine grid's edges near
+        # a small shell are few, and found from the nodes inside it.
+        li, si = np.nonzero((possible & ~proven & (ss > 0)[:, None] & alive[rows]).T)
+        todo, near = ball_edges(pb, grid, tree, rows, ss, li, si)
+        q, ok = bisect(pb, grid, rows, ss, todo)
+        accept(todo[ok, 0], todo[ok, 1], q[ok], EDGE)
+        failed.append(near)
     li = np.concatenate([f[0] for f in failed] + [s[0] for s in starts])
     si = np.concatenate([f[1] for f in failed] + [s[1] for s in starts])
     q0 = np.concatenate([f[2] for f in failed] + [s[2] for s in starts])
-    keep = possible[si, li] & ~proven[si, li] & (ss[si] > 0)
+    keep = possible[si, li] & ~proven[si, li] & (ss[si] > 0) & alive[rows[li]]
     li, si, q0 = li[keep], si[keep], q0[keep]
     # One start per (sample, span) at a time, in the order above (failed edges, then starts by
     # rank): a later start runs only where the earlier ones failed. A row's starts come from its
@@ -193,50 +229,38 @@ def _block(pb, grid, tree, rows, sp, bounded, seeds, hints, out) -> None:
         accept(li[sel[ok]], si[sel[ok]], q[ok], REFINED)
 
 
-def _screen(pb, grid, rows, ss, bounded, seeds, possible, local):
+def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, local):
     """Grid screen of a chunk of samples: possible cells, bracketing edges, refinement starts.
 
+    With tiles ``tl`` (unbounded rows), the edges and starts come from the coarse grid and the
+    fine nodes are visited only in the blocks that may decide an exclusion; without, every fine
+    node is screened.
+
     Returns two edge candidates ``(local, span, code)`` per bracketed (sample, span) (code =
-    ``axis * M + node``), and ``(local, span, q0)`` solver starts for the possible (sample, span)
-    pairs that no edge brackets.
+    ``axis * M + node`` in the seeding grid), and ``(local, span, q0)`` solver starts for the
+    possible (sample, span) pairs that no edge brackets.
     """
     n, s_count = rows.size, ss.size
     a = pb.tip[rows]
-    dy = grid.tip[None, :, 1] - a[:, 1, None]
-    dz = grid.tip[None, :, 2] - a[:, 2, None]
-    viol = np.maximum(pb.sign * dy, -pb.sign * dz)
-    d = grid.tip[None, :, 0] - a[:, 0, None]
-    d *= d
-    dy *= dy
-    dz *= dz
-    d += dy
-    d += dz
-    del dy, dz
-    np.sqrt(d, out=d)
     # The distance is computed coordinate-wise, so its rounding is a few ulps of the positions.
     # Per row, so a sample's answer does not depend on the other samples of its chunk.
     scale = np.max(np.abs(a), axis=1, keepdims=True) + np.max(np.abs(grid.tip), initial=0.0)
-    reach = grid.rho + pb.tol + 1e-12 * (1.0 + scale)
+    eps = 1e-12 * (1.0 + scale)
+    reach = grid.rho + pb.tol + eps
+    seeder = grid if tl is None else tl.coarse
+    d, viol = gaps(a, seeder.tip, pb.sign)
     ok = viol <= 0
-    near = viol <= reach
-    if bounded:
-        lo, hi = pb.lower[rows][:, None], pb.upper[rows][:, None]
-        ok &= np.all((grid.q[None] >= lo) & (grid.q[None] <= hi), axis=2)
-        near &= np.all((grid.q[None] >= lo - grid.half) & (grid.q[None] <= hi + grid.half), axis=2)
-    # Upper bound: a node covers the spans i with |d - s_i| <= reach, indices [first, last).
-    first, last = ss.cover(d, reach)
-    width = s_count + 2
-    base = (np.arange(n) * width)[:, None]
-    dump = n * width  # the bin of nodes outside every possible cell
-    first += base
-    last += base
-    first[~near] = dump
-    last[~near] = dump
-    cover = (np.bincount(first.reshape(-1), minlength=dump + 1)
-             - np.bincount(last.reshape(-1), minlength=dump + 1))[:dump]
-    poss = np.cumsum(cover.reshape(n, width), axis=1)[:, :s_count] > 0
+    if tl is None:
+        near = viol <= reach
+        if bounded:
+            lo, hi = pb.lower[rows][:, None], pb.upper[rows][:, None]
+            ok &= np.all((grid.q[None] >= lo) & (grid.q[None] <= hi), axis=2)
+            near &= np.all((grid.q[None] >= lo - grid.half) & (grid.q[None] <= hi + grid.half), axis=2)
+        poss = covered(*ss.cover(d, reach), near, None, n, s_count)
+    else:
+        poss = possible_tiled(a, d[:, tl.rep], viol[:, tl.rep], reach, eps, pb.sign, grid, tl, ss)
     possible[:, local] = poss.T
-    del first, last, near, cover
+    grid = seeder
     # Lower bound: an edge brackets span i when i is in [min(c), max(c)) of its ends, c the number
     # of spans below the node's distance.
     c = ss.below(d)
@@ -326,11 +350,12 @@ def _starts(d, viol, grid, ss, poss, bracketed, seeds):
         pick = np.argsort(value, axis=1)[:, :kk]
         w = np.take_along_axis(inside, pick, axis=1)
         best = (w // after) * (slabs * after) + pick * after + w % after
-        ls.append(np.repeat(li, kk))
-        ss_.append(np.full(li.size * kk, i))
-        qs.append(grid.q[best.reshape(-1)])
+        good = np.take_along_axis(value, pick, axis=1) <= np.float32(_LIMIT * grid.rho) ** 2
+        good[:, 0] = True  # the best start is always tried
+        good = good.reshape(-1)
+        ls.append(np.repeat(li, kk)[good])
+        ss_.append(np.full(li.size * kk, i)[good])
+        qs.append(grid.q[best.reshape(-1)[good]])
     if not ls:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, grid.q.shape[1]))
     return np.concatenate(ls), np.concatenate(ss_), np.concatenate(qs)
-
-
