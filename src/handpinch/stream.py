@@ -51,7 +51,7 @@ def block_size(n: int, jobs: int, min_block: int = MIN_BLOCK) -> int:
 def parts(ranges: tuple[tuple[int, int], ...], size: int) -> list[tuple[int, int, int]]:
     """The kinematic blocks ``ranges`` cut into near-equal parts of at most about ``size``
     configurations: ``(block, start, stop)``, offsets within the block, in grid order."""
-    out = []
+    out: list[tuple[int, int, int]] = []
     for i, (lo, hi) in enumerate(ranges):
         n = hi - lo
         cuts = np.linspace(0, n, max(1, -(-n // max(1, size))) + 1).round().astype(int)

@@ -53,7 +53,7 @@ class ChainModel:
     _rodrigues: tuple = field(repr=False, compare=False, default=())
 
     def __post_init__(self) -> None:
-        terms = []
+        terms: list[tuple[np.ndarray, np.ndarray, np.ndarray] | None] = []
         for link in self._links:
             if link.grid_axis is None or link.prismatic:
                 terms.append(None)
