@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,15 +24,26 @@ from .couplings import paired, shared_joints
 from .grid import JointGrid
 from .hand import Hand
 from .kinematics import DigitSamples, check_memory, memory_budget, sample_digit
+from .parallel import map_blocks
 from .results import DigitResult, PinchResult
 from .settings import Settings
 from .stream import stream
+
+if TYPE_CHECKING:
+    from .detect.alignment import AlignmentIndex, PartnerCells
 
 #: Called with the number of reference configurations done so far.
 Advance = Callable[[int], None] | None
 #: Bytes of the alignment index per partner configuration while it is built, its positions
 #: included (measured on Case 4: 136-174 B at Res 3-4, plus 48 B of distal and tip positions).
 INDEX_BYTES_PER_CONFIG = 250
+#: Bytes per configuration of one partner indexed on its own (``index_partner``: its positions
+#: and working arrays; measured on Case 4 at Res 3: 236 B), and of its index sent from the
+#: worker process that built it (84 B, paid by the sender and twice by the receiver).
+PART_BYTES_PER_CONFIG = 250
+SENT_BYTES_PER_CONFIG = 90
+#: Bytes per configuration of the joined index (its table and order).
+JOINED_BYTES_PER_CONFIG = 80
 #: Share of the memory budget the partners' index may take; the rest holds the masks, the
 #: blocks in flight and the workers' working memory. Each group of partners costs a pass over
 #: the reference grid (Case 4 at Res 5: two fingers per group, two passes, on 15 GB).
@@ -90,6 +102,34 @@ def partner_groups(sizes: Mapping[str, int], budget: int) -> list[list[str]]:
     return groups
 
 
+def build_jobs(jobs: int, sizes: Mapping[str, int], budget: int) -> int:
+    """Processes that index a group of partners, one partner each: ``jobs`` where their working
+    memory fits ``INDEX_SHARE`` of ``budget`` beside the joined index, else 1 (in this process)."""
+    workers = min(jobs, len(sizes))
+    if workers <= 1:
+        return 1
+    largest, total = max(sizes.values()), sum(sizes.values())
+    need = (workers * (PART_BYTES_PER_CONFIG + SENT_BYTES_PER_CONFIG) * largest
+            + 2 * SENT_BYTES_PER_CONFIG * largest + JOINED_BYTES_PER_CONFIG * total)
+    return workers if need <= INDEX_SHARE * budget else 1
+
+
+def _alignment_index(digits: Digits, group: list[str], settings: Settings) -> AlignmentIndex:
+    """The alignment index of a group of partners, each sampled and indexed in a process of its
+    own where memory allows (the index is the same either way)."""
+    from .detect.alignment import AlignmentIndex, index_partner
+
+    opts = settings.alignment
+
+    def part(name: str) -> tuple[str, PartnerCells]:
+        s = digits.sample(name)
+        return name, index_partner(s.distal, s.tip, eps=opts.eps, name=name)
+
+    sizes = {f: digits.grids[f].size for f in group}
+    parts = map_blocks(part, group, jobs=build_jobs(digits.jobs, sizes, memory_budget()))
+    return AlignmentIndex.from_parts(sizes, parts, eps=opts.eps, overlap=opts.overlap, reference=digits.reference)
+
+
 def _passes(advance: Advance, n: int, passes: int) -> Callable[[int], Callable[[int], None] | None]:
     """Progress of pass ``k`` of ``passes`` over ``n`` configurations, as one bar of ``n``."""
     def of(k: int) -> Callable[[int], None] | None:
@@ -101,7 +141,7 @@ def _passes(advance: Advance, n: int, passes: int) -> Callable[[int], Callable[[
 
 def alignment(pinch: str, digits: Digits, settings: Settings, advance: Advance) -> PinchResult:
     """Alignment (reference: thumb) and no-thumb pinch (reference: index), Algorithm 1."""
-    from .detect.alignment import AlignmentIndex, AlignmentResult, detect_alignment
+    from .detect.alignment import AlignmentResult, detect_alignment
 
     opts = settings.alignment
     reference, partners = digits.reference, digits.partners
@@ -122,8 +162,7 @@ def alignment(pinch: str, digits: Digits, settings: Settings, advance: Advance) 
             size = sum(digits.grids[f].size for f in group)
             check_memory(size * INDEX_BYTES_PER_CONFIG, f"the alignment index of {', '.join(group)} "
                          f"({size:,} configurations)")
-            index = AlignmentIndex({f: (s.distal, s.tip) for f in group for s in [digits.sample(f)]},
-                                   eps=opts.eps, overlap=opts.overlap, reference=reference)
+            index = _alignment_index(digits, group, settings)
             found: AlignmentResult = stream(digits.hand, reference, ref_grid, index, jobs=digits.jobs,
                                             progress=of(k))
             ref_masks.update(found.reference_masks)

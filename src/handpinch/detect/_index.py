@@ -10,13 +10,13 @@ of :mod:`handpinch.detect.geometry`. :mod:`handpinch.detect.alignment` drives it
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .geometry import dot3, unit_directions
+from .geometry import dot3, norm3, unit_directions
 
 CAP = 32  # members per direction cell at most
 
@@ -60,8 +60,11 @@ class Cells:
     dev: float  # max | |v|^2 - 1 | over the members
 
 
-def bucket(v: np.ndarray, cell: float) -> Cells:
-    """Sort the directions ``v`` (n, 3) by cell of edge ``cell``; non-finite ones are dropped."""
+def bucket(v: np.ndarray, cell: float, within: np.ndarray | None = None) -> Cells:
+    """Sort the directions ``v`` (n, 3) by cell of edge ``cell``; non-finite ones are dropped.
+
+    ``within`` (n,), if given, orders the members of each cell.
+    """
     finite = np.isfinite(v[:, 0] + v[:, 1] + v[:, 2])
     dev = float(np.abs(dot3(v, v) - 1.0)[finite].max(initial=0.0))
     # |v| <= 1 and cell >= 2**-19, so q is in [2**19, 3 * 2**19] for finite v: no clipping.
@@ -70,12 +73,12 @@ def bucket(v: np.ndarray, cell: float) -> Cells:
     q = scaled.astype(np.int64)
     key = (q[:, 0] << 42) | (q[:, 1] << 21) | q[:, 2]
     key[~finite] = -1
-    order = np.argsort(key)
+    order = np.argsort(key) if within is None else np.lexsort((within, key))
     order = order[np.count_nonzero(~finite):]  # -1 keys sort first
     sorted_key = key[order]
     runs = np.flatnonzero(np.concatenate((sorted_key[:1] == sorted_key[:1], sorted_key[1:] != sorted_key[:-1])))
     run_sizes = np.diff(np.append(runs, order.size))
-    v_sorted = v[order]
+    v_sorted = np.take(v, order, axis=0)  # faster than v[order] for rows
     long = np.flatnonzero(run_sizes > CAP)
     if long.size == 0:
         starts, sizes, reps = runs, run_sizes, v_sorted[runs]
@@ -103,50 +106,136 @@ def size_class(n: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class PartnerCells:
+    """One partner's configurations indexed by direction cell (``partner_cells``).
+
+    Built on its own, so that each partner can be indexed in its own process; ``stack_partners``
+    joins them.
+    """
+
+    rows: int  # configurations of the partner
+    cell: float  # edge of the direction cells
+    order: np.ndarray  # partner row of each sorted position (non-finite directions dropped)
+    table: np.ndarray  # (9, kept) direction, distal joint, tip in cell order, component-major
+    starts: np.ndarray  # first sorted position of each cell
+    counts: np.ndarray  # members per cell
+    reps: np.ndarray  # (cells, 3) one member's direction per cell
+    lo: np.ndarray  # per cell, least ``min(v . distal, v . tip)`` of its members (own direction v)
+    hi: np.ndarray  # per cell, greatest ``max(v . distal, v . tip)``
+    dev: float  # max | |v|^2 - 1 | over the members
+    extent: float  # max |distal|, |tip| over the members
+
+
+def hulls(lo_sorted: np.ndarray, hi_sorted: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per cell, the least ``lo`` and greatest ``hi`` of its members (sorted positions).
+
+    NaN members are left out; a cell whose members are all NaN gets ``(-inf, inf)``, so a bound
+    built on the hulls never drops a pair it cannot judge.
+    """
+    if starts.size == 0:
+        return np.zeros(0), np.zeros(0)
+    lo = np.fmin.reduceat(lo_sorted, starts)
+    hi = np.fmax.reduceat(hi_sorted, starts)
+    lo[np.isnan(lo)] = -np.inf
+    hi[np.isnan(hi)] = np.inf
+    return lo, hi
+
+
+def partner_cells(distal: np.ndarray, tip: np.ndarray, cell: float) -> PartnerCells:
+    """Index one partner's checked ``(distal, tip)`` positions (float64, (M, 3)) by direction cell.
+
+    Within a cell, members are sorted by their projected interval, so that the cells cut from a
+    long run hold nearby segments and their hulls stay narrow.
+    """
+    v = unit_directions(distal, tip)
+    a1, a2 = dot3(v, distal), dot3(v, tip)
+    lo, hi = np.minimum(a1, a2), np.maximum(a1, a2)
+    c = bucket(v, cell, within=lo)
+    table = np.empty((9, c.order.size))
+    table[0:3] = c.v_sorted.T
+    table[3:6] = np.take(distal, c.order, axis=0).T
+    table[6:9] = np.take(tip, c.order, axis=0).T
+    lo_c, hi_c = hulls(lo[c.order], hi[c.order], c.starts)
+    norms = np.maximum(norm3(table[3:6].T), norm3(table[6:9].T))
+    return PartnerCells(rows=int(distal.shape[0]), cell=cell, order=c.order, table=table, starts=c.starts,
+                        counts=c.sizes, reps=c.reps, lo=lo_c, hi=hi_c, dev=c.dev,
+                        extent=float(norms.max(initial=0.0)))
+
+
+@dataclass(frozen=True)
 class Partners:
-    """All partners stacked and sorted by cell, so that one tree query serves them all."""
+    """All partners stacked and sorted by cell, so that one tree query serves them all.
+
+    Partner ``p`` owns the sorted positions ``offset[p] .. offset[p] + rows[p]``, of which the
+    first ``kept`` are its members; the rest, and the last column ``pad``, are NaN padding.
+    """
 
     names: list[str]
     sizes: list[int]
-    order: np.ndarray  # stacked row of each sorted position
-    table: np.ndarray  # (9, kept + 1) direction, distal joint, tip in cell order; last column NaN
+    order: np.ndarray  # (pad + 1,) stacked row of each sorted position; ``pad`` where none
+    table: np.ndarray  # (9, pad + 1) direction, distal joint, tip in cell order; NaN padding
     starts: np.ndarray  # first sorted position of each cell
     counts: np.ndarray  # members per cell
     owner: np.ndarray  # partner index of each cell
+    lo: np.ndarray  # per cell, the hull of the members' own-direction projections
+    hi: np.ndarray
     dev: float  # max | |v|^2 - 1 | over all partners
+    extent: float  # max |distal|, |tip| over all partners
     tree: cKDTree | None
 
+    @property
+    def pad(self) -> int:
+        """The padding column: NaN, never aligned."""
+        return self.table.shape[1] - 1
 
-def stack_partners(partners: Mapping[str, tuple[np.ndarray, np.ndarray]], cell: float) -> Partners:
-    """Bucket and stack the partners' checked ``(distal, tip)`` positions (float64, (M, 3))."""
-    names = list(partners)
-    buckets: list[Cells] = []
-    points: list[tuple[np.ndarray, np.ndarray]] = []
-    for name in names:
-        jf, ef = partners[name]
-        buckets.append(bucket(unit_directions(jf, ef), cell))
-        points.append((jf, ef))
-    rows = np.array([jf.shape[0] for jf, _ in points], dtype=np.int64)
-    kept = np.array([b.order.size for b in buckets], dtype=np.int64)
-    order = np.concatenate([b.order + o for b, o in zip(buckets, np.cumsum(rows) - rows, strict=True)])
-    # Component-major, so that each coordinate of a gathered block is contiguous; the last
-    # column is NaN padding.
-    table = np.full((9, int(kept.sum()) + 1), np.nan)
-    for b, (jf, ef), o in zip(buckets, points, np.cumsum(kept) - kept, strict=True):
-        for c, src in enumerate((b.v_sorted, jf, ef)):
-            sel = src if src is b.v_sorted else src[b.order]
-            table[3 * c:3 * c + 3, o:o + b.order.size] = sel.T
+
+def stack_partners(rows: Mapping[str, int], parts: Iterable[tuple[str, PartnerCells]]) -> Partners:
+    """Join the partners' indices, ``rows`` (name to configurations) in order, ``parts`` in any order.
+
+    Each part's table is copied in as it comes, so only one part need be held beside the stack.
+    """
+    names = list(rows)
+    sizes = [int(rows[n]) for n in names]
+    offsets = dict(zip(names, np.cumsum(sizes) - sizes, strict=True))
+    total = int(sum(sizes))
+    table = np.full((9, total + 1), np.nan)
+    order = np.full(total + 1, total, dtype=np.int64)
+    cells: dict[str, tuple] = {}
+    for name, part in parts:
+        if part.rows != rows[name]:
+            raise ValueError(f"{name}: an index of {part.rows} configurations, expected {rows[name]}")
+        o, k = int(offsets[name]), part.order.size
+        table[:, o:o + k] = part.table
+        order[o:o + k] = part.order + o
+        cells[name] = (part.starts + o, part.counts, part.reps, part.lo, part.hi, part.dev, part.extent)
+    if cells.keys() != set(names):
+        raise ValueError(f"partners indexed: {sorted(cells)}, expected {names}")
+    per = [cells[n] for n in names]
+    reps = np.vstack([c[2] for c in per])
     return Partners(
         names=names,
-        sizes=[int(r) for r in rows],
+        sizes=sizes,
         order=order,
         table=table,
-        starts=np.concatenate([b.starts + o for b, o in zip(buckets, np.cumsum(kept) - kept, strict=True)]),
-        counts=np.concatenate([b.sizes for b in buckets]),
-        owner=np.concatenate([np.full(b.starts.size, p, dtype=np.int64) for p, b in enumerate(buckets)]),
-        dev=max(b.dev for b in buckets),
-        tree=cKDTree(np.vstack([b.reps for b in buckets])) if order.size else None,
+        starts=np.concatenate([c[0] for c in per]),
+        counts=np.concatenate([c[1] for c in per]),
+        owner=np.concatenate([np.full(c[0].size, p, dtype=np.int64) for p, c in enumerate(per)]),
+        lo=np.concatenate([c[3] for c in per]),
+        hi=np.concatenate([c[4] for c in per]),
+        dev=max(c[5] for c in per),
+        extent=max(c[6] for c in per),
+        tree=cKDTree(reps) if reps.shape[0] else None,
     )
+
+
+def overlap_slack(eps: float, dev: float, extent: float) -> float:
+    """How far ``v_t . x`` can be from ``v_f . x`` for a pair passing the parallel test.
+
+    ``|v_t - v_f| <= chord_radius(eps, dev)`` for such a pair, so the projections of a point
+    ``x`` on the two directions differ by at most that times ``|x| <= extent``; ``1e-12``
+    covers the rounding of both dot products and of the bound itself.
+    """
+    return (chord_radius(eps, dev) + 1e-12) * extent * (1.0 + 1e-9)
 
 
 def members(starts: np.ndarray, sizes: np.ndarray, width: int, pad: int) -> np.ndarray:
@@ -172,6 +261,29 @@ def pair_test(vt_s: np.ndarray, lo_s: np.ndarray, hi_s: np.ndarray, table: np.nd
     return parallel & ((overlap >= 0) if closed else (overlap > 0))
 
 
+def candidate_cells(rc: Cells, lo_s: np.ndarray, hi_s: np.ndarray, P: Partners, cell: float,
+                    eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs ``(reference cell, partner cell)`` that may hold an aligned pair of configurations.
+
+    The k-d tree finds the cell pairs whose directions may pass the parallel test; of those,
+    the pairs whose projected intervals cannot meet are dropped. A partner's interval on the
+    reference direction ``v_t`` lies within ``overlap_slack`` of its interval on its own
+    direction, which the cell's hull bounds, so a dropped pair holds no aligned pair, open or
+    closed.
+    """
+    dev = rc.dev + P.dev
+    # Members lie within ``spread`` of their representative, so this chord misses no pair.
+    reach = (chord_radius(eps, dev) + 2.0 * spread(cell)) * (1.0 + 1e-9)
+    found = cKDTree(rc.reps).sparse_distance_matrix(P.tree, reach, output_type="ndarray")
+    gi, gj = found["i"].astype(np.int64), found["j"].astype(np.int64)
+    slack = overlap_slack(eps, dev, P.extent)
+    if not math.isfinite(slack):
+        return gi, gj
+    lo, hi = hulls(lo_s, hi_s, rc.starts)
+    keep = (lo[gi] <= P.hi[gj] + slack) & (P.lo[gj] - slack <= hi[gi])
+    return gi[keep], gj[keep]
+
+
 def evaluate_block(distal: np.ndarray, tip: np.ndarray, ref_hit: np.ndarray, P: Partners, part_hit: np.ndarray,
            cell: float, eps: float, closed: bool, max_pairs: int) -> np.ndarray:
     """Evaluate one block of reference configurations against every partner, in place.
@@ -193,20 +305,19 @@ def evaluate_block(distal: np.ndarray, tip: np.ndarray, ref_hit: np.ndarray, P: 
         return newly[0]
     n_kept = rc.order.size
     # Sorted reference data with one NaN row at the end for padding: NaN never aligns.
-    vt_s = np.hstack([rc.v_sorted.T, np.full((3, 1), np.nan)])
-    lo_s = np.append(np.minimum(a1, a2)[rc.order], np.nan)
-    hi_s = np.append(np.maximum(a1, a2)[rc.order], np.nan)
+    vt_s = np.empty((3, n_kept + 1))
+    vt_s[:, :-1] = rc.v_sorted.T
+    vt_s[:, -1] = np.nan
+    lo_s = np.append(np.take(np.minimum(a1, a2), rc.order), np.nan)
+    hi_s = np.append(np.take(np.maximum(a1, a2), rc.order), np.nan)
     hit_s = np.zeros((ref_hit.shape[0], n_kept + 1), dtype=bool)
     hit_s[:, -1] = True  # padding counts as settled
     flat_hit = hit_s.reshape(-1)
-    # Members lie within ``spread`` of their representative, so this chord misses no pair.
-    reach = (chord_radius(eps, rc.dev + P.dev) + 2.0 * spread(cell)) * (1.0 + 1e-9)
-    found = cKDTree(rc.reps).sparse_distance_matrix(P.tree, reach, output_type="ndarray")
-    gi, gj = found["i"].astype(np.int64), found["j"].astype(np.int64)
+    gi, gj = candidate_cells(rc, lo_s[:-1], hi_s[:-1], P, cell, eps)
     ca, cb = size_class(rc.sizes[gi]), size_class(P.counts[gj])
     by_class = np.lexsort((cb, ca))
     bounds = np.flatnonzero(np.diff(ca[by_class] * 4096 + cb[by_class])) + 1
-    pad_b = P.table.shape[1] - 1
+    pad_b = P.pad
     for full in (False, True):
         for sel in np.split(by_class, bounds):
             if sel.size == 0:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import os
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -31,12 +31,14 @@ from scipy.spatial import cKDTree
 from .. import paper
 from ._index import (
     CAP,
+    PartnerCells,
     Partners,
     cell_size,
     chord_radius,
     evaluate_block,
     members,
     pair_test,
+    partner_cells,
     spread,
     stack_partners,
 )
@@ -106,11 +108,49 @@ def check_options(eps: float, overlap: str) -> float:
     return eps
 
 
-def _index_partners(partners: Mapping[str, tuple[np.ndarray, np.ndarray]], cell: float) -> Partners:
+def index_partner(distal: np.ndarray, tip: np.ndarray, *, eps: float = paper.ALIGNMENT_EPS,
+                  name: str = "partner") -> PartnerCells:
+    """One partner's index for :class:`AlignmentIndex`, built on its own.
+
+    Partners indexed one by one (each in its own process, say) and handed to
+    :class:`AlignmentIndex` give the same index as their positions would.
+
+    Parameters
+    ----------
+    distal, tip : ndarray, shape (M, 3)
+        The partner's distal-joint and tip positions.
+    eps : float
+        The parallel tolerance the index will be used with (it sets the cell size).
+    name : str
+        The partner's name, for error messages.
+    """
+    distal, tip = check_points(distal, tip, name)
+    return partner_cells(distal, tip, cell_size(chord_radius(check_options(eps, OVERLAPS[0]))))
+
+
+Partner = tuple[np.ndarray, np.ndarray] | PartnerCells
+
+
+def _index_partners(partners: Mapping[str, Partner], cell: float) -> Partners:
     """Check every partner's positions, then index them all by direction cell."""
     if not partners:
         raise ValueError("partners is empty: give at least one partner digit")
-    return stack_partners({name: check_points(*pair, name) for name, pair in partners.items()}, cell)
+
+    checked = {name: p if isinstance(p, PartnerCells) else check_points(*p, name) for name, p in partners.items()}
+    rows = {name: p.rows if isinstance(p, PartnerCells) else p[0].shape[0] for name, p in checked.items()}
+
+    def parts() -> Iterator[tuple[str, PartnerCells]]:  # one at a time: one partner's working arrays alive
+        for name, p in checked.items():
+            yield name, p if isinstance(p, PartnerCells) else partner_cells(*p, cell)
+
+    return stack_partners(rows, _checked(parts(), cell))
+
+
+def _checked(parts: Iterable[tuple[str, PartnerCells]], cell: float) -> Iterator[tuple[str, PartnerCells]]:
+    for name, part in parts:
+        if part.cell != cell:
+            raise ValueError(f"{name}: indexed for another eps (cell {part.cell}, expected {cell})")
+        yield name, part
 
 
 class AlignmentIndex:
@@ -118,8 +158,9 @@ class AlignmentIndex:
 
     Parameters
     ----------
-    partners : mapping of str to (ndarray (M, 3), ndarray (M, 3))
-        Partner name to its ``(distal, tip)`` positions; sizes may differ between partners.
+    partners : mapping of str to (ndarray (M, 3), ndarray (M, 3)) or PartnerCells
+        Partner name to its ``(distal, tip)`` positions, or to its index from
+        :func:`index_partner` with the same ``eps``; sizes may differ between partners.
     eps, overlap, reference : as for :func:`detect_alignment`.
     max_block_bytes : rough bound on the working memory of one ``block`` call.
 
@@ -131,19 +172,41 @@ class AlignmentIndex:
     that saves work and never changes a mask.
     """
 
-    def __init__(self, partners: Mapping[str, tuple[np.ndarray, np.ndarray]], *,
+    def __init__(self, partners: Mapping[str, Partner], *,
                  eps: float = paper.ALIGNMENT_EPS, overlap: str = paper.ALIGNMENT_OVERLAP,
                  reference: str = "thumb", max_block_bytes: int = 256 * 2**20) -> None:
+        self._configure(eps, overlap, reference, max_block_bytes)
+        self._ready(_index_partners(partners, self.cell))
+
+    @classmethod
+    def from_parts(cls, rows: Mapping[str, int], parts: Iterable[tuple[str, PartnerCells]], *,
+                   eps: float = paper.ALIGNMENT_EPS, overlap: str = paper.ALIGNMENT_OVERLAP,
+                   reference: str = "thumb", max_block_bytes: int = 256 * 2**20) -> AlignmentIndex:
+        """The index from partners indexed one by one (:func:`index_partner`), in any order.
+
+        ``rows`` gives each partner's configurations, in the partners' order; each part is
+        joined into the index as it comes, so only one need be held beside it.
+        """
+        self = cls.__new__(cls)
+        self._configure(eps, overlap, reference, max_block_bytes)
+        if not rows:
+            raise ValueError("partners is empty: give at least one partner digit")
+        self._ready(stack_partners(rows, _checked(parts, self.cell)))
+        return self
+
+    def _configure(self, eps: float, overlap: str, reference: str, max_block_bytes: int) -> None:
         self.eps = check_options(eps, overlap)
         self.overlap = overlap
         self.reference = reference
         self.cell = cell_size(chord_radius(self.eps))
-        self.partners = _index_partners(partners, self.cell)
-        self.part_hit = np.zeros(self.partners.table.shape[1], dtype=bool)
-        self.part_hit[-1] = True  # the padding row
         self.max_pairs = max(4096, int(max_block_bytes) // _PAIR_BYTES)
-        self.reference_rows = len(self.partners.names)
-        self.partner_shapes: dict[str, tuple[int, ...]] = {"cells": (self.partners.table.shape[1] - 1,)}
+
+    def _ready(self, partners: Partners) -> None:
+        self.partners = partners
+        self.part_hit = np.zeros(partners.pad + 1, dtype=bool)
+        self.part_hit[-1] = True  # the padding column
+        self.reference_rows = len(partners.names)
+        self.partner_shapes: dict[str, tuple[int, ...]] = {"cells": (partners.pad,)}
 
     def block(self, distal: np.ndarray, tip: np.ndarray) -> BlockHits:
         """Test reference configurations, (B, 3) distal-joint and tip positions."""
@@ -158,8 +221,8 @@ class AlignmentIndex:
     def finish(self, reference: np.ndarray, partner: dict[str, np.ndarray]) -> AlignmentResult:
         """The result from the reference masks (partners, N) and the partner mask in cell order."""
         P = self.partners
-        stacked = np.zeros(sum(P.sizes), dtype=bool)
-        stacked[P.order] = partner["cells"]
+        stacked = np.zeros(P.pad + 1, dtype=bool)
+        stacked[P.order[:-1]] = partner["cells"]  # padding positions land on the last entry
         ends = np.cumsum(P.sizes)
         return AlignmentResult(
             reference=self.reference,
@@ -287,7 +350,7 @@ def aligned_pairs(
     out = np.zeros((0, 2), dtype=np.int64)
     if P.tree is None or limit == 0:
         return out
-    pad_b = P.table.shape[1] - 1
+    pad_b = P.pad
     block = 1 << 16
     for start in range(0, ref_distal.shape[0], block):
         distal, tip = ref_distal[start:start + block], ref_tip[start:start + block]
