@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from handpinch.detect.alignment import AlignmentResult, aligned_pairs, detect_alignment
+from handpinch.detect.geometry import dot3, unit_directions
 from reference.alignment import aligned_pairs_reference, detect_alignment_reference
 
 Z = np.array([0.0, 0.0, 1.0])
@@ -244,3 +245,134 @@ def test_index_blocks_in_any_order_equal_brute_force(ref, a, b, opts, cuts, data
     for start, stop in data.draw(st.permutations(spans)):  # every block once, in any order
         out.add(start, index.block(ref[0][start:stop], ref[1][start:stop]))
     assert_same(out.result(), detect_alignment_reference(*ref, partners, **opts))
+
+
+# --- the overlap bound that prunes cell pairs -------------------------------------------------
+
+
+@st.composite
+def far_touching(draw, max_size=12):
+    """Segments along nearly one direction, far from the origin, axially near touching.
+
+    Their projections on two nearly parallel directions differ by up to ``|v_t - v_f| |x|``,
+    large here, so a bound that forgot it would drop aligned pairs.
+    """
+    n = draw(st.integers(1, max_size))
+    far = draw(st.sampled_from([1.0, 1e2, 1e4]))
+    x = st.floats(-1, 1, allow_nan=False, width=64)
+    base = np.array(draw(st.lists(x, min_size=3, max_size=3))) + [0, 0, 1.5]
+    base /= np.linalg.norm(base)
+    tilt = draw(st.sampled_from([0.0, 1e-4, 3e-3, 5e-3]))
+    jitter = np.array(draw(st.lists(st.floats(-1, 1), min_size=3 * n, max_size=3 * n))).reshape(n, 3)
+    dirs = base + tilt * jitter
+    lateral = far * np.array(draw(st.lists(x, min_size=3 * n, max_size=3 * n))).reshape(n, 3)
+    along = np.array(draw(st.lists(st.floats(-2, 2), min_size=n, max_size=n))).reshape(n, 1)
+    length = np.array(draw(st.lists(st.sampled_from([0.5, 1.0, 1.0 + 1e-9]), min_size=n, max_size=n)))
+    distal = lateral + along * base
+    return distal, distal + length.reshape(n, 1) * dirs
+
+
+def _cell_of(starts: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    return np.searchsorted(starts, positions, side="right") - 1
+
+
+@settings(max_examples=150, deadline=None)
+@given(ref=st.one_of(far_touching(), float_digit(12), dyadic_digit(12)),
+       part=st.one_of(far_touching(), float_digit(12), dyadic_digit(12)), opts=options)
+def test_pruned_cell_pairs_hold_every_aligned_pair(ref, part, opts):
+    # Every pair that passes the exact test lies in a cell pair ``candidate_cells`` keeps.
+    from handpinch.detect._index import bucket, candidate_cells, cell_size, chord_radius, pair_test
+    from handpinch.detect.alignment import _index_partners
+
+    eps, closed = opts["eps"], opts["overlap"] == "closed"
+    cell = cell_size(chord_radius(eps))
+    P = _index_partners({"f": part}, cell)
+    vt = unit_directions(*ref)
+    rc = bucket(vt, cell)
+    if rc.starts.size == 0 or P.tree is None:
+        return
+    a1, a2 = dot3(vt, ref[0]), dot3(vt, ref[1])
+    lo, hi = np.minimum(a1, a2)[rc.order], np.maximum(a1, a2)[rc.order]
+    gi, gj = candidate_cells(rc, lo, hi, P, cell, eps)
+    kept = set(zip(gi.tolist(), gj.tolist(), strict=True))
+    ia = np.arange(rc.order.size)[:, None]
+    ib = np.flatnonzero(P.order[:-1] < P.pad)[None, :]  # the partner's members
+    hit = pair_test(np.hstack([rc.v_sorted.T, np.full((3, 1), np.nan)]), np.append(lo, np.nan),
+                    np.append(hi, np.nan), P.table, ia, ib, eps, closed)
+    ti, fi = np.nonzero(hit)
+    for a, b in zip(_cell_of(rc.starts, ti), _cell_of(P.starts, ib[0, fi]), strict=True):
+        assert (int(a), int(b)) in kept
+
+
+@settings(max_examples=100, deadline=None)
+@given(ref=far_touching(), a=far_touching(), b=float_digit(12), opts=options)
+def test_fast_equals_brute_force_far_from_the_origin(ref, a, b, opts):
+    partners = {"index": a, "middle": b}
+    assert_same(detect_alignment(*ref, partners, **opts), detect_alignment_reference(*ref, partners, **opts))
+
+
+def test_pruning_drops_parallel_segments_that_cannot_overlap():
+    # Parallel segments one apart along their axis: the direction index pairs every cell, the
+    # interval bound none.
+    from handpinch.detect._index import bucket, candidate_cells, cell_size, chord_radius
+    from handpinch.detect.alignment import _index_partners
+
+    ref = stack(*(seg([0.1 * k, 0, 0], Z) for k in range(5)))
+    part = stack(*(seg([0, 0.1 * k, 3.0], Z) for k in range(5)))
+    cell = cell_size(chord_radius(1e-5))
+    P = _index_partners({"f": part}, cell)
+    vt = unit_directions(*ref)
+    rc = bucket(vt, cell)
+    a1, a2 = dot3(vt, ref[0]), dot3(vt, ref[1])
+    lo, hi = np.minimum(a1, a2)[rc.order], np.maximum(a1, a2)[rc.order]
+    assert P.tree.count_neighbors(P.tree, 1e-3) > 0
+    gi, _ = candidate_cells(rc, lo, hi, P, cell, 1e-5)
+    assert gi.size == 0
+    near = stack(*(seg([0, 0.1 * k, 0.5], Z) for k in range(5)))
+    gi, _ = candidate_cells(rc, lo, hi, _index_partners({"f": near}, cell), cell, 1e-5)
+    assert gi.size > 0
+
+
+# --- partners indexed one by one --------------------------------------------------------------
+
+
+@settings(max_examples=60, deadline=None)
+@given(ref=dyadic_digit(), a=dyadic_digit(), b=float_digit(), opts=options, data=st.data())
+def test_partners_indexed_apart_and_joined_in_any_order_equal_brute_force(ref, a, b, opts, data):
+    from handpinch.detect.alignment import AlignmentIndex, index_partner
+    from handpinch.detect.blocks import run_whole
+
+    partners = {"index": a, "middle": b}
+    parts = [(n, index_partner(*p, eps=opts["eps"], name=n)) for n, p in partners.items()]
+    rows = {n: p[0].shape[0] for n, p in partners.items()}
+    index = AlignmentIndex.from_parts(rows, data.draw(st.permutations(parts)), **opts)
+    assert_same(run_whole(index, *ref), detect_alignment_reference(*ref, partners, **opts))
+
+
+def test_partners_indexed_in_worker_processes_give_the_same_masks():
+    from handpinch.detect.alignment import AlignmentIndex, index_partner
+    from handpinch.detect.blocks import run_whole
+    from handpinch.parallel import map_blocks
+
+    rng = np.random.default_rng(5)
+    ref = (d := rng.normal(size=(400, 3))), d + [0, 0, 1] + 0.002 * rng.normal(size=(400, 3))
+    partners = {f"f{k}": ((d := rng.normal(size=(300, 3))), d + [0, 0, 1] + 0.002 * rng.normal(size=(300, 3)))
+                for k in range(3)}
+    rows = {n: 300 for n in partners}
+    index = AlignmentIndex.from_parts(
+        rows, map_blocks(lambda n: (n, index_partner(*partners[n], eps=1e-4)), list(partners), jobs=2), eps=1e-4)
+    got = run_whole(index, *ref)
+    assert_same(got, detect_alignment_reference(*ref, partners, eps=1e-4))
+    assert got.reference_mask.any()
+
+
+def test_parts_must_match_the_index():
+    from handpinch.detect.alignment import AlignmentIndex, index_partner
+
+    part = seg([0, 0, 0], Z)
+    with pytest.raises(ValueError, match="another eps"):
+        AlignmentIndex({"f": index_partner(*part, eps=1e-3)}, eps=1e-5)
+    with pytest.raises(ValueError, match="expected"):
+        AlignmentIndex.from_parts({"f": 2}, [("f", index_partner(*part))])
+    with pytest.raises(ValueError, match="expected"):
+        AlignmentIndex.from_parts({"f": 1, "g": 1}, [("f", index_partner(*part))])
