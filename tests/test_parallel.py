@@ -45,3 +45,17 @@ def test_jobs_are_checked():
     for bad in (-1, 1.5, True, "2"):
         with pytest.raises(OptionError, match="jobs"):
             resolve_jobs(bad)  # type: ignore[arg-type]
+
+
+def test_workers_write_into_a_shared_array_in_place():
+    from handpinch.parallel import shared_array
+
+    out = shared_array((4, 5))
+    assert out.shape == (4, 5) and not out.any()
+
+    def task(i):
+        out[i] = i + 1  # written in the worker, seen here
+        return i
+
+    assert sorted(map_blocks(task, range(4), jobs=2)) == [0, 1, 2, 3]
+    np.testing.assert_array_equal(out, np.arange(1, 5)[:, None] * np.ones(5))

@@ -24,7 +24,7 @@ from .couplings import paired, shared_joints
 from .grid import JointGrid
 from .hand import Hand
 from .kinematics import DigitSamples, check_memory, memory_budget, sample_digit
-from .parallel import map_blocks
+from .parallel import map_blocks, shared_array
 from .results import DigitResult, PinchResult
 from .settings import Settings
 from .stream import stream
@@ -37,11 +37,9 @@ Advance = Callable[[int], None] | None
 #: Bytes of the alignment index per partner configuration while it is built, its positions
 #: included (measured on Case 4: 136-174 B at Res 3-4, plus 48 B of distal and tip positions).
 INDEX_BYTES_PER_CONFIG = 250
-#: Bytes per configuration of one partner indexed on its own (``index_partner``: its positions
-#: and working arrays; measured on Case 4 at Res 3: 236 B), and of its index sent from the
-#: worker process that built it (84 B, paid by the sender and twice by the receiver).
+#: Bytes per configuration of one partner indexed on its own, in a process of its own
+#: (``index_partner``: its positions and working arrays; measured on Case 4 at Res 3: 236 B).
 PART_BYTES_PER_CONFIG = 250
-SENT_BYTES_PER_CONFIG = 90
 #: Bytes per configuration of the joined index (its table and order).
 JOINED_BYTES_PER_CONFIG = 80
 #: Share of the memory budget the partners' index may take; the rest holds the masks, the
@@ -108,26 +106,27 @@ def build_jobs(jobs: int, sizes: Mapping[str, int], budget: int) -> int:
     workers = min(jobs, len(sizes))
     if workers <= 1:
         return 1
-    largest, total = max(sizes.values()), sum(sizes.values())
-    need = (workers * (PART_BYTES_PER_CONFIG + SENT_BYTES_PER_CONFIG) * largest
-            + 2 * SENT_BYTES_PER_CONFIG * largest + JOINED_BYTES_PER_CONFIG * total)
+    need = workers * PART_BYTES_PER_CONFIG * max(sizes.values()) + JOINED_BYTES_PER_CONFIG * sum(sizes.values())
     return workers if need <= INDEX_SHARE * budget else 1
 
 
 def _alignment_index(digits: Digits, group: list[str], settings: Settings) -> AlignmentIndex:
     """The alignment index of a group of partners, each sampled and indexed in a process of its
-    own where memory allows (the index is the same either way)."""
-    from .detect.alignment import AlignmentIndex, index_partner
+    own where memory allows, straight into the joined table (the index is the same either way)."""
+    from .detect.alignment import AlignmentIndex, index_partner, table_columns, table_shape
 
     opts = settings.alignment
+    sizes = {f: digits.grids[f].size for f in group}
+    jobs = build_jobs(digits.jobs, sizes, memory_budget())
+    table = shared_array(table_shape(sizes)) if jobs > 1 else np.empty(table_shape(sizes))
+    columns = table_columns(sizes, table)
 
     def part(name: str) -> tuple[str, PartnerCells]:
         s = digits.sample(name)
-        return name, index_partner(s.distal, s.tip, eps=opts.eps, name=name)
+        return name, index_partner(s.distal, s.tip, eps=opts.eps, name=name, out=columns[name])
 
-    sizes = {f: digits.grids[f].size for f in group}
-    parts = map_blocks(part, group, jobs=build_jobs(digits.jobs, sizes, memory_budget()))
-    return AlignmentIndex.from_parts(sizes, parts, eps=opts.eps, overlap=opts.overlap, reference=digits.reference)
+    return AlignmentIndex.from_parts(sizes, map_blocks(part, group, jobs=jobs), eps=opts.eps,
+                                     overlap=opts.overlap, reference=digits.reference, table=table)
 
 
 def _passes(advance: Advance, n: int, passes: int) -> Callable[[int], Callable[[int], None] | None]:

@@ -17,6 +17,7 @@ own KeyboardInterrupt unwinds ``map_blocks``.
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import os
 import signal
@@ -63,6 +64,22 @@ def can_fork() -> bool:
     if sys.platform == "win32" or "fork" not in multiprocessing.get_all_start_methods():
         return False
     return not multiprocessing.current_process().daemon
+
+
+def shared_array(shape: tuple[int, ...], dtype: Any = float) -> Any:
+    """A zeroed numpy array in memory shared with the workers ``map_blocks`` forks after it is made.
+
+    What a worker writes into it, this process sees, so a worker can fill its part of a large
+    array in place rather than send it back. Where the items run here (one job, or no fork),
+    it is an ordinary array in effect. The memory is freed with the array's last reference.
+    """
+    import mmap
+
+    import numpy as np
+
+    count = math.prod(shape)
+    buffer = mmap.mmap(-1, max(1, count * np.dtype(dtype).itemsize))  # anonymous and shared
+    return np.frombuffer(buffer, dtype=dtype, count=count).reshape(shape)
 
 
 def _init() -> None:

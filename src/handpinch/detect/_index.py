@@ -116,7 +116,7 @@ class PartnerCells:
     rows: int  # configurations of the partner
     cell: float  # edge of the direction cells
     order: np.ndarray  # partner row of each sorted position (non-finite directions dropped)
-    table: np.ndarray  # (9, kept) direction, distal joint, tip in cell order, component-major
+    table: np.ndarray | None  # (9, kept) direction, distal, tip in cell order; None if written to a joined table
     starts: np.ndarray  # first sorted position of each cell
     counts: np.ndarray  # members per cell
     reps: np.ndarray  # (cells, 3) one member's direction per cell
@@ -141,25 +141,41 @@ def hulls(lo_sorted: np.ndarray, hi_sorted: np.ndarray, starts: np.ndarray) -> t
     return lo, hi
 
 
-def partner_cells(distal: np.ndarray, tip: np.ndarray, cell: float) -> PartnerCells:
+def partner_cells(distal: np.ndarray, tip: np.ndarray, cell: float, out: np.ndarray | None = None) -> PartnerCells:
     """Index one partner's checked ``(distal, tip)`` positions (float64, (M, 3)) by direction cell.
 
     Within a cell, members are sorted by their projected interval, so that the cells cut from a
-    long run hold nearby segments and their hulls stay narrow.
+    long run hold nearby segments and their hulls stay narrow. With ``out`` ((9, M), the
+    partner's columns of a joined table, ``table_columns``), the table is written there, the
+    unused columns NaN, and the part holds none of its own.
     """
     v = unit_directions(distal, tip)
     a1, a2 = dot3(v, distal), dot3(v, tip)
     lo, hi = np.minimum(a1, a2), np.maximum(a1, a2)
+    del a1, a2
     c = bucket(v, cell, within=lo)
-    table = np.empty((9, c.order.size))
+    lo_c, hi_c = hulls(np.take(lo, c.order), np.take(hi, c.order), c.starts)
+    del v, lo, hi
+    k = c.order.size
+    table = np.empty((9, k)) if out is None else out[:, :k]
     table[0:3] = c.v_sorted.T
     table[3:6] = np.take(distal, c.order, axis=0).T
     table[6:9] = np.take(tip, c.order, axis=0).T
-    lo_c, hi_c = hulls(lo[c.order], hi[c.order], c.starts)
+    if out is not None:
+        out[:, k:] = np.nan
     norms = np.maximum(norm3(table[3:6].T), norm3(table[6:9].T))
-    return PartnerCells(rows=int(distal.shape[0]), cell=cell, order=c.order, table=table, starts=c.starts,
-                        counts=c.sizes, reps=c.reps, lo=lo_c, hi=hi_c, dev=c.dev,
+    return PartnerCells(rows=int(distal.shape[0]), cell=cell, order=c.order, table=table if out is None else None,
+                        starts=c.starts, counts=c.sizes, reps=c.reps, lo=lo_c, hi=hi_c, dev=c.dev,
                         extent=float(norms.max(initial=0.0)))
+
+
+def table_columns(rows: Mapping[str, int], table: np.ndarray) -> dict[str, np.ndarray]:
+    """Each partner's columns of a joined table of shape ``(9, sum(rows) + 1)``, partners in order."""
+    sizes = [int(r) for r in rows.values()]
+    if table.shape != (9, sum(sizes) + 1):
+        raise ValueError(f"a joined table has shape (9, {sum(sizes) + 1}), got {table.shape}")
+    ends = np.cumsum(sizes)
+    return {name: table[:, e - m:e] for name, m, e in zip(rows, sizes, ends, strict=True)}
 
 
 @dataclass(frozen=True)
@@ -189,23 +205,31 @@ class Partners:
         return self.table.shape[1] - 1
 
 
-def stack_partners(rows: Mapping[str, int], parts: Iterable[tuple[str, PartnerCells]]) -> Partners:
+def stack_partners(rows: Mapping[str, int], parts: Iterable[tuple[str, PartnerCells]],
+                   table: np.ndarray | None = None) -> Partners:
     """Join the partners' indices, ``rows`` (name to configurations) in order, ``parts`` in any order.
 
-    Each part's table is copied in as it comes, so only one part need be held beside the stack.
+    ``table`` ((9, sum(rows) + 1)) is the joined table that parts without a table of their own
+    were written into (``partner_cells(out=...)``); the others are copied in as they come, so
+    only one part need be held beside the joined index.
     """
     names = list(rows)
     sizes = [int(rows[n]) for n in names]
     offsets = dict(zip(names, np.cumsum(sizes) - sizes, strict=True))
     total = int(sum(sizes))
-    table = np.full((9, total + 1), np.nan)
+    if table is None:
+        table = np.empty((9, total + 1))
+    columns = table_columns(rows, table)
+    table[:, total] = np.nan  # the padding column
     order = np.full(total + 1, total, dtype=np.int64)
     cells: dict[str, tuple] = {}
     for name, part in parts:
         if part.rows != rows[name]:
             raise ValueError(f"{name}: an index of {part.rows} configurations, expected {rows[name]}")
         o, k = int(offsets[name]), part.order.size
-        table[:, o:o + k] = part.table
+        if part.table is not None:
+            columns[name][:, :k] = part.table
+            columns[name][:, k:] = np.nan
         order[o:o + k] = part.order + o
         cells[name] = (part.starts + o, part.counts, part.reps, part.lo, part.hi, part.dev, part.extent)
     if cells.keys() != set(names):

@@ -41,9 +41,13 @@ from ._index import (
     partner_cells,
     spread,
     stack_partners,
+    table_columns,
 )
 from .blocks import BlockHits, Collector
 from .geometry import OVERLAPS, dot3, unit_directions
+
+__all__ = ["AlignmentIndex", "AlignmentResult", "PartnerCells", "aligned_pairs", "detect_alignment",
+           "index_partner", "table_columns", "table_shape"]
 
 _PAIR_BYTES = 1024  # working memory per candidate pair in a dense block
 _REF_BYTES = 160  # working memory per streamed reference configuration
@@ -109,7 +113,7 @@ def check_options(eps: float, overlap: str) -> float:
 
 
 def index_partner(distal: np.ndarray, tip: np.ndarray, *, eps: float = paper.ALIGNMENT_EPS,
-                  name: str = "partner") -> PartnerCells:
+                  name: str = "partner", out: np.ndarray | None = None) -> PartnerCells:
     """One partner's index for :class:`AlignmentIndex`, built on its own.
 
     Partners indexed one by one (each in its own process, say) and handed to
@@ -123,9 +127,20 @@ def index_partner(distal: np.ndarray, tip: np.ndarray, *, eps: float = paper.ALI
         The parallel tolerance the index will be used with (it sets the cell size).
     name : str
         The partner's name, for error messages.
+    out : ndarray, shape (9, M), optional
+        The partner's columns of the joined table (:func:`table_columns`), written here instead
+        of into a table of the part's own: memory shared with worker processes
+        (``handpinch.parallel.shared_array``) lets a worker index a partner in place.
     """
     distal, tip = check_points(distal, tip, name)
-    return partner_cells(distal, tip, cell_size(chord_radius(check_options(eps, OVERLAPS[0]))))
+    if out is not None and out.shape != (9, distal.shape[0]):
+        raise ValueError(f"{name}: out must have shape (9, {distal.shape[0]}), got {out.shape}")
+    return partner_cells(distal, tip, cell_size(chord_radius(check_options(eps, OVERLAPS[0]))), out)
+
+
+def table_shape(rows: Mapping[str, int]) -> tuple[int, int]:
+    """Shape of the joined table of an index over partners of ``rows`` configurations."""
+    return (9, int(sum(rows.values())) + 1)
 
 
 Partner = tuple[np.ndarray, np.ndarray] | PartnerCells
@@ -181,17 +196,20 @@ class AlignmentIndex:
     @classmethod
     def from_parts(cls, rows: Mapping[str, int], parts: Iterable[tuple[str, PartnerCells]], *,
                    eps: float = paper.ALIGNMENT_EPS, overlap: str = paper.ALIGNMENT_OVERLAP,
-                   reference: str = "thumb", max_block_bytes: int = 256 * 2**20) -> AlignmentIndex:
+                   reference: str = "thumb", max_block_bytes: int = 256 * 2**20,
+                   table: np.ndarray | None = None) -> AlignmentIndex:
         """The index from partners indexed one by one (:func:`index_partner`), in any order.
 
         ``rows`` gives each partner's configurations, in the partners' order; each part is
-        joined into the index as it comes, so only one need be held beside it.
+        joined into the index as it comes, so only one need be held beside it. ``table``
+        (shape ``table_shape(rows)``) is the joined table the parts were written into with
+        ``out=table_columns(rows, table)[name]``, if they were.
         """
         self = cls.__new__(cls)
         self._configure(eps, overlap, reference, max_block_bytes)
         if not rows:
             raise ValueError("partners is empty: give at least one partner digit")
-        self._ready(stack_partners(rows, _checked(parts, self.cell)))
+        self._ready(stack_partners(rows, _checked(parts, self.cell), table))
         return self
 
     def _configure(self, eps: float, overlap: str, reference: str, max_block_bytes: int) -> None:
