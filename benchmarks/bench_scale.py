@@ -13,13 +13,14 @@ largest single process's peak RSS is shown too. Then the fitted exponent ``b`` o
 ``T ~ pairs^b`` over the resolutions run, ``pairs`` being N_thumb x N_finger x 4 fingers.
 
 ``--jobs-compare`` runs Res 3 with ``--jobs 1`` and ``--jobs 2`` and prints the ratio, after
-checking that the two results files hold the same masks.
+checking that the two results files hold the same masks; ``--repeat N`` does so N times (the
+machine's load moves wall times) and prints every ratio and their median.
 
 ``--check-slices S`` then counts the last resolution again with the in-memory detector
 (``detect_alignment``) on slices of the thumb's grid that fit in memory, one finger at a time,
 and says whether the counts equal the streamed run's.
 
-Run: ``python benchmarks/bench_scale.py [--res5] [--jobs N] [--jobs-compare] [--res res1,res2] [--check-slices S]``
+Run: ``python benchmarks/bench_scale.py [--res5] [--jobs N] [--jobs-compare [--repeat N]] [--res res1,res2] [--check-slices S]``
 """
 
 from __future__ import annotations
@@ -144,21 +145,28 @@ def main() -> None:
     ap.add_argument("--res5", action="store_true", help="Res 5 too (518 M thumb configurations)")
     ap.add_argument("--jobs", type=int, default=0, help="processes per run (default 0: every core)")
     ap.add_argument("--jobs-compare", action="store_true", help="only Res 3, --jobs 1 against --jobs 2")
+    ap.add_argument("--repeat", type=int, default=1, metavar="N", help="with --jobs-compare: N pairs of runs")
     ap.add_argument("--check-slices", type=int, default=0, metavar="S",
                     help="after the last resolution, recount it with the in-memory detector on S thumb slices")
     args = ap.parse_args()
     print(f"load average before: {os.getloadavg()[0]:.2f}")
     with tempfile.TemporaryDirectory() as tmp:
         if args.jobs_compare:
-            one = run("res3", 1, Path(tmp, "j1"))
-            two = run("res3", 2, Path(tmp, "j2"))
-            a, b = _masks(Path(tmp, "j1", "results.npz")), _masks(Path(tmp, "j2", "results.npz"))
-            same = a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
-            for j, m in ((1, one), (2, two)):
-                print(f"jobs: alignment case4 res3 --jobs {j}: {m['wall']:.1f} s (evaluate {m['evaluate']:.1f} s), "
-                      f"peak {m['pss'] / 2**20:.0f} MB")
-            print(f"jobs: --jobs 2 is {one['wall'] / two['wall']:.2f} x --jobs 1 "
-                  f"(evaluate alone {one['evaluate'] / two['evaluate']:.2f} x); masks {'identical' if same else 'DIFFER'}")
+            ratios, same = [], True
+            for k in range(args.repeat):
+                one = run("res3", 1, Path(tmp, f"j1_{k}"))
+                two = run("res3", 2, Path(tmp, f"j2_{k}"))
+                a, b = _masks(Path(tmp, f"j1_{k}", "results.npz")), _masks(Path(tmp, f"j2_{k}", "results.npz"))
+                same = same and a.keys() == b.keys() and all(np.array_equal(a[x], b[x]) for x in a)
+                for j, m in ((1, one), (2, two)):
+                    print(f"jobs: alignment case4 res3 --jobs {j}: {m['wall']:.1f} s (evaluate {m['evaluate']:.1f} s), "
+                          f"peak {m['pss'] / 2**20:.0f} MB")
+                ratios.append(one["wall"] / two["wall"])
+                print(f"jobs: --jobs 2 is {ratios[-1]:.2f} x --jobs 1 "
+                      f"(evaluate alone {one['evaluate'] / two['evaluate']:.2f} x); masks {'identical' if same else 'DIFFER'}; "
+                      f"load average {os.getloadavg()[0]:.2f}", flush=True)
+            if len(ratios) > 1:
+                print(f"jobs: ratios {', '.join(f'{r:.2f}' for r in ratios)}; median {float(np.median(ratios)):.2f}")
             print(f"load average after: {os.getloadavg()[0]:.2f}")
             raise SystemExit(0 if same else 1)
         resolutions = [r for r in args.res.split(",") if r] + (["res5"] if args.res5 else [])

@@ -3,8 +3,12 @@
 For unit vectors ``|v_t - v_f|^2 = 2 (1 - v_t . v_f)``, so the pairs that pass the parallel test
 lie within a chord of ``sqrt(2 eps)``. Directions are bucketed into small power-of-two cells, a
 k-d tree over the partners' cell representatives finds candidate cell pairs within a slightly
-inflated chord, and each candidate cell pair is evaluated as one dense block with the exact test
-of :mod:`handpinch.detect.geometry`. :mod:`handpinch.detect.alignment` drives it.
+inflated chord, the cell pairs whose projected intervals cannot meet are dropped
+(``candidate_cells``), and each remaining cell pair is evaluated as one dense block with the
+exact test of :mod:`handpinch.detect.geometry`. :mod:`handpinch.detect.alignment` drives it.
+
+Of the cell pairs the direction alone finds on Case 4, about three quarters of the member pairs
+lie in cell pairs whose segments are too far apart along their common direction to overlap.
 """
 
 from __future__ import annotations

@@ -11,9 +11,15 @@ parallel test is found with a spatial index instead: for unit vectors
 ``|v_t - v_f|^2 = 2 (1 - v_t . v_f)``, so parallel pairs lie within a chord of ``sqrt(2 eps)``.
 Directions are bucketed into small cells, a k-d tree over the partners' cell representatives
 finds candidate cell pairs within a slightly inflated chord (:mod:`handpinch.detect._index`),
-and every candidate pair of configurations then gets the exact test, with the same arithmetic as the paper's loops (the
-shared :mod:`handpinch.detect.geometry`), so the masks equal a brute-force evaluation bit for bit.
+and of those, the cell pairs whose segments' projected intervals cannot overlap are dropped
+(each cell keeps the hull of its members' intervals on their own directions, which bounds
+their intervals on any direction that passes the parallel test). Every remaining pair of
+configurations gets the exact test, with the same arithmetic as the paper's loops (the shared
+:mod:`handpinch.detect.geometry`), so the masks equal a brute-force evaluation bit for bit.
 Only masks are needed, so pairs whose two sides are both detected already are never evaluated.
+
+Partners can be indexed one by one (:func:`index_partner`, each in a process of its own) and
+joined (:meth:`AlignmentIndex.from_parts`); the index is the same as from their positions.
 """
 
 from __future__ import annotations
