@@ -59,3 +59,16 @@ def test_workers_write_into_a_shared_array_in_place():
 
     assert sorted(map_blocks(task, range(4), jobs=2)) == [0, 1, 2, 3]
     np.testing.assert_array_equal(out, np.arange(1, 5)[:, None] * np.ones(5))
+
+
+def test_partners_are_indexed_in_workers_only_where_large_enough_and_memory_allows():
+    from handpinch import paper_measure as pm
+
+    n = pm.PARALLEL_INDEX_MIN
+    sizes = {"a": n, "b": n, "c": 10}
+    need = 2 * pm.PART_BYTES_PER_CONFIG * n + pm.JOINED_BYTES_PER_CONFIG * (2 * n + 10)
+    assert pm.build_jobs(2, sizes, int(need / pm.INDEX_SHARE) + 1) == 2
+    assert pm.build_jobs(2, sizes, int(need / pm.INDEX_SHARE) - 100) == 1
+    assert pm.build_jobs(1, sizes, 10**15) == 1
+    assert pm.build_jobs(4, {"a": 4 * n}, 10**15) == 1  # one partner: nothing to share out
+    assert pm.build_jobs(2, {"a": 10, "b": 10}, 10**15) == 1  # too small to gain

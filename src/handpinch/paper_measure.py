@@ -42,6 +42,9 @@ INDEX_BYTES_PER_CONFIG = 250
 PART_BYTES_PER_CONFIG = 250
 #: Bytes per configuration of the joined index (its table and order).
 JOINED_BYTES_PER_CONFIG = 80
+#: Fewest partner configurations in a group for indexing them in worker processes: below this
+#: (Res 1 and 2 grids), forking costs more than it saves.
+PARALLEL_INDEX_MIN = 1 << 18
 #: Share of the memory budget the partners' index may take; the rest holds the masks, the
 #: blocks in flight and the workers' working memory. Each group of partners costs a pass over
 #: the reference grid (Case 4 at Res 5: two fingers per group, two passes, on 15 GB).
@@ -101,10 +104,11 @@ def partner_groups(sizes: Mapping[str, int], budget: int) -> list[list[str]]:
 
 
 def build_jobs(jobs: int, sizes: Mapping[str, int], budget: int) -> int:
-    """Processes that index a group of partners, one partner each: ``jobs`` where their working
-    memory fits ``INDEX_SHARE`` of ``budget`` beside the joined index, else 1 (in this process)."""
+    """Processes that index a group of partners, one partner each: ``jobs`` where the group is
+    large enough to gain and their working memory fits ``INDEX_SHARE`` of ``budget`` beside the
+    joined index, else 1 (in this process)."""
     workers = min(jobs, len(sizes))
-    if workers <= 1:
+    if workers <= 1 or sum(sizes.values()) < PARALLEL_INDEX_MIN:
         return 1
     need = workers * PART_BYTES_PER_CONFIG * max(sizes.values()) + JOINED_BYTES_PER_CONFIG * sum(sizes.values())
     return workers if need <= INDEX_SHARE * budget else 1
