@@ -80,13 +80,15 @@ def ball_edges(pb, grid, tree, rows, ss, li, si):
 
 
 def gaps(a, tips, sign):
-    """Tip distances ``(n, M)`` of samples ``a`` to ``tips``, and the posture violation
-    ``max(sign * dy, -sign * dz)``; every caller evaluates them by these same expressions, so a
-    node's values do not depend on which screen computed them."""
-    dy = tips[None, :, 1] - a[:, 1, None]
-    dz = tips[None, :, 2] - a[:, 2, None]
+    """Tip distances ``(n, M)`` of samples ``a`` to ``tips`` (M, 3), or to their own row of
+    ``tips`` (n, M, 3), and the posture violation ``max(sign * dy, -sign * dz)``; every caller
+    evaluates them by these same expressions, so a node's values do not depend on which screen
+    computed them."""
+    t = tips if tips.ndim == 3 else tips[None]
+    dy = t[:, :, 1] - a[:, 1, None]
+    dz = t[:, :, 2] - a[:, 2, None]
     viol = np.maximum(sign * dy, -sign * dz)
-    d = tips[None, :, 0] - a[:, 0, None]
+    d = t[:, :, 0] - a[:, 0, None]
     d *= d
     dy *= dy
     dz *= dz
@@ -134,22 +136,6 @@ def possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
     for r0 in range(0, row.size, step):
         r, b = row[r0:r0 + step], block[r0:r0 + step]
         tips = grid.tip[tl.members[b]]  # (P, T, 3)
-        dd, vv = _gaps_rows(a[r], tips, sign)
+        dd, vv = gaps(a[r], tips, sign)
         poss |= covered(*ss.cover(dd, reach[r]), vv <= reach[r], r, n, s_count)
     return poss
-
-
-def _gaps_rows(a, tips, sign):
-    """``gaps`` for one sample per row of ``tips`` (P, T, 3)."""
-    dy = tips[:, :, 1] - a[:, 1, None]
-    dz = tips[:, :, 2] - a[:, 2, None]
-    viol = np.maximum(sign * dy, -sign * dz)
-    d = tips[:, :, 0] - a[:, 0, None]
-    d *= d
-    dy *= dy
-    dz *= dz
-    d += dy
-    d += dz
-    del dy, dz
-    np.sqrt(d, out=d)
-    return d, viol
