@@ -181,7 +181,7 @@ def test_tip_section_on_fake_searches(paper_hands, tmp_path):
     r.evaluations["tip_model_ranges"] = {case: evaluate(paper_hands[case], resolution="res1", pinches=("tip",))}
     out = module.Converged(SMALL)
     runs = Runs()
-    keys = module.plan(SMALL, runs, r.hands, "res1")["tip"]
+    keys = module.plan(SMALL, runs, "res1")["tip"]
     module._tip(r, out, {c: _fake_tip(r.hands[c], runs.wanted[k].settings, pinches=runs.wanted[k].pinches)
                          for c, k in keys.items()})
     table = out.data["tip"]["cases"]

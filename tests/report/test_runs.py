@@ -7,16 +7,16 @@ import pytest
 
 from handpinch import paper
 from handpinch.parallel import can_fork
-from handpinch.report.runs import Run, Runs, grid_scale
+from handpinch.report.runs import Run, Runs, weight
 from handpinch.settings import Settings
 
 
 def _runs() -> Runs:
     runs = Runs()
     runs.add("a", Run("case1", Settings(resolution="res1", eps=paper.ALIGNMENT_EPS), ("alignment", "no_thumb"), "a"))
-    runs.add("tip", Run("case1", Settings(resolution="res1"), ("tip",), "tip", weight=5.0))
+    runs.add("tip", Run("case1", Settings(resolution="res1"), ("tip",), "tip"))
     runs.add("conv", Run("case1", Settings(resolution="res1", measure="converged", samples=64, replicates=2),
-                         ("alignment",), "conv", weight=2.0))
+                         ("alignment",), "conv"))
     return runs
 
 
@@ -53,6 +53,11 @@ def test_a_run_asked_for_twice_or_given_is_computed_once(paper_hands):
     assert runs.wanted["tip"].case == "case1"  # the first request stands
 
 
-def test_grid_scale_grows_with_the_grids(paper_hands):
-    assert grid_scale(paper_hands["case4"], "res2") > grid_scale(paper_hands["case4"], "res1") \
-        > grid_scale(paper_hands["case1"], "res1") > 0
+def test_weight_grows_with_the_grids_the_tolerance_and_the_samples(paper_hands):
+    def w(case, **options):
+        return weight(paper_hands[case], Run(case, Settings(**options), ("alignment",), ""))
+
+    assert w("case4", resolution="res2") > w("case4", resolution="res1") > w("case1", resolution="res1") > 0
+    assert w("case1", resolution="res1", eps=1e-3) > w("case1", resolution="res1")
+    assert w("case1", resolution="res1", measure="converged", samples=256) \
+        > w("case1", resolution="res1", measure="converged", samples=64)

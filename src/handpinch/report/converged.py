@@ -26,7 +26,7 @@ from ..evaluate import ProgressFactory
 from ..hand import Hand
 from ..results import DigitResult, Evaluation, replicate_stderr
 from ..settings import Settings
-from .runs import Run, Runs, grid_scale
+from .runs import Run, Runs
 from .tables import Table, fmt_bounds, fmt_percent
 
 Log = Callable[[str], None]
@@ -180,7 +180,7 @@ def converged_section(rep: Reproduction, config: ConvergedConfig | None = None,
     runs = Runs()
     for case, ev in rep.evaluations.get("alignment", {}).items():
         runs.done[paper_alignment_key(case)] = ev
-    keys = plan(cfg, runs, rep.hands, rep.data.get("table12", {}).get("resolution", ""))
+    keys = plan(cfg, runs, rep.data.get("table12", {}).get("resolution", ""))
     runs.compute(rep.hands, jobs=rep.jobs, progress=progress, log=log)
     return assemble(rep, cfg, runs, keys)
 
@@ -190,46 +190,37 @@ def paper_alignment_key(case: str) -> str:
     return f"alignment/{case}"
 
 
-def plan(cfg: ConvergedConfig, runs: Runs, hands: Mapping[str, Hand], paper_res: str) -> dict[str, dict[str, str]]:
-    """Ask ``runs`` for the section's evaluations of ``hands``; returns their keys, per part and
-    case or grid.
+def plan(cfg: ConvergedConfig, runs: Runs, paper_res: str) -> dict[str, dict[str, str]]:
+    """Ask ``runs`` for the section's evaluations; returns their keys, per part and case or grid.
 
     ``paper_res`` is the resolution of the paper-measure alignment runs (``paper_alignment_key``),
     which the resolution figure reuses at that resolution.
     """
     keys: dict[str, dict[str, str]] = {"alignment": {}, "sweep_converged": {}, "sweep_paper": {}, "tip": {}}
-    scale = {case: grid_scale(hands[case], cfg.seed_resolution) for case in cfg.cases}
     for case in cfg.cases:
         keys["alignment"][case] = runs.add(f"converged/alignment/{case}", Run(
             case, cfg.settings(cfg.seed_resolution), ("alignment", "no_thumb"),
-            f"converged alignment {case} ({cfg.samples} samples)", _COST["alignment"] * cfg.samples * scale[case]))
+            f"converged alignment {case} ({cfg.samples} samples)"))
     case = cfg.sweep_case
     for res in cfg.sweep_resolutions:
         if res == cfg.seed_resolution and case in keys["alignment"]:
             keys["sweep_converged"][res] = keys["alignment"][case]  # the same samples and seed grid
         else:
             keys["sweep_converged"][res] = runs.add(f"converged/sweep/{res}", Run(
-                case, cfg.settings(res), ("alignment",), f"converged sweep {case} {res}",
-                _COST["alignment"] * cfg.samples * grid_scale(hands[case], res)))
+                case, cfg.settings(res), ("alignment",), f"converged sweep {case} {res}"))
         if res == paper_res and runs.has(paper_alignment_key(case)):
             keys["sweep_paper"][res] = paper_alignment_key(case)
         else:
             # The paper's way: both digits' grids at this resolution, eps 1e-5.
             keys["sweep_paper"][res] = runs.add(f"converged/sweep_paper/{res}", Run(
                 case, Settings(resolution=res, eps=paper.ALIGNMENT_EPS), ("alignment",),
-                f"paper measure sweep {case} {res}", 5e-3 * grid_scale(hands[case], res)))
+                f"paper measure sweep {case} {res}"))
     for case in cfg.cases:
         spans = paper.TIP.spans_hl if case == cfg.span_case else TIP_TABLE_SPANS
         settings = cfg.settings(cfg.seed_resolution, cfg.tip_samples).with_options(tip_spans=spans)
         keys["tip"][case] = runs.add(f"converged/tip/{case}", Run(
-            case, settings, ("tip",), f"converged tip {case} ({len(spans)} spans, {cfg.tip_samples} samples)",
-            _COST["tip"] * cfg.tip_samples * len(spans) * scale[case]))
+            case, settings, ("tip",), f"converged tip {case} ({len(spans)} spans, {cfg.tip_samples} samples)"))
     return keys
-
-
-#: Seconds per sample and unit of ``grid_scale``, roughly (the Case 4 runs on one core): they
-#: only order the runs, longest first.
-_COST = {"alignment": 1.4e-5, "tip": 5e-6}
 
 
 def assemble(rep: Reproduction, cfg: ConvergedConfig, runs: Runs, keys: dict[str, dict[str, str]]) -> Converged:

@@ -23,7 +23,7 @@ from ..results import Evaluation
 from ..settings import Settings
 from . import converged as conv
 from .converged import Converged, ConvergedConfig, config_for, summary_line
-from .runs import Run, Runs, grid_scale
+from .runs import Run, Runs
 from .tables import Table, comparison_table
 
 Log = Callable[[str], None]
@@ -88,7 +88,7 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
     stages = {"tables12_13": _plan_tables12_13(rep, runs, align_res), "fig8": _plan_fig8(rep, runs, align_res),
               "tables14_15": _plan_tables14_15(rep, runs)}
     if cfg is not None:
-        stages["converged"] = conv.plan(cfg, runs, rep.hands, align_res)
+        stages["converged"] = conv.plan(cfg, runs, align_res)
     rep.timing_s["wall"] = runs.compute(rep.hands, jobs=jobs, progress=progress, log=log)
 
     _table11(rep, pub)
@@ -105,23 +105,13 @@ def reproduce(quick: bool = False, progress: ProgressFactory | None = None, log:
     return rep
 
 
-#: Seconds per unit of ``grid_scale`` of the paper-measure runs, roughly (Case 4 at Res 3 and
-#: Res 1 on one core); they only order the runs, longest first.
-_COST = {"alignment": 5e-3, "lateral": 1e-3, "tip": 1e-4}
-
-
-def _weight(rep: Reproduction, kind: str, case: str, res: str, eps: float = paper.ALIGNMENT_EPS) -> float:
-    # A wider tolerance lets more pairs reach the exact test.
-    return _COST[kind] * grid_scale(rep.hands[case], res) * (eps / paper.ALIGNMENT_EPS) ** 0.5
-
-
 def _plan_tables12_13(rep: Reproduction, runs: Runs, align_res: str) -> dict[str, dict[str, str]]:
     """Alignment and no-thumb at the paper's Res 3, eps 1e-5, per case."""
     keys = {}
     for case in rep.hands:
         keys[case] = runs.add(conv.paper_alignment_key(case), Run(
             case, Settings(resolution=align_res, eps=paper.ALIGNMENT_EPS), ("alignment", "no_thumb"),
-            f"alignment {case} {align_res}", _weight(rep, "alignment", case, align_res)))
+            f"alignment {case} {align_res}"))
     return {"alignment": keys}
 
 
@@ -130,12 +120,10 @@ def _plan_fig8(rep: Reproduction, runs: Runs, align_res: str) -> dict[str, dict[
     by_res, by_eps = {}, {}
     for res in ("res1", "res2", "res3")[: (2 if rep.quick else 3)]:
         by_res[res] = conv.paper_alignment_key("case4") if res == align_res else runs.add(f"fig8a/{res}", Run(
-            "case4", Settings(resolution=res, eps=paper.ALIGNMENT_EPS), ("alignment",), f"fig8a case4 {res}",
-            _weight(rep, "alignment", "case4", res)))
+            "case4", Settings(resolution=res, eps=paper.ALIGNMENT_EPS), ("alignment",), f"fig8a case4 {res}"))
     for eps in paper.FIG8B_EPS:
         by_eps[f"{eps:g}"] = conv.paper_alignment_key("case1") if eps == paper.ALIGNMENT_EPS else runs.add(f"fig8b/{eps:g}", Run(
-            "case1", Settings(resolution=align_res, eps=eps), ("alignment",), f"fig8b case1 eps {eps:g}",
-            _weight(rep, "alignment", "case1", align_res, eps)))
+            "case1", Settings(resolution=align_res, eps=eps), ("alignment",), f"fig8b case1 eps {eps:g}"))
     return {"res": by_res, "eps": by_eps}
 
 
@@ -148,12 +136,10 @@ def _plan_tables14_15(rep: Reproduction, runs: Runs) -> dict[str, dict[str, str]
                                          tip_full_denominator=paper.TIP_FULL_DENOMINATOR)
     keys: dict[str, dict[str, str]] = {"lateral": {}, "tip": {}, "tip_model_ranges": {}}
     for case in rep.hands:
-        keys["lateral"][case] = runs.add(f"lateral/{case}", Run(case, lat, ("lateral",), f"lateral {case}",
-                                                                 _weight(rep, "lateral", case, paper.LATERAL.resolution)))
-        w = _weight(rep, "tip", case, paper.TIP.resolution)
-        keys["tip"][case] = runs.add(f"tip/{case}", Run(case, inferred, ("tip",), f"tip {case}", w))
+        keys["lateral"][case] = runs.add(f"lateral/{case}", Run(case, lat, ("lateral",), f"lateral {case}"))
+        keys["tip"][case] = runs.add(f"tip/{case}", Run(case, inferred, ("tip",), f"tip {case}"))
         keys["tip_model_ranges"][case] = runs.add(f"tip_model_ranges/{case}", Run(
-            case, model_ranges, ("tip",), f"tip {case} (Table 9 ranges)", w))
+            case, model_ranges, ("tip",), f"tip {case} (Table 9 ranges)"))
     return keys
 
 

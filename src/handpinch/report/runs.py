@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
+from .. import paper
 from ..evaluate import ProgressFactory, evaluate
 from ..grid import JointGrid
 from ..hand import Hand
@@ -32,15 +33,12 @@ class Run:
     settings : every option of the evaluation.
     pinches : the pinch types evaluated.
     label : its name in the log.
-    weight : a rough cost (seconds of CPU); the heaviest run first, so that no long run starts
-        last while the other processes idle. It changes no result.
     """
 
     case: str
     settings: Settings
     pinches: tuple[str, ...]
     label: str
-    weight: float = 1.0
 
 
 @dataclass
@@ -74,7 +72,8 @@ class Runs:
         from ..parallel import map_blocks
 
         say = log or (lambda _msg: None)
-        todo = sorted(self.wanted, key=lambda k: -self.wanted[k].weight)
+        # The heaviest first, so that no long run starts last while the other processes idle.
+        todo = sorted(self.wanted, key=lambda k: -weight(hands[self.wanted[k].case], self.wanted[k]))
         t0 = time.perf_counter()
         advance, close = (None, lambda: None) if progress is None or jobs <= 1 else progress(
             "reproduce: evaluations", len(todo))
@@ -101,7 +100,27 @@ class Runs:
         return float(sum(self.seconds.get(k, 0.0) for k in dict.fromkeys(keys)))
 
 
-def grid_scale(hand: Hand, resolution: str) -> float:
-    """The square root of the configurations of all the hand's digit grids at ``resolution``: how
-    an evaluation's cost grows with its grids, roughly, to order the runs (``Run.weight``)."""
-    return float(sum(JointGrid.for_digit(d, resolution).size for d in hand.digits.values())) ** 0.5
+#: Seconds per unit of the square root of the hand's grid configurations (and per sample and span
+#: under the converged measure), roughly: Case 4 on one core. They only order the runs (``weight``), so they need not be exact.
+COST = {("paper", "alignment"): 5e-3, ("paper", "lateral"): 1e-3, ("paper", "tip"): 1e-4,
+        ("converged", "alignment"): 1.4e-5, ("converged", "lateral"): 5e-6, ("converged", "tip"): 5e-6}
+
+
+def weight(hand: Hand, run: Run) -> float:
+    """A rough cost of ``run`` on ``hand`` in seconds of CPU, from its grids, tolerance and
+    samples: what orders the runs, heaviest first. It changes no result."""
+    s = run.settings
+    g = s.grid
+    scale = float(sum(JointGrid.for_digit(d, g.resolution, step_deg=g.step_deg).size
+                      for d in hand.digits.values())) ** 0.5
+    total = 0.0
+    for pinch in run.pinches:
+        kind = "alignment" if pinch == "no_thumb" else pinch
+        cost = COST.get((s.measure.kind, kind), 0.0) * scale
+        if s.measure.kind == "converged":
+            spans = len(s.tip.spans_hl) if kind == "tip" else len(s.lateral.spans_hl) if kind == "lateral" else 1
+            cost *= (s.measure.samples or 1) * spans
+        elif kind == "alignment":
+            cost *= (s.alignment.eps / paper.ALIGNMENT_EPS) ** 0.5  # more pairs reach the exact test
+        total += cost
+    return total
