@@ -89,7 +89,7 @@ def test_round_trip_keeps_everything(coarse, tmp_path):
     assert_same(coarse, back)
     assert back.timing_s == coarse.timing_s and back.source == path
     assert back.to_dict() == coarse.to_dict()
-    assert _meta(path)["format"] == FORMAT == "handpinch-evaluation-3"
+    assert _meta(path)["format"] == FORMAT == "handpinch-evaluation-4"
 
 
 def test_round_trip_of_options_and_not_applicable_pinches(case1, tmp_path):
@@ -109,7 +109,13 @@ def test_files_are_plain_arrays(coarse, tmp_path):
     path = save_results(coarse, tmp_path / "r.npz")
     with np.load(path, allow_pickle=False) as npz:
         kinds = {npz[k].dtype.kind for k in npz.files}
-    assert kinds <= {"b", "f", "U"}  # bool masks, float grids and spans, the JSON meta
+        mask = npz["alignment/thumb/mask"]
+        grid = [npz[k] for k in sorted(npz.files) if k.startswith("alignment/thumb/grid/")]
+    assert kinds <= {"u", "f", "U"}  # bit-packed masks, float grids and spans, the JSON meta
+    # A mask is its bits, eight configurations a byte, the first in the high bit.
+    n = int(np.prod([g.size for g in grid]))
+    assert mask.dtype == np.uint8 and mask.shape == ((n + 7) // 8,)
+    np.testing.assert_array_equal(np.unpackbits(mask, count=n).view(bool), coarse.pinches["alignment"].digits["thumb"].mask)
 
 
 # --------------------------------------------------------------------------- format 1
@@ -168,8 +174,35 @@ def test_format2_file_loads_and_matches_a_fresh_evaluation(case1):
     assert old.to_dict()["results"] == fresh.to_dict()["results"]
 
 
+# --------------------------------------------------------------------------- format 3
+
+
+def test_format3_file_loads_and_matches_a_fresh_evaluation(case1):
+    path = DATA / "results_format3.npz"
+    assert _meta(path)["format"] == "handpinch-evaluation-3"
+    with np.load(path, allow_pickle=False) as npz:
+        assert npz["alignment/thumb/mask"].dtype == bool  # stored unpacked
+    old = load_results(path)
+    fresh = evaluate(case1, pinches=("alignment", "tip"), resolution="res1", measure="paper")
+    assert_same(old, fresh, seconds=False)
+    assert old.to_dict()["results"] == fresh.to_dict()["results"]
+
+
+def test_format3_converged_file_loads_and_saves_again_the_same(tmp_path):
+    path = DATA / "results_format3_converged.npz"
+    assert _meta(path)["format"] == "handpinch-evaluation-3"
+    old = load_results(path)
+    assert all(p.measure == "converged" for p in old.pinches.values())
+    tip = old.pinches["tip"].digits["thumb"]
+    assert tip.possible_by_span is not None and tip.possible_by_span.dtype == bool
+    assert np.all(tip.possible_by_span >= tip.by_span)
+    again = load_results(save_results(old, tmp_path / "again.npz"))
+    assert _meta(tmp_path / "again.npz")["format"] == FORMAT
+    assert_same(old, again)
+
+
 def test_every_reader_is_tested():
-    assert set(READERS) == {"handpinch-evaluation-1", "handpinch-evaluation-2", FORMAT}
+    assert set(READERS) == {"handpinch-evaluation-1", "handpinch-evaluation-2", "handpinch-evaluation-3", FORMAT}
 
 
 # --------------------------------------------------------------------------- bad files
@@ -224,8 +257,11 @@ def test_malformed_files_name_what_is_wrong(coarse, tmp_path):
                           "unknown pinch type 'pulp' in 'meta.pinches'"),
         "no meta": ("drop:meta", "no 'meta' entry"),
         "missing mask": ("drop:alignment/index/mask", "missing array 'alignment/index/mask'"),
-        "mask not bool": ({"alignment__index__mask": np.zeros(n)},
-                          f"array 'alignment/index/mask' must be bool of shape ({n},)"),
+        "mask not packed": ({"alignment__index__mask": np.zeros(n)},
+                            f"array 'alignment/index/mask' must be bit-packed uint8 ({n} bits per row) "
+                            f"of shape ({(n + 7) // 8},)"),
+        "mask of the wrong length": ({"alignment__index__mask": np.zeros((n + 7) // 8 + 1, dtype=np.uint8)},
+                                     f"must be bit-packed uint8 ({n} bits per row)"),
         "grid of text": ({"alignment__index__grid__0": np.array(["a"])},
                          "array 'alignment/index/grid/0' must be a 1-D float array"),
         "spans of ints": ({"tip__spans": np.arange(13)}, "array 'tip/spans' must be a 1-D float array"),

@@ -197,7 +197,7 @@ def test_round_trip_of_a_converged_evaluation(converged, tmp_path):
     with np.load(path, allow_pickle=False) as npz:
         names = set(npz.files)
         assert npz["tip/thumb/replicate"].dtype == np.int16
-        assert {npz[k].dtype.kind for k in npz.files} <= {"b", "f", "i", "U"}
+        assert {npz[k].dtype.kind for k in npz.files} <= {"u", "f", "i", "U"}
     for key in ("samples", "replicate", "possible", "possible_by_span", "partner_q/index"):
         assert f"tip/thumb/{key}" in names
     assert "lateral/thumb/possible_by_segment" in names

@@ -35,7 +35,7 @@ PINCH_TITLES = {
 }
 #: Version of the results format, the same for JSON and ``.npz``. ``results_io`` writes this one
 #: and reads it and every older one; bump it when what is written changes.
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 FORMAT = f"handpinch-evaluation-{FORMAT_VERSION}"
 
 

@@ -22,7 +22,10 @@ and, for the converged measure, where the digit has them (``DigitResult``'s fiel
     PINCH/DIGIT/possible_by_segment  (K, N) bool
     PINCH/DIGIT/partner_q/OTHER   (N, k_p) or (S, N, k_p) float, NaN where no configuration was found
 
-``N`` is the number of rows of ``samples`` when the digit has them, else the grid's size.
+``N`` is the number of rows of ``samples`` when the digit has them, else the grid's size. Every
+bool array is stored bit-packed along its last axis (``np.packbits``: uint8, ``ceil(N / 8)``
+bytes per row, the first configuration in the high bit), so a mask takes an eighth of its
+memory and writing a large grid's file is not spent compressing bytes of 0 and 1.
 
 Formats, each read by this module:
 
@@ -31,6 +34,8 @@ Formats, each read by this module:
 - ``handpinch-evaluation-2``: a pinch's ``settings`` are its typed settings' ``to_dict``.
 - ``handpinch-evaluation-3``: as 2, with each pinch's ``measure`` and the converged measure's
   arrays. A file of an older format holds the paper's measure.
+- ``handpinch-evaluation-4``: as 3, with the bool arrays bit-packed; older formats store them
+  as bool.
 """
 
 from __future__ import annotations
@@ -88,9 +93,10 @@ def save_results(evaluation: Evaluation, path: str | os.PathLike) -> Path:
             pm["digits"][dname] = {"joints": list(r.grid.joints), "evaluated": r.evaluated,
                                    "partners": list(r.by_partner), "partner_q": list(r.partner_q)}
         meta["pinches"][pname] = pm
+    arrays = {k: np.packbits(v, axis=-1) if v.dtype == bool else v for k, v in arrays.items()}
     arrays["meta"] = np.array(json.dumps(_plain(meta)))
     path = Path(path)
-    # Every array is bool, float, int16 or a JSON string built above: nothing needs pickling.
+    # Every array is packed bits, float, int16 or a JSON string built above: nothing needs pickling.
     # (``allow_pickle`` is not passed: numpy before 2.2 would store it as an array.) Written
     # whole or not at all, so an interrupted run leaves no truncated file.
     with atomic_binary(path) as fh:
@@ -156,8 +162,11 @@ def _pinch_settings_2(pinch: str, raw: dict, settings: Settings, spans: np.ndarr
 READERS: dict[str, SettingsReader] = {
     "handpinch-evaluation-1": _pinch_settings_1,
     "handpinch-evaluation-2": _pinch_settings_2,
+    "handpinch-evaluation-3": _pinch_settings_2,
     FORMAT: _pinch_settings_2,
 }
+#: The formats whose bool arrays are bit-packed.
+_PACKED = frozenset({FORMAT})
 #: The optional arrays of a digit, as ``DigitResult`` names them (format 3 and later).
 _OPTIONAL = ("by_span", "by_segment", "samples", "replicate", "possible", "possible_by_span",
              "possible_by_segment")
@@ -178,7 +187,7 @@ def _decode(arrays: dict[str, np.ndarray], path: Path) -> Evaluation:
                       ("timing_s", dict), ("pinches", dict)):
         _need(meta.get(key, _MISSING), kind, f"meta.{key}")
     settings = _settings(lambda: Settings.from_dict(meta["settings"]), "meta.settings")
-    store = _Arrays(arrays)
+    store = _Arrays(arrays, packed=fmt in _PACKED)
     pinches = {}
     for pname, pm in meta["pinches"].items():
         pinches[pname] = _pinch(pname, pm, store, settings, READERS[fmt])
@@ -268,8 +277,9 @@ def _digit(where: str, key: str, dname: str, dm: Any, store: _Arrays) -> DigitRe
 class _Arrays:
     """The arrays of a results file, fetched by key with their shape and type checked."""
 
-    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
+    def __init__(self, arrays: dict[str, np.ndarray], *, packed: bool = False) -> None:
         self._arrays = arrays
+        self._packed = packed
 
     def get(self, key: str, required: bool = True) -> Any:
         if key not in self._arrays:
@@ -283,10 +293,14 @@ class _Arrays:
         a = self.get(key, required)
         if a is None:
             return None
-        shape_ok = (a.ndim == 2 and a.shape[1] == n) if rows else a.shape == (n,)
-        if a.dtype != bool or not shape_ok:
-            want = f"(S, {n})" if rows else f"({n},)"
-            raise _Malformed(f"array '{key}' must be bool of shape {want}, got {a.dtype} {a.shape}")
+        width, kind = ((n + 7) // 8, np.uint8) if self._packed else (n, bool)
+        shape_ok = (a.ndim == 2 and a.shape[1] == width) if rows else a.shape == (width,)
+        if a.dtype != kind or not shape_ok:
+            want = f"(S, {width})" if rows else f"({width},)"
+            what = f"bit-packed uint8 ({n} bits per row)" if self._packed else "bool"
+            raise _Malformed(f"array '{key}' must be {what} of shape {want}, got {a.dtype} {a.shape}")
+        if self._packed:
+            a = np.unpackbits(a, axis=-1, count=n).view(bool)
         return a
 
 
