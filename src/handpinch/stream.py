@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .detect.blocks import BlockDetector, BlockHits, Collector
+from .detect.blocks import BlockDetector, Collector
 from .grid import JointGrid
 from .hand import Hand
 from .kinematics import BYTES_PER_POINT, check_memory, grid_blocks
@@ -104,21 +104,25 @@ def stream(
     per_block = block_size(grid.size, jobs, MIN_BLOCK if least is None else int(least))
     blocks = grid_blocks(hand, d, grid, frames=[d.distal, d.tip], block_bytes=per_block * 2 * BYTES_PER_POINT)
     items = parts(blocks.ranges, per_block if least is not None else grid.size)
-    out = Collector(detector, grid.size)
+    # Workers write their blocks' reference rows into shared masks: only the partner hits, a
+    # few indices, travel back, and this process has nothing to copy while the workers run.
+    out = Collector(detector, grid.size, shared=jobs > 1 and len(items) > 1)
     # The kinematic block last composed in this process (each worker has its own copy).
     kept: dict[int, dict[str, Any]] = {}
 
-    def task(item: tuple[int, int, int]) -> tuple[tuple[int, int, int], BlockHits]:
+    def task(item: tuple[int, int, int]) -> tuple[tuple[int, int, int], dict[str, np.ndarray]]:
         i, lo, hi = item
         if i not in kept:
             kept.clear()
             kept[i] = blocks.positions(i)
         positions = kept[i]
-        return item, detector.block(positions[d.distal][lo:hi], positions[d.tip][lo:hi])
+        hits = detector.block(positions[d.distal][lo:hi], positions[d.tip][lo:hi])
+        out.write(blocks.ranges[i][0] + lo, hits.reference)
+        return item, hits.partner
 
     done = 0
-    for (i, lo, hi), hits in map_blocks(task, items, jobs=jobs):
-        out.add(blocks.ranges[i][0] + lo, hits)
+    for (_, lo, hi), partner in map_blocks(task, items, jobs=jobs):
+        out.add_partner(partner)
         done += hi - lo
         if progress is not None:
             progress(done)

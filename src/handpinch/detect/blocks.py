@@ -67,18 +67,31 @@ class Collector:
     ----------
     detector : the detector whose blocks are collected.
     n : reference configurations in all.
+    shared : keep the reference masks in memory shared with worker processes forked after this
+        (``handpinch.parallel.shared_array``), so that a worker writes its block's rows in place
+        (``write``) and sends back only the partner hits.
     """
 
-    def __init__(self, detector: BlockDetector, n: int) -> None:
+    def __init__(self, detector: BlockDetector, n: int, *, shared: bool = False) -> None:
+        from ..parallel import shared_array
+
         self.detector = detector
-        self.reference = np.zeros((detector.reference_rows, n), dtype=bool)
+        shape = (detector.reference_rows, n)
+        self.reference = shared_array(shape, bool) if shared else np.zeros(shape, dtype=bool)
         self.partner = {k: np.zeros(shape, dtype=bool) for k, shape in detector.partner_shapes.items()}
 
     def add(self, start: int, hits: BlockHits) -> None:
         """Record the hits of the block whose first configuration is ``start``."""
-        stop = start + hits.reference.shape[1]
-        self.reference[:, start:stop] = hits.reference
-        for key, idx in hits.partner.items():
+        self.write(start, hits.reference)
+        self.add_partner(hits.partner)
+
+    def write(self, start: int, reference: np.ndarray) -> None:
+        """Record a block's reference rows (R, B), its first configuration ``start``."""
+        self.reference[:, start:start + reference.shape[1]] = reference
+
+    def add_partner(self, partner: dict[str, np.ndarray]) -> None:
+        """Record a block's partner hits (``BlockHits.partner``)."""
+        for key, idx in partner.items():
             self.partner[key].reshape(-1)[idx] = True
 
     def result(self) -> Any:
