@@ -3,6 +3,7 @@ Pinocchio's forward kinematics gives them, and Lipschitz bounds that are bounds.
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -116,3 +117,22 @@ def test_a_rigid_distal_segment_keeps_its_length(paper_hands, case):
         if length is not None:
             np.testing.assert_allclose(seen, length, rtol=0, atol=1e-12)
     assert rigid > 0  # some digit has a rigid distal segment, or the test checks nothing
+
+
+@pytest.mark.parametrize("case", ["case1", "case4"])
+def test_same_link_is_a_segment_of_constant_length(paper_hands, case):
+    hand = paper_hands[case]
+    moving = 0
+    for digit in hand.digits:
+        m = chain_model(hand, digit)
+        assert m.same_link(m.tip, m.tip)
+        assert m.same_link(m.distal, m.tip) == (m.rigid_distal_length() is not None)
+        q = m.lower + np.random.default_rng(2).random((64, m.dof)) * (m.upper - m.lower)
+        p = m.positions(q, m.points)
+        for a, b in itertools.combinations(m.points, 2):
+            spread = np.ptp(np.linalg.norm(p[b] - p[a], axis=1))
+            if m.same_link(a, b):
+                assert spread < 1e-12, (digit, a, b)
+            else:
+                moving += spread > 1e-9
+    assert moving > 0  # some pair of points on different links, or the test checks little

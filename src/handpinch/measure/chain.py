@@ -99,6 +99,11 @@ class ChainModel:
             return None
         return float(np.linalg.norm(pt[:3, 0] - pd[:3, 0]))
 
+    def same_link(self, a: str, b: str) -> bool:
+        """Do frames ``a`` and ``b`` hang from the same joint (so that the segment between them
+        is rigid: its length is the same at every configuration)?"""
+        return self._frame(a)[0] == self._frame(b)[0]
+
     def direction_lipschitz(self) -> np.ndarray:
         """(k,) bounds on ``|d v / d q_j|`` anywhere in the box.
 
