@@ -100,7 +100,7 @@ def stream(
     check_memory(mask_bytes(detector, grid.size),
                  f"{d.name} masks of {detector.reference_rows} partner rows over {grid.size:,} configurations",
                  memory_limit)
-    least = getattr(detector, "min_block", None)
+    least = detector.min_block
     per_block = block_size(grid.size, jobs, MIN_BLOCK if least is None else int(least))
     blocks = grid_blocks(hand, d, grid, frames=[d.distal, d.tip], block_bytes=per_block * 2 * BYTES_PER_POINT)
     items = parts(blocks.ranges, per_block if least is not None else grid.size)

@@ -225,6 +225,9 @@ class AlignmentIndex:
         self.cell = cell_size(chord_radius(self.eps))
         self.max_pairs = max(4096, int(max_block_bytes) // _PAIR_BYTES)
 
+    #: Blocks are whole kinematic blocks (``BlockDetector.min_block``).
+    min_block: int | None = None
+
     def _ready(self, partners: Partners) -> None:
         self.partners = partners
         self.part_hit = np.zeros(partners.pad + 1, dtype=bool)

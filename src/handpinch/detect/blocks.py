@@ -50,6 +50,12 @@ class BlockDetector(Protocol):
     reference_rows: int
     #: Shape of each partner mask that ``block`` reports hits into.
     partner_shapes: dict[str, tuple[int, ...]]
+    @property
+    def min_block(self) -> int | None:
+        """Fewest reference configurations worth a block of their own (``handpinch.stream``
+        then cuts kinematic blocks into parts of at least this many), or None for whole
+        kinematic blocks only (a detector whose per-block cost is large)."""
+        ...
 
     def block(self, distal: np.ndarray, tip: np.ndarray) -> BlockHits:
         """Test reference configurations given by their distal-joint and tip positions, (B, 3)."""
