@@ -168,11 +168,11 @@ def test_a_one_unit_grid_streams_in_parts_with_the_masks_of_the_whole(case1, mon
         np.testing.assert_array_equal(np.concatenate(list(got.finger.values()), 1), pairs[1][0])
 
 
-def test_a_detector_without_min_block_gets_its_kinematic_blocks_whole(case1, monkeypatch):
+def test_a_detector_with_no_min_block_gets_its_kinematic_blocks_whole(case1, monkeypatch):
     grid = JointGrid.for_digit(case1.digit("thumb"), "res1")
     s = sample_digit(case1, "index", JointGrid.for_digit(case1.digit("index"), "res1"))
     index = AlignmentIndex({"index": (s.distal, s.tip)})
-    assert not hasattr(index, "min_block")
+    assert index.min_block is None
     calls = []
     block = index.block
     monkeypatch.setattr(index, "block", lambda d, t: calls.append(len(t)) or block(d, t))
