@@ -35,6 +35,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import paper
+from ..parallel import shared_array
 from ._index import (
     CAP,
     PartnerCells,
@@ -230,7 +231,9 @@ class AlignmentIndex:
 
     def _ready(self, partners: Partners) -> None:
         self.partners = partners
-        self.part_hit = np.zeros(partners.pad + 1, dtype=bool)
+        # Shared with the worker processes forked after this (``handpinch.stream``): a partner
+        # cell one process detects lets every process skip the pairs it would add nothing to.
+        self.part_hit = shared_array((partners.pad + 1,), bool)
         self.part_hit[-1] = True  # the padding column
         self.reference_rows = len(partners.names)
         self.partner_shapes: dict[str, tuple[int, ...]] = {"cells": (partners.pad,)}
