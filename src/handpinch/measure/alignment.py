@@ -32,6 +32,7 @@ from scipy.spatial import cKDTree
 
 from ..detect.geometry import OVERLAPS
 from ..errors import OptionError
+from ._align_cells import PartnerCells, Rows, still_possible
 from .chain import ChainModel, unit_direction
 from .search import cell_halfwidths
 from .solve import box_least_squares
@@ -43,6 +44,8 @@ _BATCH = 8192
 #: The overlap the solver aims for, relative to the sample's distal segment length, so that a
 #: converged point has L > 0 with a margin rounding cannot take away.
 _OVERLAP_MARGIN = 1e-6
+#: Solver starts tried before the cell exclusion runs on the samples still unproven.
+_EXCLUDE_AFTER = 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,10 +116,12 @@ def search_alignment(sample_q: np.ndarray, sample: ChainModel, partner: ChainMod
     half = cell_halfwidths(seed_q, partner.lower, partner.upper)
     # Seeds that are not a grid cover nothing provably: then no sample is excluded.
     reach = np.inf if half is None else float(partner.direction_lipschitz() @ half)
+    cells = None if not np.isfinite(reach) else PartnerCells(
+        partner, seed_q, half, nodes[partner.distal], nodes[partner.tip], tree, good, reach)
     for start in range(0, n, _BATCH):
         rows = np.arange(start, min(n, start + _BATCH))
         _search_batch(rows, sample_q, sample, partner, tree, good, seed_q, nodes, lo, hi,
-                      chord_tol, reach, seeds, overlap == "closed", out)
+                      chord_tol, reach, seeds, overlap == "closed", out, cells)
         if progress is not None:
             progress(int(rows[-1]) + 1)
     return out
@@ -134,7 +139,7 @@ def _extent(v: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np
 
 
 def _search_batch(rows, sample_q, sample, partner, tree, good, seed_q, nodes, lo, hi,
-                  chord_tol, reach, seeds, closed, out: AlignmentSearch) -> None:
+                  chord_tol, reach, seeds, closed, out: AlignmentSearch, cells: PartnerCells | None) -> None:
     """One batch of samples: the exclusion test, then seeds tried in rank order until proven."""
     pos = sample.positions(sample_q[rows], (sample.distal, sample.tip))
     v_a = _unit(pos[sample.tip] - pos[sample.distal])
@@ -156,6 +161,13 @@ def _search_batch(rows, sample_q, sample, partner, tree, good, seed_q, nodes, lo
     hi_r = hi if hi.ndim == 1 else hi[rows]
     todo = np.flatnonzero(out.possible[rows])
     for s in range(min(seeds, k)):
+        if s == min(_EXCLUDE_AFTER, seeds - 1) and cells is not None and todo.size:
+            # Samples whose every cell is proven empty need no further start.
+            box = Rows(v_a[todo], a_lo[todo], a_hi[todo], seg[todo],
+                       *(np.broadcast_to(b, (rows.size, b.shape[-1]))[todo] for b in (lo_r, hi_r)))
+            empty = ~still_possible(box, cells, chord_tol)
+            out.possible[rows[todo[empty]]] = False
+            todo = todo[~empty]
         if todo.size == 0:
             break
         q, angle, overlap = _solve(partner, seed_q[order[todo, s]], v_a[todo], a_lo[todo], a_hi[todo],
