@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from handpinch.grid import JointGrid
 from handpinch.kinematics import frame_positions
-from handpinch.measure import _align_cells
+from handpinch.measure import _align_cells, alignment
 from handpinch.measure.alignment import search_alignment
 from handpinch.measure.chain import chain_model
 from handpinch.measure.samples import grid_samples, sobol_samples
@@ -173,7 +173,10 @@ def _exclusion_case(paper_hands, pair, seed, step, angle_tol, n=48):
     hand = paper_hands[pair[0]]
     a, b = chain_model(hand, pair[1]), chain_model(hand, pair[2])
     q = sobol_samples(a.lower, a.upper, n, seed=seed).angles
-    found = search_alignment(q, a, b, _seeds(hand, pair[2], step), angle_tol=angle_tol, seeds=1)
+    with pytest.MonkeyPatch.context() as mp:  # every sample tested, at full strength
+        mp.setattr(alignment, "_SPARSE", 0.0)
+        mp.setattr(_align_cells, "_BALL", 1 << 30)
+        found = search_alignment(q, a, b, _seeds(hand, pair[2], step), angle_tol=angle_tol, seeds=1)
     dense = _seeds(hand, pair[2], 6)
     return found, _witnessed(a, b, q, dense, angle_tol), found.proven
 
@@ -197,7 +200,7 @@ def test_the_cell_exclusion_excludes_more_than_the_whole_cell_bound(paper_hands,
     q = sobol_samples(a.lower, a.upper, 256, seed=11).angles
     seeds = _seeds(hand, "index", 30)
     with_cells = search_alignment(q, a, b, seeds, angle_tol=TOL)
-    monkeypatch.setattr(_align_cells, "_BALL", -1)  # no row tested: the whole-cell bound alone
+    monkeypatch.setattr(_align_cells, "_BALL", 0)  # no row tested: the whole-cell bound alone
     without = search_alignment(q, a, b, seeds, angle_tol=TOL)
     assert np.array_equal(with_cells.proven, without.proven)
     assert np.all(without.possible[with_cells.possible])
@@ -216,7 +219,6 @@ def test_a_broken_cell_test_is_caught(paper_hands, monkeypatch, shrink):
 
     monkeypatch.setattr(_align_cells, "holds", broken)
     monkeypatch.setattr(_align_cells, "_REMAINDER", 0.0)
-    monkeypatch.setattr(_align_cells, "_BALL", 1 << 30)
     caught = 0
     for pair in PAIRS:
         found, witnessed, _ = _exclusion_case(paper_hands, pair, 1, 45, 0.05)

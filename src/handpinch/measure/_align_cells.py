@@ -87,6 +87,10 @@ class Rows:
     lo: np.ndarray
     hi: np.ndarray
 
+    def take(self, i: np.ndarray) -> Rows:
+        """The rows ``i``."""
+        return Rows(*(x[i] for x in (self.v_a, self.a_lo, self.a_hi, self.seg, self.lo, self.hi)))
+
 
 def still_possible(rows: Rows, cells: PartnerCells, chord_tol: float, *, ball: int | None = None,
                    depth: int | None = None, cap: int | None = None) -> np.ndarray:
@@ -100,19 +104,22 @@ def still_possible(rows: Rows, cells: PartnerCells, chord_tol: float, *, ball: i
     depth = _DEPTH if depth is None else depth
     cap = _CAP if cap is None else cap
     n = rows.v_a.shape[0]
-    if n == 0 or not np.isfinite(cells.reach):
+    if n == 0 or ball <= 0 or not np.isfinite(cells.reach):
         return np.ones(n, dtype=bool)
     radius = (cells.reach + chord_tol) * (1.0 + 1e-9) + 1e-12
-    counts = cells.tree.query_ball_point(rows.v_a, radius, return_length=True)
-    tested = np.flatnonzero(counts <= ball)
+    # The ball's nodes, up to ``ball + 1`` of them: a row with more is not tested.
+    k = min(ball + 1, cells.good.size)
+    dist, idx = cells.tree.query(rows.v_a, k=k, distance_upper_bound=radius)
+    dist, idx = dist.reshape(n, k), idx.reshape(n, k)
+    inside = np.isfinite(dist)
+    tested = np.flatnonzero(inside.sum(axis=1) <= ball)
     still = np.ones(n, dtype=bool)
     if tested.size == 0:
         return still
-    balls = cells.tree.query_ball_point(rows.v_a[tested], radius)
-    row = np.repeat(np.arange(tested.size), counts[tested])
-    node = cells.good[np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])] if row.size else \
-        np.zeros(0, dtype=np.int64)
-    sub = Rows(*(x[tested] for x in (rows.v_a, rows.a_lo, rows.a_hi, rows.seg, rows.lo, rows.hi)))
+    inside = inside[tested]
+    row = np.nonzero(inside)[0]
+    node = cells.good[idx[tested][inside]]
+    sub = rows.take(tested)
     # The first level at the nodes themselves: positions are known, Jacobians made once per node.
     uniq, inv = np.unique(node, return_inverse=True)
     v, jv, _ = cells.model.direction(cells.seed_q[uniq])

@@ -46,6 +46,10 @@ _BATCH = 8192
 _OVERLAP_MARGIN = 1e-6
 #: Solver starts tried before the cell exclusion runs on the samples still unproven.
 _EXCLUDE_AFTER = 0
+#: The cell exclusion tests only samples whose nearest grid directions are sparse: the last of
+#: the ranked candidates farther than this fraction of the whole-cell reach. Among dense
+#: directions the cells rarely all drop, and finding them costs more than the solver saves.
+_SPARSE = 0.4
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,9 +169,10 @@ def _search_batch(rows, sample_q, sample, partner, tree, good, seed_q, nodes, lo
             # Samples whose every cell is proven empty need no further start.
             box = Rows(v_a[todo], a_lo[todo], a_hi[todo], seg[todo],
                        *(np.broadcast_to(b, (rows.size, b.shape[-1]))[todo] for b in (lo_r, hi_r)))
-            empty = ~still_possible(box, cells, chord_tol)
+            sparse = np.flatnonzero(dist[todo, -1] > _SPARSE * (reach + chord_tol))
+            empty = sparse[~still_possible(box.take(sparse), cells, chord_tol)]
             out.possible[rows[todo[empty]]] = False
-            todo = todo[~empty]
+            todo = np.delete(todo, empty)
         if todo.size == 0:
             break
         q, angle, overlap = _solve(partner, seed_q[order[todo, s]], v_a[todo], a_lo[todo], a_hi[todo],
