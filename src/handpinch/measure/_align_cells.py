@@ -42,8 +42,8 @@ _REMAINDER = 1.0
 #: many nodes, the cells rarely all drop, and the test would cost more than the solver it saves.
 _BALL = 128
 #: Levels of halving, and most cells a row may hold at one level (``refine_cells``).
-_DEPTH = 2
-_CAP = 1024
+_DEPTH = 1
+_CAP = 256
 
 
 @dataclass(frozen=True, eq=False)
