@@ -175,6 +175,7 @@ def _exclusion_case(paper_hands, pair, seed, step, angle_tol, n=48):
     q = sobol_samples(a.lower, a.upper, n, seed=seed).angles
     with pytest.MonkeyPatch.context() as mp:  # every sample tested, at full strength
         mp.setattr(alignment, "_SPARSE", 0.0)
+        mp.setattr(alignment, "_FAR", 0.0)
         mp.setattr(_align_cells, "_BALL", 1 << 30)
         found = search_alignment(q, a, b, _seeds(hand, pair[2], step), angle_tol=angle_tol, seeds=1)
     dense = _seeds(hand, pair[2], 6)

@@ -18,8 +18,13 @@ Upper bound (an exclusion). Every point of the box lies within ``h_j / 2`` of a 
 joint ``j`` (endpoint-inclusive grids), and the distal direction turns at most ``c_j`` radians
 per radian of joint ``j`` (``ChainModel.direction_lipschitz``). So if even the nearest grid
 direction is farther than ``sum_j c_j h_j / 2 + angle_tol`` from ``v_A``, no configuration of
-the box is parallel to it. The bound ignores the overlap condition, so it is an upper bound of
-the test, loose by the grid's cell size; refining the partner grid tightens it.
+the box is parallel to it. A sample whose nearest grid directions are sparse gets its cells
+tested one by one (``_align_cells``; before the first solver start when even the nearest is far,
+after it otherwise): each cell within that reach, clipped
+to the box, is dropped when a first-order bound on its direction, or the overlap widened by the
+point Lipschitz bounds, rules it out, and the kept cells are halved once and tested again
+(``handpinch.measure.cells.refine_cells``). A sample whose cells all drop is excluded and gets no
+solver start. Every exclusion is a proof, so the proofs are those of the solver alone.
 """
 
 from __future__ import annotations
@@ -44,8 +49,9 @@ _BATCH = 8192
 #: The overlap the solver aims for, relative to the sample's distal segment length, so that a
 #: converged point has L > 0 with a margin rounding cannot take away.
 _OVERLAP_MARGIN = 1e-6
-#: Solver starts tried before the cell exclusion runs on the samples still unproven.
-_EXCLUDE_AFTER = 0
+#: Samples whose nearest grid direction is farther than this fraction of the whole-cell reach
+#: are tested for exclusion before the first solver start, the others after it.
+_FAR = 0.25
 #: The cell exclusion tests only samples whose nearest grid directions are sparse: the last of
 #: the ranked candidates farther than this fraction of the whole-cell reach. Among dense
 #: directions the cells rarely all drop, and finding them costs more than the solver saves.
@@ -165,14 +171,9 @@ def _search_batch(rows, sample_q, sample, partner, tree, good, seed_q, nodes, lo
     hi_r = hi if hi.ndim == 1 else hi[rows]
     todo = np.flatnonzero(out.possible[rows])
     for s in range(min(seeds, k)):
-        if s == min(_EXCLUDE_AFTER, seeds - 1) and cells is not None and todo.size:
-            # Samples whose every cell is proven empty need no further start.
-            box = Rows(v_a[todo], a_lo[todo], a_hi[todo], seg[todo],
-                       *(np.broadcast_to(b, (rows.size, b.shape[-1]))[todo] for b in (lo_r, hi_r)))
-            sparse = np.flatnonzero(dist[todo, -1] > _SPARSE * (reach + chord_tol))
-            empty = sparse[~still_possible(box.take(sparse), cells, chord_tol)]
-            out.possible[rows[todo[empty]]] = False
-            todo = np.delete(todo, empty)
+        if s <= 1 and cells is not None and todo.size:
+            todo = _exclude(todo, s, rows, v_a, a_lo, a_hi, seg, lo_r, hi_r, dist, reach + chord_tol, cells,
+                            chord_tol, out)
         if todo.size == 0:
             break
         q, angle, overlap = _solve(partner, seed_q[order[todo, s]], v_a[todo], a_lo[todo], a_hi[todo],
@@ -187,6 +188,26 @@ def _search_batch(rows, sample_q, sample, partner, tree, good, seed_q, nodes, lo
         out.proven[rows[todo[ok]]] = True
         todo = todo[~ok]
     out.partner_q[rows[~out.proven[rows]]] = np.nan
+
+
+def _exclude(todo, s, rows, v_a, a_lo, a_hi, seg, lo_r, hi_r, dist, radius, cells, chord_tol, out):
+    """The samples ``todo`` left once the cell exclusion has dropped those it proves empty.
+
+    Before the first start (``s == 0``) it tests the samples whose nearest grid direction is far
+    (most have no partner, and their failing starts are the solver's costliest); after it, the
+    other samples still unproven. Only samples whose ranked candidates are sparse are tested.
+    """
+    far = dist[todo, 0] > _FAR * radius
+    test = (dist[todo, -1] > _SPARSE * radius) & (far if s == 0 else ~far)
+    pick = np.flatnonzero(test)
+    if pick.size == 0:
+        return todo
+    t = todo[pick]
+    box = Rows(v_a[t], a_lo[t], a_hi[t], seg[t],
+               *(np.broadcast_to(b, (rows.size, b.shape[-1]))[t] for b in (lo_r, hi_r)))
+    empty = pick[~still_possible(box, cells, chord_tol)]
+    out.possible[rows[todo[empty]]] = False
+    return np.delete(todo, empty)
 
 
 def _solve(partner: ChainModel, q0, v_a, a_lo, a_hi, seg, lo, hi, chord_tol):
