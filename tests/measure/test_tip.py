@@ -3,6 +3,8 @@ the upper bound rigorous, and refining the seed grid never losing a detection.""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -214,6 +216,7 @@ def test_the_block_screen_excludes_exactly_what_every_node_excludes(case4, monke
     grid = seeds(case4, partner, step)
     assert grid.shape[0] >= tip._TILED  # the block screen runs
     thumb = sample == "thumb"
+    monkeypatch.setattr(tip, "_DEPTH", 0)  # the screen alone (the cell exclusion is tested apart)
     blocks = search_tip(q, a, b, grid, SPANS, sample_is_thumb=thumb, contact_tol=TOL)
     with monkeypatch.context() as m:
         m.setattr(tip, "_TILED", grid.shape[0] + 1)
@@ -252,3 +255,104 @@ def test_a_partner_without_a_distal_direction_is_only_screened(case4, monkeypatc
     assert not quick.proven.any() and not full.proven.any()
     assert quick.possible.any()
     np.testing.assert_array_equal(quick.possible, full.possible)
+
+
+def own_spans(a, b, q, thumb, rng, tries=4000):
+    """Each sample's span to a random partner configuration in posture, half of them the one
+    nearest the posture's boundary: an exact pinch exists at that span."""
+    q_b = b.lower + rng.random((tries, b.dof)) * (b.upper - b.lower)
+    pb = b.positions(q_b, (b.tip,))[b.tip]
+    pa = a.positions(q, (a.tip,))[a.tip]
+    spans = np.empty(q.shape[0])
+    for n in range(q.shape[0]):
+        p_et, p_ef = (pa[n], pb) if thumb else (pb, pa[n])
+        ok = np.flatnonzero((p_et[..., 1] >= p_ef[..., 1]) & (p_ef[..., 2] >= p_et[..., 2]))
+        assert ok.size, "no posture among the random partners"
+        margin = np.minimum(p_et[..., 1] - p_ef[..., 1], p_ef[..., 2] - p_et[..., 2])[ok]
+        pick = ok[np.argmin(margin)] if n % 2 else ok[rng.integers(ok.size)]
+        spans[n] = np.linalg.norm(pa[n] - pb[pick])
+    return spans
+
+
+def excluded_solutions(hand, sample, partner, seed, step, depth):
+    """How many (sample, own span) pairs holding an exact pinch the cell exclusion drops, out of
+    how many it refined (every pair is refined: no block or cell limit)."""
+    from handpinch.detect.geometry import unit_directions
+    from handpinch.measure import _tip_screen as screen
+
+    a, b, q = setup(hand, sample, partner, 24, seed=seed)
+    thumb = sample == "thumb"
+    spans = own_spans(a, b, q, thumb, np.random.default_rng(seed))
+    order = np.argsort(spans)
+    pos = a.positions(q, (a.distal, a.tip))
+    pb = parts.Problem(b, pos[a.tip], unit_directions(pos[a.distal], pos[a.tip]), 1.0 if thumb else -1.0,
+                       np.broadcast_to(b.lower, (24, b.dof)), np.broadcast_to(b.upper, (24, b.dof)), TOL)
+    grid = parts.partner_grid(b, seeds(hand, partner, step))
+    tl = parts.tiles(b, grid) if grid.q.shape[0] >= 64 else None
+    rows = np.arange(24)
+    si = np.empty(24, dtype=np.int64)
+    si[order] = np.arange(24)
+    still = screen.exclude(pb, grid, tl, rows, parts.Spans.make(spans[order]), rows, si, False,
+                           depth=depth, cap=2**20, most=10**9, cells=10**9)
+    return int((~still).sum())
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**16), pair=st.sampled_from([("thumb", "index"), ("ring", "thumb")]),
+       step=st.sampled_from([30.0, 40.0]), depth=st.integers(1, 2))
+def test_the_cell_exclusion_keeps_every_pair_that_holds_a_pinch(case4, seed, pair, step, depth):
+    """Spans set to each sample's distance to a random partner in posture: a pinch exists there,
+    so halving the kept cells may never exclude it."""
+    assert excluded_solutions(case4, *pair, seed, step, depth) == 0
+
+
+@pytest.mark.parametrize("broken", ["no radius", "shell not relaxed", "posture reversed"])
+def test_a_broken_cell_test_drops_pairs_that_hold_a_pinch(case4, monkeypatch, broken):
+    """The test above has teeth: a cell test that forgets the Lipschitz radius, or applies it to
+    the posture only, or tests the posture of the wrong digit, excludes pairs holding a pinch."""
+    from handpinch.measure import _tip_screen as screen
+
+    real = screen.cell_test
+
+    def cell_test(pb, rows, spans, scale, lipschitz, first=None):
+        if broken == "no radius":
+            return real(pb, rows, spans, scale, 0.0 * lipschitz, first)
+        if broken == "posture reversed":
+            return real(dataclasses.replace(pb, sign=-pb.sign), rows, spans, scale, lipschitz, first)
+        keep = real(pb, rows, spans, scale, lipschitz, first)
+
+        def on_shell(pair, centres, half):
+            part = pb.partner
+            tip = part.positions(np.clip(centres, part.lower, part.upper), (part.tip,))[part.tip]
+            d = np.linalg.norm(tip - pb.tip[rows[pair]], axis=1)
+            return keep(pair, centres, half) & (np.abs(d - spans[pair]) <= pb.tol)
+
+        return on_shell
+
+    monkeypatch.setattr(screen, "cell_test", cell_test)
+    assert sum(excluded_solutions(case4, "thumb", "index", seed, 30.0, 2) for seed in range(3)) > 0
+
+
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**16), pair=st.sampled_from([("thumb", "index"), ("middle", "thumb")]))
+def test_the_cell_exclusion_only_tightens_the_upper_bound(case4, monkeypatch, seed, pair):
+    """With the exclusion, every proof of the search without it is made (the pairs it excludes
+    hold no partner for a solver to find), every pair a dense grid edge proves stays possible,
+    and the upper bound only falls."""
+    import handpinch.measure.tip as tip
+
+    sample, partner = pair
+    thumb = sample == "thumb"
+    a, b, q = setup(case4, sample, partner, 48, seed=seed)
+    grid = seeds(case4, partner, 30)
+    on = search_tip(q, a, b, grid, SPANS, sample_is_thumb=thumb, contact_tol=TOL)
+    with monkeypatch.context() as m:
+        m.setattr(tip, "_DEPTH", 0)
+        off = search_tip(q, a, b, grid, SPANS, sample_is_thumb=thumb, contact_tol=TOL)
+    np.testing.assert_array_equal(on.proven, off.proven)
+    assert not np.any(on.possible & ~off.possible)
+    twin = dense_tip_reference(q, a, b, JointGrid.for_digit(case4.digit(partner), step_deg=10.0), SPANS,
+                               sample_is_thumb=thumb)
+    assert twin.any()
+    assert not np.any(twin & ~on.possible)
+    recheck(on, q, a, b, thumb)

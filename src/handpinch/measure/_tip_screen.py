@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..detect.geometry import norm3
+from .cells import refine_cells
 
 _PAIRS = 2**15  # sample-node pairs per chunk of fine nodes
 # Shells holding at most this many fine nodes are searched for fine edges from their nodes, and
@@ -139,3 +140,144 @@ def possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
         dd, vv = gaps(a[r], tips, sign)
         poss |= covered(*ss.cover(dd, reach[r]), vv <= reach[r], r, n, s_count)
     return poss
+
+
+
+def _eps(a, scale):
+    """The rounding margin of a distance from samples ``a``, per row, as ``tip._screen``'s."""
+    return 1e-12 * (1.0 + np.max(np.abs(a), axis=1) + scale)
+
+
+def kept_nodes(pb, grid, tl, rows, ss, li, si, bounded, most):
+    """The fine-grid nodes whose cells the upper bound keeps for the (sample ``li``, span ``si``)
+    pairs: ``(pair, node)`` (each node once per pair), and which pairs were gathered.
+
+    A node is kept when its posture violation and its distance's gap to the span are both within
+    ``reach = rho + tol + eps`` (with per-row bounds, also when its cell meets them): the test of
+    ``tip._screen``, node by node. With tiles ``tl`` only the blocks whose first node passes the
+    test widened by the block's radius are visited, and a pair with more than ``most`` such
+    blocks is not gathered (its cells are too many to refine for less than the solver costs).
+    """
+    r, s = rows[li], ss.values[si]
+    a = pb.tip[r]
+    scale = float(np.max(np.abs(grid.tip), initial=0.0))
+    reach = grid.rho + pb.tol + _eps(a, scale)
+    m = grid.q.shape[0]
+    gathered = np.ones(li.size, dtype=bool)
+    if tl is None:
+        groups = [(np.arange(li.size), np.broadcast_to(np.arange(m), (li.size, m)), None)]
+    else:
+        groups = []
+        rep_tip = tl.coarse.tip[tl.rep]
+        t = tl.members.shape[1]
+        # A block at an odd end of a joint repeats nodes; each is visited once.
+        same = tl.members[:, :, None] == tl.members[:, None, :]
+        repeat = (same & np.tri(t, t, -1, dtype=bool)[None]).any(axis=2)
+        step = max(1, _PAIRS // tl.rep.size)
+        for p0 in range(0, li.size, step):
+            sel = np.arange(p0, min(p0 + step, li.size))
+            d, viol = gaps(a[sel], rep_tip, pb.sign)
+            # A member is within the block's radius of its first node; eps covers the rounding.
+            wide = (reach[sel] + _eps(a[sel], scale))[:, None] + tl.radius[None, :]
+            hit = (viol <= wide) & (np.abs(d - s[sel, None]) <= wide)
+            many = hit.sum(axis=1) > most
+            gathered[sel[many]] = False
+            hit[many] = False
+            pr, blk = np.nonzero(hit)
+            groups.append((sel[pr], tl.members[blk], repeat[blk]))
+    pairs, nodes = [], []
+    for sel, node, rep in groups:
+        step = max(1, _PAIRS // node.shape[1])
+        for c0 in range(0, sel.size, step):
+            ps, nd = sel[c0:c0 + step], node[c0:c0 + step]
+            d, viol = gaps(a[ps], grid.tip[nd], pb.sign)
+            ok = (viol <= reach[ps, None]) & (np.abs(d - s[ps, None]) <= reach[ps, None])
+            if rep is not None:
+                ok &= ~rep[c0:c0 + step]
+            if bounded:
+                q = grid.q[nd]
+                ok &= np.all((q >= pb.lower[r[ps], None] - grid.half)
+                             & (q <= pb.upper[r[ps], None] + grid.half), axis=2)
+            pi, ni = np.nonzero(ok)
+            pairs.append(ps[pi])
+            nodes.append(nd[pi, ni])
+    none = [np.zeros(0, dtype=np.int64)]
+    return np.concatenate(pairs + none), np.concatenate(nodes + none), gathered
+
+
+def cell_test(pb, rows, spans, scale, lipschitz, first=None):
+    """The upper bound's test of one cell, at any size: ``keep(pair, centres, half)`` for the
+    (sample ``rows[pair]``, span ``spans[pair]``) pairs.
+
+    Every box point of a cell within the row's bounds is within ``half`` of the cell's centre
+    clipped to those bounds (clipping moves the centre towards every such point), and the segment
+    between them lies in the box, so the partner's tip there is within ``rho = lipschitz @ half``
+    of the tip at the clipped centre. A cell is dropped when it misses the row's bounds, or when
+    that tip is farther than ``rho`` (plus ``tol`` and rounding) from the span's shell or from a
+    posture half-space: no point of it is within ``tol`` of the span in posture.
+
+    ``first``, optional: ``(half, tips)`` where ``tips(pair, centres)`` gives the tips at the
+    clipped centres of cells of that half-width from a table (the first level's cells are the
+    same for every pair that keeps a node, so their tips are composed once).
+    """
+    part = pb.partner
+
+    def keep(pair, centres, half):
+        r = rows[pair]
+        lo, hi = pb.lower[r], pb.upper[r]
+        meets = np.all((centres + half >= lo) & (centres - half <= hi), axis=1)
+        if first is not None and np.array_equal(half, first[0]):
+            tip = first[1](pair, centres)
+        else:
+            tip = part.positions(np.clip(centres, lo, hi), (part.tip,))[part.tip]
+        a = pb.tip[r]
+        d, viol = gaps(a, tip[:, None, :], pb.sign)
+        reach = float(np.sum(np.where(half > 0, lipschitz * half, 0.0))) + pb.tol + _eps(a, scale)
+        return meets & (viol[:, 0] <= reach) & (np.abs(d[:, 0] - spans[pair]) <= reach)
+
+    return keep
+
+
+def _first_level(part, grid, node):
+    """``(half, tips)`` for ``cell_test``: the tips at the box-clipped centres of the children of
+    the cells of ``node`` (grid nodes), composed once per node. A child is told from its centre's
+    side of its node along each split joint."""
+    split = np.flatnonzero(grid.half > 0)
+    half = grid.half.copy()
+    half[split] /= 2.0
+    signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * split.size, indexing="ij")).reshape(split.size, -1).T
+    nodes, index = np.unique(node, return_inverse=True)
+    kids = np.repeat(grid.q[nodes], signs.shape[0], axis=0)
+    kids[:, split] += np.tile(signs, (nodes.size, 1)) * half[split]
+    table = part.positions(np.clip(kids, part.lower, part.upper), (part.tip,))[part.tip]
+    table = table.reshape(nodes.size, signs.shape[0], 3)
+    weight = 2 ** np.arange(split.size)[::-1]
+
+    def tips(cell, centres):
+        up = centres[:, split] > grid.q[node[cell]][:, split]
+        return table[index[cell], up @ weight]
+
+    return half, tips
+
+
+def exclude(pb, grid, tl, rows, ss, li, si, bounded, *, depth, cap, most, cells):
+    """Which (sample ``li``, span ``si``) pairs may still hold a partner once the cells the upper
+    bound keeps are halved ``depth`` times (``handpinch.measure.cells.refine_cells``, each cell a
+    row of its own): False is a proof that none does; True where a cell survived, or where the
+    pair has more cells than are worth refining (more than ``most`` blocks of tiles or ``cells``
+    cells: the solver decides such a pair for less)."""
+    if not np.any(grid.half > 0):
+        return np.ones(li.size, dtype=bool)  # one cell covers the box: nothing to halve
+    pair, node, gathered = kept_nodes(pb, grid, tl, rows, ss, li, si, bounded, most)
+    count = np.bincount(pair, minlength=li.size)
+    small = gathered & (count <= cells)
+    sel = small[pair]
+    pair, node = pair[sel], node[sel]
+    scale = float(np.max(np.abs(grid.tip), initial=0.0))
+    first = None if bounded or node.size == 0 else _first_level(pb.partner, grid, node)
+    keep = cell_test(pb, rows[li[pair]], ss.values[si[pair]], scale,
+                     pb.partner.point_lipschitz(pb.partner.tip), first)
+    alive = refine_cells(pair.size, np.arange(pair.size), grid.q[node], grid.half, keep, depth=depth, cap=cap)
+    out = ~small
+    out[pair[alive]] = True
+    return out

@@ -47,7 +47,7 @@ from ._tip_parts import (
     tiles,
     touch,
 )
-from ._tip_screen import HINGE_WEIGHT, ball_edges, covered, gaps, possible_tiled
+from ._tip_screen import HINGE_WEIGHT, ball_edges, covered, exclude, gaps, possible_tiled
 from .chain import ChainModel
 from .search import SpanSearch
 
@@ -64,6 +64,15 @@ _HINGE_WEIGHT = HINGE_WEIGHT  # the ranking of refinement starts (see _tip_scree
 _LIMIT = 0.15
 # Partner grids of at least this many nodes are screened by blocks (``_tip_parts.Tiles``).
 _TILED = 64
+# The pairs (sample, span) still open after the grid edges have their kept cells halved
+# ``_DEPTH`` times (``cells.refine_cells``) before any solver start; a pair the halving empties
+# is excluded and gets no start. Only pairs with at most ``_MOST`` candidate blocks of tiles and
+# ``_CELLS`` kept cells are refined: a solver start costs about 40 us, a refined cell about
+# 1 us per child (16 or 32 per level), so larger pairs cost more to refine than to solve
+# (measured on the Shadow hand, thumb against index, every 4th sample: 2.24 s CPU before and
+# after, possible pairs 32,426 -> 30,689). ``_CAP`` bounds the cells of one kept cell at a level;
+# ``_DEPTH = 0`` turns the exclusion off.
+_DEPTH, _CAP, _MOST, _CELLS = 2, 1024, 32, 32
 # How a (span, sample) was proven, in ``extra["method"]``.
 NONE, EDGE, REFINED, TOUCH, HINT = 0, 1, 2, 3, 4
 
@@ -210,6 +219,9 @@ def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out, alive) -> N
         q, ok = bisect(pb, grid, rows, ss, todo)
         accept(todo[ok, 0], todo[ok, 1], q[ok], EDGE)
         failed.append(near)
+    # Pairs whose kept cells all fail the upper bound's test once halved hold no partner: they
+    # are excluded, and get no solver start.
+    _exclude(pb, grid, tl, rows, sp, bounded, proven, possible, alive)
     li = np.concatenate([f[0] for f in failed] + [s[0] for s in starts])
     si = np.concatenate([f[1] for f in failed] + [s[1] for s in starts])
     q0 = np.concatenate([f[2] for f in failed] + [s[2] for s in starts])
@@ -227,6 +239,18 @@ def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out, alive) -> N
         sel = np.flatnonzero((rank == r) & ~proven[si, li])
         q, ok = refine(pb, rows[li[sel]], ss[si[sel]], q0[sel])
         accept(li[sel[ok]], si[sel[ok]], q[ok], REFINED)
+
+
+def _exclude(pb, grid, tl, rows, sp, bounded, proven, possible, alive) -> None:
+    """Set ``possible`` False for the open (sample, span > 0) pairs whose kept cells, halved, all
+    fail the upper bound's test (``_tip_screen.exclude``). Rows not ``alive`` run no solver, so
+    there is no work to save and they keep the screen's bound."""
+    si, li = np.nonzero(possible & ~proven & (sp.values > 0)[:, None] & alive[rows])
+    if li.size == 0 or _DEPTH == 0:
+        return
+    still = exclude(pb, grid, tl, rows, sp, li, si, bounded, depth=_DEPTH, cap=_CAP, most=_MOST,
+                    cells=_CELLS)
+    possible[si[~still], li[~still]] = False
 
 
 def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, local):
