@@ -243,7 +243,11 @@ def test_blocks_partition_the_grid_within_their_radius(case4):
 
 def test_a_partner_without_a_distal_direction_is_only_screened(case4, monkeypatch):
     """A zero-length distal segment has no direction, so the non-parallel test fails everywhere:
-    nothing is proven, and the upper bound is the one of the full search."""
+    nothing is proven, and the upper bound is the screen's: that of the full search without the
+    cell exclusion (which saves solver starts, and there are none to save), and never below the
+    full search's with it."""
+    import handpinch.measure.tip as tip
+
     a, b, q = setup(case4, "thumb", "index", 32, seed=4)
     flat = b.__class__(**{**b.__dict__, "tip": b.distal})
     assert flat.rigid_distal_length() == 0.0 and b.rigid_distal_length() > 0
@@ -251,10 +255,13 @@ def test_a_partner_without_a_distal_direction_is_only_screened(case4, monkeypatc
     quick = search_tip(q, a, flat, grid, SPANS, sample_is_thumb=True, contact_tol=TOL)
     with monkeypatch.context() as m:
         m.setattr(type(flat), "rigid_distal_length", lambda self: None)
+        excluding = search_tip(q, a, flat, grid, SPANS, sample_is_thumb=True, contact_tol=TOL)
+        m.setattr(tip, "_DEPTH", 0)
         full = search_tip(q, a, flat, grid, SPANS, sample_is_thumb=True, contact_tol=TOL)
     assert not quick.proven.any() and not full.proven.any()
     assert quick.possible.any()
     np.testing.assert_array_equal(quick.possible, full.possible)
+    assert not np.any(excluding.possible & ~quick.possible)
 
 
 def own_spans(a, b, q, thumb, rng, tries=4000):

@@ -100,9 +100,9 @@ def gaps(a, tips, sign):
     return d, viol
 
 
-def covered(first, last, mask, row, n, s_count):
+def covered(first, last, mask, row, n, s_count, counts=False):
     """(n, S) whether some entry with ``mask`` covers each span: entry ``(r, x)`` covers spans
-    ``[first, last)`` of row ``row[r]`` (``row`` None: row ``r``)."""
+    ``[first, last)`` of row ``row[r]`` (``row`` None: row ``r``); with ``counts``, how many do."""
     width = s_count + 2
     base = (np.arange(first.shape[0]) if row is None else row) * width
     dump = n * width  # the bin of entries outside every possible cell
@@ -110,12 +110,13 @@ def covered(first, last, mask, row, n, s_count):
     last = np.where(mask, last + base[:, None], dump)
     cover = (np.bincount(first.reshape(-1), minlength=dump + 1)
              - np.bincount(last.reshape(-1), minlength=dump + 1))[:dump]
-    return np.cumsum(cover.reshape(n, width), axis=1)[:, :s_count] > 0
+    count = np.cumsum(cover.reshape(n, width), axis=1)[:, :s_count]
+    return count if counts else count > 0
 
 
 def possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
     """The upper bound of ``tip._screen`` over the fine grid, visiting few fine nodes: the same
-    answer as screening every node.
+    answer as screening every node; and per (sample, span) how many blocks' first nodes cover it.
 
     A block's first node is a fine node and is screened as such. The other nodes of a block lie
     within ``radius`` of it, so their distance and posture violation differ from its by at most
@@ -124,7 +125,8 @@ def possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
     span no first node covers are screened node by node.
     """
     n, s_count = d.shape[0], ss.size
-    poss = covered(*ss.cover(d, reach), viol <= reach, None, n, s_count)
+    reps = covered(*ss.cover(d, reach), viol <= reach, None, n, s_count, counts=True)
+    poss = reps > 0
     wide = reach + tl.radius[None, :] + eps
     maybe = viol - tl.radius[None, :] - eps <= reach
     first, last = ss.cover(d, wide)
@@ -139,7 +141,7 @@ def possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
         tips = grid.tip[tl.members[b]]  # (P, T, 3)
         dd, vv = gaps(a[r], tips, sign)
         poss |= covered(*ss.cover(dd, reach[r]), vv <= reach[r], r, n, s_count)
-    return poss
+    return poss, reps
 
 
 

@@ -72,7 +72,7 @@ _TILED = 64
 # (measured on the Shadow hand, thumb against index, every 4th sample: 2.24 s CPU before and
 # after, possible pairs 32,426 -> 30,689). ``_CAP`` bounds the cells of one kept cell at a level;
 # ``_DEPTH = 0`` turns the exclusion off.
-_DEPTH, _CAP, _MOST, _CELLS = 2, 1024, 32, 32
+_DEPTH, _CAP, _MOST, _CELLS, _FEW = 2, 1024, 32, 32, 4
 # How a (span, sample) was proven, in ``extra["method"]``.
 NONE, EDGE, REFINED, TOUCH, HINT = 0, 1, 2, 3, 4
 
@@ -183,10 +183,11 @@ def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out, alive) -> N
     # Chunks of a few hundred thousand sample-node pairs stay in cache; 64 MB bounds them.
     chunk = max(1, min(_WORK_BYTES // (m * per), _PAIRS // m))
     edges_a, edges_b = [], []
+    few = np.zeros_like(possible)  # pairs the screen saw few nodes for: worth refining
     starts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     for c0 in range(0, rows.size, chunk):
         local = np.arange(c0, min(c0 + chunk, rows.size))
-        ea, eb, st = _screen(pb, grid, tl, rows[local], sp, bounded, seeds, possible, local)
+        ea, eb, st = _screen(pb, grid, tl, rows[local], sp, bounded, seeds, possible, few, local)
         edges_a.append(ea)
         edges_b.append(eb)
         starts.append(st)
@@ -221,7 +222,7 @@ def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out, alive) -> N
         failed.append(near)
     # Pairs whose kept cells all fail the upper bound's test once halved hold no partner: they
     # are excluded, and get no solver start.
-    _exclude(pb, grid, tl, rows, sp, bounded, proven, possible, alive)
+    _exclude(pb, grid, tl, rows, sp, bounded, proven, possible & few, alive, possible)
     li = np.concatenate([f[0] for f in failed] + [s[0] for s in starts])
     si = np.concatenate([f[1] for f in failed] + [s[1] for s in starts])
     q0 = np.concatenate([f[2] for f in failed] + [s[2] for s in starts])
@@ -241,11 +242,11 @@ def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out, alive) -> N
         accept(li[sel[ok]], si[sel[ok]], q[ok], REFINED)
 
 
-def _exclude(pb, grid, tl, rows, sp, bounded, proven, possible, alive) -> None:
+def _exclude(pb, grid, tl, rows, sp, bounded, proven, wanted, alive, possible) -> None:
     """Set ``possible`` False for the open (sample, span > 0) pairs whose kept cells, halved, all
     fail the upper bound's test (``_tip_screen.exclude``). Rows not ``alive`` run no solver, so
     there is no work to save and they keep the screen's bound."""
-    si, li = np.nonzero(possible & ~proven & (sp.values > 0)[:, None] & alive[rows])
+    si, li = np.nonzero(wanted & ~proven & (sp.values > 0)[:, None] & alive[rows])
     if li.size == 0 or _DEPTH == 0:
         return
     still = exclude(pb, grid, tl, rows, sp, li, si, bounded, depth=_DEPTH, cap=_CAP, most=_MOST,
@@ -253,7 +254,7 @@ def _exclude(pb, grid, tl, rows, sp, bounded, proven, possible, alive) -> None:
     possible[si[~still], li[~still]] = False
 
 
-def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, local):
+def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, few, local):
     """Grid screen of a chunk of samples: possible cells, bracketing edges, refinement starts.
 
     With tiles ``tl`` (unbounded rows), the edges and starts come from the coarse grid and the
@@ -280,9 +281,12 @@ def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, local):
             lo, hi = pb.lower[rows][:, None], pb.upper[rows][:, None]
             ok &= np.all((grid.q[None] >= lo) & (grid.q[None] <= hi), axis=2)
             near &= np.all((grid.q[None] >= lo - grid.half) & (grid.q[None] <= hi + grid.half), axis=2)
-        poss = covered(*ss.cover(d, reach), near, None, n, s_count)
+        count = covered(*ss.cover(d, reach), near, None, n, s_count, counts=True)
+        poss = count > 0
+        few[:, local] = (count <= _CELLS).T
     else:
-        poss = possible_tiled(a, d[:, tl.rep], viol[:, tl.rep], reach, eps, pb.sign, grid, tl, ss)
+        poss, count = possible_tiled(a, d[:, tl.rep], viol[:, tl.rep], reach, eps, pb.sign, grid, tl, ss)
+        few[:, local] = (count <= _FEW).T
     possible[:, local] = poss.T
     grid = seeder
     # Lower bound: an edge brackets span i when i is in [min(c), max(c)) of its ends, c the number
