@@ -54,9 +54,12 @@ def _moves(before: Path, after: Path) -> list[str]:
         fall = 100 * (a[f"tip/{d}/by_span"].mean(axis=1) - b[f"tip/{d}/by_span"].mean(axis=1)).max()
         rise = 100 * (b[f"tip/{d}/possible_by_span"].mean(axis=1)
                       - a[f"tip/{d}/possible_by_span"].mean(axis=1)).max()
-        same = np.array_equal(a[f"tip/{d}/possible_by_span"], b[f"tip/{d}/possible_by_span"])
+        pa, pb = a[f"tip/{d}/possible_by_span"], b[f"tip/{d}/possible_by_span"]
+        drop = 100 * (pa.mean(axis=1) - pb.mean(axis=1))
+        same = np.array_equal(pa, pb)
         lines.append(f"  {d}: proven falls at most {max(fall, 0.0):.3f} pt, possible rises at most "
-                     f"{max(rise, 0.0):.3f} pt{' (possible identical)' if same else ''}")
+                     f"{max(rise, 0.0):.3f} pt{' (possible identical)' if same else ''}; possible "
+                     f"falls per span (pt) {' '.join(f'{x:.1f}' for x in drop)}")
     return lines
 
 

@@ -358,6 +358,8 @@ def test_the_cell_exclusion_only_tightens_the_upper_bound(case4, monkeypatch, se
         off = search_tip(q, a, b, grid, SPANS, sample_is_thumb=thumb, contact_tol=TOL)
     np.testing.assert_array_equal(on.proven, off.proven)
     assert not np.any(on.possible & ~off.possible)
+    if thumb:  # the index's Res-30 grid leaves the exclusion about a tenth of the possible pairs
+        assert on.possible.sum() < off.possible.sum()
     twin = dense_tip_reference(q, a, b, JointGrid.for_digit(case4.digit(partner), step_deg=10.0), SPANS,
                                sample_is_thumb=thumb)
     assert twin.any()

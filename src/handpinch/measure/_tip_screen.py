@@ -1,6 +1,7 @@
 """The screen of the converged tip-pinch search on large partner grids (``handpinch.measure.tip``
 drives it): tip distances and posture violations, the upper bound over blocks of the fine grid,
-and the fine edges and starts of small shells."""
+the fine edges and starts of small shells, and the exclusion of pairs by halving their kept
+cells."""
 
 from __future__ import annotations
 
@@ -142,7 +143,6 @@ def possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
         dd, vv = gaps(a[r], tips, sign)
         poss |= covered(*ss.cover(dd, reach[r]), vv <= reach[r], r, n, s_count)
     return poss, reps
-
 
 
 def _eps(a, scale):

@@ -16,7 +16,9 @@ The partner's grid seeds three searches, all vectorised over samples and grid no
 * ``s = 0``: Levenberg-Marquardt on ``p_eB(q) - p_eA`` from the nearest grid tips.
 * the upper bound: a grid cell (the box points within ``h_j / 2`` of a node per joint) can hold a
   partner only if its node is within the Lipschitz radius of the shell and of the posture
-  half-spaces; a sample with no such cell is excluded.
+  half-spaces; a sample with no such cell is excluded. A (sample, span) pair no edge proves, whose
+  shell the screen met in few cells, has those cells halved (``cells.refine_cells``) with the
+  same test at the halved widths before any solver start; a pair they all fail is excluded.
 
 On a grid of ``_TILED`` nodes or more (and without per-row bounds) the screen works on a grid
 ``2^k`` times smaller: edges and starts come from the grid of every other joint value (its edges
