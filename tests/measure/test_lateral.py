@@ -224,3 +224,86 @@ def test_allegro_unprovable_phalanges_are_skipped_without_loss(monkeypatch):
     # The thumb's samples skip the zero-length phalanx, the index's the zero-width one: never proven.
     assert not runs[0].proven[:, 3].any() and not runs[1].proven[:, 0].any()
     assert runs[0].possible[:, 3].any() and runs[1].possible[:, 0].any()
+
+
+def _excluding(monkeypatch, depth: int):
+    import handpinch.measure.lateral as lat
+
+    monkeypatch.setattr(lat, "_DEPTH", depth)
+
+
+@pytest.mark.parametrize("sample_is_thumb", [True, False])
+def test_subdivision_drops_no_twin_solution_and_no_proof(case1, chains, sample_is_thumb, monkeypatch):
+    """The cells of open spans, halved, exclude more, but never a span the fine brute-force twin
+    finds a solution for nor one the search proves; the proofs are the same with and without it."""
+    sample, partner = pair(chains, sample_is_thumb)
+    q = sobol_samples(sample.lower, sample.upper, 48, seed=11).angles
+    coarse = seeds(case1, partner.digit, 30.0)
+    runs = []
+    for depth in (0, 3):
+        _excluding(monkeypatch, depth)
+        runs.append(search_lateral(q, sample, partner, coarse, SPANS, sample_is_thumb=sample_is_thumb))
+    plain, cut = runs
+    np.testing.assert_array_equal(plain.proven, cut.proven)
+    assert not (cut.possible & ~plain.possible).any()
+    assert (plain.possible & ~cut.possible).sum() >= 5  # the subdivision excludes something
+    found, _ = converged_lateral_reference(q, sample, partner, seeds(case1, partner.digit, 10.0), SPANS,
+                                           sample_is_thumb=sample_is_thumb)
+    assert not (found & ~cut.possible).any()
+    assert not (cut.proven & ~cut.possible).any()
+
+
+def _cell_violations(chains, sample_is_thumb: bool, seed: int, broken: bool = False) -> tuple[int, int]:
+    """Cells the per-cell test of the subdivision drops although a partner configuration inside
+    (on a 3-point lattice per joint) solves by the brute-force twin, and the solved cells seen."""
+    from handpinch.measure import lateral as lat
+    from handpinch.measure._lateral_cells import relaxed_keep
+    from handpinch.measure._lateral_polygon import segs
+
+    sample, partner = pair(chains, sample_is_thumb)
+    thumb, index = chains["thumb"], chains["index"]
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(sample.lower, sample.upper, (1, sample.dof))
+    box = np.concatenate([partner.lower, partner.upper])
+    nodes = rng.uniform(partner.lower, partner.upper, (2, partner.dof))
+    span = (partner.upper - partner.lower) * rng.uniform(0.02, 0.15)
+    frames = [(index.points[k], index.points[k + 1]) for k in range(len(index.points) - 1)]
+    problems = lat._problems(partner, frames if sample_is_thumb else [(thumb.distal, thumb.tip)] * len(frames),
+                             nodes, box, span / 2, sample_is_thumb, SPANS, 1e-9)
+    spos = sample.positions(q, (thumb.distal, thumb.tip) if sample_is_thumb else index.points)
+    cells = rng.uniform(partner.lower, partner.upper, (24, partner.dof))
+    half = span * rng.uniform(0.1, 1.0, partner.dof)
+    offsets = np.array(np.meshgrid(*[[-1.0, 0.0, 1.0]] * partner.dof, indexing="ij")).reshape(partner.dof, -1).T
+    bad = seen = 0
+    for k, (part, prob) in enumerate(problems):
+        rows = segs(spos, *((thumb.distal, thumb.tip) if sample_is_thumb else frames[k]))
+        lip = part.lip * (0.0 if broken else 1.0)
+        keep = relaxed_keep(prob, rows, part.segs_at, lip, SPANS.size)
+        ids = np.repeat(np.arange(SPANS.size), cells.shape[0])  # sample 0 at every span
+        kept = keep(ids, np.tile(cells, (SPANS.size, 1)), half).reshape(SPANS.size, -1)
+        for c, centre in enumerate(cells):
+            inside = np.clip(centre + offsets * half, partner.lower, partner.upper)
+            found, _ = converged_lateral_reference(q, sample, partner, inside, SPANS,
+                                                   sample_is_thumb=sample_is_thumb)
+            solved = found[:, k, 0]
+            seen += int(solved.sum())
+            bad += int((solved & ~kept[:, c]).sum())
+    return bad, seen
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 10_000), sample_is_thumb=st.booleans())
+def test_the_per_cell_test_keeps_every_cell_holding_a_solution(chains, seed, sample_is_thumb):
+    bad, _ = _cell_violations(chains, sample_is_thumb, seed)
+    assert bad == 0
+
+
+def test_a_per_cell_test_without_the_lipschitz_term_is_caught(chains):
+    """The check above has teeth: the same test with the cells' motion ignored (rho = 0) drops
+    cells that hold a solution."""
+    seen = bad = 0
+    for seed in range(6):
+        for sample_is_thumb in (True, False):
+            b, s = _cell_violations(chains, sample_is_thumb, seed, broken=True)
+            bad, seen = bad + b, seen + s
+    assert seen > 20 and bad > 0

@@ -43,18 +43,33 @@ class Open:
     seed_q: np.ndarray  # (r, S, n, kB)
     seed_s: np.ndarray  # (r, S, n, 2)
     provable: np.ndarray  # (r,) False where no partner configuration can pass ``prove``
+    cap: int  # cells the relaxed test keeps recorded per span at most (0: none)
+    count: np.ndarray  # (r, S) cells recorded
+    cells: list[tuple[np.ndarray, np.ndarray, np.ndarray]]  # (row, span, node) of those cells
 
     @classmethod
     def empty(cls, r: int, s: int, kb: int, starts: int, exclude: bool,
-              provable: np.ndarray | None = None) -> Open:
+              provable: np.ndarray | None = None, cap: int = 0) -> Open:
         return cls(np.zeros((r, s), dtype=bool), np.full((r, s), not exclude),
                    np.full((r, s, kb), np.nan), np.full((r, s, 2), np.nan),
                    np.full((r, s, starts), np.inf), np.zeros((r, s, starts, kb)),
-                   np.zeros((r, s, starts, 2)), np.ones(r, dtype=bool) if provable is None else provable)
+                   np.zeros((r, s, starts, 2)), np.ones(r, dtype=bool) if provable is None else provable,
+                   cap if exclude else 0, np.zeros((r, s), dtype=np.int32), [])
 
     def unproven(self) -> np.ndarray:
         """(r, S) spans a proof may still close."""
         return ~self.proven & self.provable[:, None]
+
+    def relaxing(self) -> np.ndarray:
+        """(r, S) spans the relaxed test still runs for: not yet possible, or possible but open
+        with at most ``cap`` cells kept so far (all of them are recorded for the subdivision)."""
+        if self.cap == 0:
+            return ~self.possible
+        return ~self.possible | (self.unproven() & (self.count <= self.cap))
+
+    def recorded(self) -> np.ndarray:
+        """(r, S) open spans whose every kept cell is recorded."""
+        return self.possible & self.unproven() & (self.count <= self.cap) & (self.cap > 0)
 
     def offer(self, span: int, rows: np.ndarray, score: np.ndarray, q: np.ndarray, s: np.ndarray) -> None:
         """Keep, per row, the ``n`` lowest-scoring starts among the current and the offered ones."""
@@ -118,7 +133,7 @@ def scan(problem: Problem, rows: Segs, state: Open) -> None:
         # A node proves a span near 0 only by touching within contact_tol; such spans are left
         # to the refinement, which starts from the nodes other spans bring in.
         open_e = state.unproven() & (p.spans > 10.0 * p.tol)
-        open_r = ~state.possible
+        open_r = state.relaxing()
         live = np.flatnonzero(open_e.any(axis=1) | open_r.any(axis=1))
         if live.size == 0:
             break
@@ -136,10 +151,10 @@ def _chunk(p: Problem, rows: Segs, state: Open, live: np.ndarray, nid: np.ndarra
     # x ranges and y extremes first: the distances only of the pairs they leave. The exact screen
     # only for rows with a span to prove, the relaxed one only for rows with one to make possible.
     need_e = open_e[live].any(axis=1)
-    ok = _slab_screen(p, box_r, box_g, live, need_e, nid, 0.0)
+    ok = slab_screen(p, box_r, box_g, live, need_e, nid, 0.0)
     loose = p.exclude and bool(open_r[live].any())
     if loose:
-        ok_r = _slab_screen(p, box_r, box_g, live, open_r[live].any(axis=1), nid, relax)
+        ok_r = slab_screen(p, box_r, box_g, live, open_r[live].any(axis=1), nid, relax)
         li, jj = np.nonzero(ok | ok_r)
     else:
         li, jj = np.nonzero(ok)
@@ -162,7 +177,7 @@ def _chunk(p: Problem, rows: Segs, state: Open, live: np.ndarray, nid: np.ndarra
         b0 = b1
 
 
-def _slab_screen(p: Problem, box_r, box_g, live: np.ndarray, need: np.ndarray, nid: np.ndarray,
+def slab_screen(p: Problem, box_r, box_g, live: np.ndarray, need: np.ndarray, nid: np.ndarray,
                  relax: float) -> np.ndarray:
     """(live, nid) pairs whose x ranges overlap and whose y extremes allow the y condition, both
     relaxed by ``relax``; rows not ``need``-ed are all False."""
@@ -188,7 +203,7 @@ def _pairs(p: Problem, rows: Segs, state: Open, ii: np.ndarray, uu: np.ndarray) 
     if p.exclude:
         relax = p.rho + p.tol
         fb, lb, hb = bounds(t, i, relax)
-        loose = fb & open_pairs(~state.possible, ii, lb - relax, hb + relax, p.spans)
+        loose = fb & open_pairs(state.relaxing(), ii, lb - relax, hb + relax, p.spans)
         if loose.any():
             _relaxed_pass(p, state, ii[loose], uu[loose], t.take(loose), i.take(loose))
 
@@ -222,8 +237,15 @@ def _exact_pass(p: Problem, state: Open, ii: np.ndarray, uu: np.ndarray, t: Segs
 def _relaxed_pass(p: Problem, state: Open, ii: np.ndarray, uu: np.ndarray, t: Segs, i: Segs) -> None:
     relax = p.rho + p.tol
     fr, lr, hr, slr, shr = intervals(t, i, relax)
+    relaxing = state.relaxing()
     for s, d in enumerate(p.spans):
-        cov = fr & (lr - relax <= d) & (d <= hr + relax) & ~state.possible[ii, s]
+        hit = fr & (lr - relax <= d) & (d <= hr + relax) & relaxing[ii, s]
+        if state.cap:
+            rec = np.flatnonzero(hit & ~state.proven[ii, s] & state.provable[ii])
+            if rec.size:
+                state.cells.append((ii[rec], np.full(rec.size, s), uu[rec]))
+                np.add.at(state.count[:, s], ii[rec], 1)
+        cov = hit & ~state.possible[ii, s]
         state.possible[ii[cov], s] = True
         # Starts from nodes that meet the conditions only relaxed, ranked with the exact ones by
         # how far (model units) the start is from the span plus how far it violates x and y.

@@ -47,6 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import OptionError
+from ._lateral_cells import cell_table, exclude
 from ._lateral_polygon import Segs, lateral_holds, prove, segs, slab_empty
 from ._lateral_search import Open, Problem, scan
 from .chain import ChainModel
@@ -57,19 +58,28 @@ __all__ = ["lateral_holds", "search_lateral"]
 
 _ROWS = 256  # samples per progress step
 _QUICK, _LONG = 15, 30  # least-squares iterations: every start, then those still improving
+_CELLS, _DEPTH, _CAP = 32, 3, 4096  # cells per open span subdivided at most, halvings, cells per level
 
 
 @dataclass(frozen=True)
 class _Partner:
-    """The partner chain, the frames of its segment for this phalanx and the row box."""
+    """The partner chain, the frames of its segment for this phalanx, the row box and its cells."""
 
     chain: ChainModel
     frames: tuple[str, str]
     lower: np.ndarray  # (kB,)
     upper: np.ndarray
+    lip: np.ndarray | None = None  # (kB,) the segment's point Lipschitz bound per joint
+    half: np.ndarray | None = None  # (kB,) the cells' half-widths (None: the seeds cover nothing)
+    cells: tuple[np.ndarray, np.ndarray] | None = None  # the cells of each distinct segment
 
     def segs(self, q: np.ndarray) -> Segs:
         return segs(self.chain.positions(q, self.frames), *self.frames)
+
+    def segs_at(self, q: np.ndarray) -> Segs:
+        """The segments at configurations ``q`` clipped to the box: a cell reaching beyond the box
+        needs covering only inside it, which the cell at the clipped centre does."""
+        return self.segs(np.clip(q, self.lower, self.upper))
 
 
 def _residual(p: Problem, partner: _Partner, fixed: Segs, d: np.ndarray, margin: float):
@@ -133,13 +143,13 @@ def _verify(p: Problem, partner: _Partner, rows: Segs, ii: np.ndarray, q: np.nda
     return prove(t, i, d, p.tol, p.shrink)
 
 
-def _refine(p: Problem, partner: _Partner, rows: Segs, state: Open) -> None:
-    """Least squares from the best starts of every span not proven but not excluded either,
+def _refine(p: Problem, partner: _Partner, rows: Segs, state: Open, starts: range) -> None:
+    """Least squares from the best ``starts`` of every span not proven but not excluded either,
     one start at a time: a later start runs only where the earlier ones failed."""
     kb = partner.chain.dof
     lower = np.concatenate([partner.lower, [0.0, 0.0]])
     upper = np.concatenate([partner.upper, [1.0, 1.0]])
-    for m in range(state.seed_score.shape[2]):
+    for m in starts:
         ri, si = np.nonzero(state.possible & state.unproven() & np.isfinite(state.seed_score[:, :, m]))
         if ri.size == 0:
             return
@@ -168,10 +178,15 @@ def _subset(fun, rows: np.ndarray):
     return lambda x, idx: fun(x, rows[idx])
 
 
-def _distinct(segs: Segs) -> np.ndarray:
-    """First row of each distinct segment (a phalanx depends on few joints, so many repeat)."""
+def _distinct(segs: Segs) -> tuple[np.ndarray, np.ndarray]:
+    """First row of each distinct segment (a phalanx depends on few joints, so many repeat), and
+    per row the position of its segment among them."""
     bits = np.ascontiguousarray(np.concatenate([segs.p0, segs.u], axis=1)).view(np.uint64)
-    return np.sort(np.unique(bits, axis=0, return_index=True)[1])
+    _, index, inverse = np.unique(bits, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(index)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return index[order], rank[inverse.reshape(-1)]
 
 
 def _rows_box(bound, default: np.ndarray, n: int, name: str) -> np.ndarray:
@@ -272,11 +287,17 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
                 rows = segs({f: v[chunk] for f, v in spos.items()}, *frames)
                 provable = (np.full(chunk.size, prob.provable) if sample_is_thumb
                             else ~slab_empty(rows, prob.shrink))
-                state = Open.empty(chunk.size, d.size, kb, starts, prob.exclude, provable)
+                state = Open.empty(chunk.size, d.size, kb, starts, prob.exclude, provable, _CELLS)
                 if known is not None:
                     _recheck(prob, part, rows, state, known, order, k, chunk)
                 scan(prob, rows, state)
-                _refine(prob, part, rows, state)
+                # The first start proves most of what least squares proves; the cells of the spans
+                # still open are then halved, and the other starts run only where some survive.
+                _refine(prob, part, rows, state, range(min(1, starts)))
+                if part.half is not None:
+                    exclude(prob, rows, state, part.segs_at, part.lip, part.half, part.cells,
+                            depth=_DEPTH, cap=_CAP)
+                _refine(prob, part, rows, state, range(1, starts))
                 out.store(k, chunk, order, state)
             done += chunk.size
             if progress is not None:
@@ -291,12 +312,13 @@ def _problems(partner: ChainModel, frames: list[tuple[str, str]], nodes: np.ndar
     kb = partner.dof
     out, cache = [], {}
     for pair in frames:
-        part = _Partner(partner, pair, box[:kb], box[kb:])
         if pair not in cache:
-            cache[pair] = part.segs(nodes)
-        first = _distinct(cache[pair])
+            cache[pair] = segs(partner.positions(nodes, pair), *pair)
+        first, group = _distinct(cache[pair])
         lip = np.maximum(partner.point_lipschitz(pair[0]), partner.point_lipschitz(pair[1]))
         rho = float(lip @ cover) if cover is not None else 0.0
+        part = _Partner(partner, pair, box[:kb], box[kb:], lip, cover,
+                        cell_table(nodes, group, lip, box[:kb]) if cover is not None else None)
         shrink = tol * 1e-3
         out.append((part, Problem(rows_thumb, spans, cache[pair].take(first), nodes[first], rho,
                                   cover is not None, tol, shrink,
