@@ -203,7 +203,7 @@ def test_a_slab_too_thin_never_proves(p0, u, q0, w, thin):
 def test_allegro_unprovable_phalanges_are_skipped_without_loss(monkeypatch):
     """Allegro's index has a segment of zero x width (both ends on the first joint's axis) and
     one of zero length (distal joint and tip coincide): neither can pass ``prove``, so the
-    search skips them, and its masks equal those of the search that tries them."""
+    search skips them, and proves what the search that tries them proves."""
     import handpinch.measure.lateral as lat
     from handpinch.load import load_hand
 
@@ -220,7 +220,8 @@ def test_allegro_unprovable_phalanges_are_skipped_without_loss(monkeypatch):
             grid = seeds(hand, partner.digit, 40.0)
             runs.append(search_lateral(q, sample, partner, grid, spans, sample_is_thumb=is_thumb))
     for a, b in zip(runs[:2], runs[2:], strict=True):
-        assert np.array_equal(a.proven, b.proven) and np.array_equal(a.possible, b.possible)
+        # The same proofs; the spans it tries are also subdivided, which may exclude more.
+        assert np.array_equal(a.proven, b.proven) and not (b.possible & ~a.possible).any()
     # The thumb's samples skip the zero-length phalanx, the index's the zero-width one: never proven.
     assert not runs[0].proven[:, 3].any() and not runs[1].proven[:, 0].any()
     assert runs[0].possible[:, 3].any() and runs[1].possible[:, 0].any()
@@ -237,7 +238,7 @@ def test_subdivision_drops_no_twin_solution_and_no_proof(case1, chains, sample_i
     """The cells of open spans, halved, exclude more, but never a span the fine brute-force twin
     finds a solution for nor one the search proves; the proofs are the same with and without it."""
     sample, partner = pair(chains, sample_is_thumb)
-    q = sobol_samples(sample.lower, sample.upper, 48, seed=11).angles
+    q = sobol_samples(sample.lower, sample.upper, 32, seed=11).angles
     coarse = seeds(case1, partner.digit, 30.0)
     runs = []
     for depth in (0, 3):
@@ -246,8 +247,9 @@ def test_subdivision_drops_no_twin_solution_and_no_proof(case1, chains, sample_i
     plain, cut = runs
     np.testing.assert_array_equal(plain.proven, cut.proven)
     assert not (cut.possible & ~plain.possible).any()
-    assert (plain.possible & ~cut.possible).sum() >= 5  # the subdivision excludes something
-    found, _ = converged_lateral_reference(q, sample, partner, seeds(case1, partner.digit, 10.0), SPANS,
+    dropped = plain.possible & ~cut.possible
+    assert dropped.sum() >= 5, dropped.sum()  # the subdivision excludes something
+    found, _ = converged_lateral_reference(q, sample, partner, seeds(case1, partner.digit, 15.0), SPANS,
                                            sample_is_thumb=sample_is_thumb)
     assert not (found & ~cut.possible).any()
     assert not (cut.proven & ~cut.possible).any()

@@ -56,14 +56,16 @@ def polygon(t: Segs, i: Segs, rho) -> tuple[np.ndarray, ...]:
 
     ``t`` is the thumb segment, ``i`` the index one (rows paired). Returns ``feasible`` (n,),
     ``lo``, ``hi`` (n,) and their points ``s_lo``, ``s_hi`` (n, 2); ``rho < 0`` shrinks the polygon.
+
+    The polygon is the rectangle ``[a1, b1] x [0, 1]`` (x condition, ``s2`` range) cut by the y
+    condition's half-plane ``alpha s1 + beta s2 >= gamma``: each rectangle side is clipped by the
+    half-plane alone, the half-plane's line by the four sides; the distance is minimised on each
+    piece (a quadratic in its parameter) and maximised at the pieces' ends.
     """
     c, u, w = t.p0 - i.p0, t.u, i.u
     a1, b1 = x_range(t, i, rho)
     n = len(c)
-    zero, one = np.zeros(n), np.ones(n)
-    # Constraints g . s >= h: s1 >= a1, s1 <= b1, s2 >= 0, s2 <= 1, y condition.
     alpha, beta, gamma = u[:, 1], -w[:, 1], -rho - c[:, 1]
-    cons = [(one, zero, a1), (-one, zero, -b1), (zero, one, zero), (zero, -one, -one), (alpha, beta, gamma)]
     nrm = np.hypot(alpha, beta)
     with np.errstate(divide="ignore", invalid="ignore"):
         hx, hy = np.where(nrm > 0, alpha / nrm, 0.0), np.where(nrm > 0, beta / nrm, 0.0)
@@ -71,39 +73,43 @@ def polygon(t: Segs, i: Segs, rho) -> tuple[np.ndarray, ...]:
     # The y condition's boundary meets the unit square only within sqrt(2) of the origin.
     near = (nrm > 0) & (np.abs(hc) <= 2.0)
     hc = np.where(near, hc, 0.0)
-    lines = [((a1, zero), (zero, one)), ((b1, zero), (zero, one)), ((zero, zero), (one, zero)),
-             ((zero, one), (one, zero)), ((hc * hx, hc * hy), (-hy, hx))]
+    wide = a1 <= b1
+    zero, one = np.zeros(n), np.ones(n)
+    o1, o2 = hc * hx, hc * hy
+    # Per piece: its origin and direction in (s1, s2), its range [t0, t1] before the half-plane,
+    # the half-plane as ``a t >= b`` along it, and whether it exists.
+    pieces = [((a1, zero), (zero, one), zero, one, beta, gamma - alpha * a1, wide),
+              ((b1, zero), (zero, one), zero, one, beta, gamma - alpha * b1, wide),
+              ((zero, zero), (one, zero), a1, b1, alpha, gamma, None),
+              ((zero, one), (one, zero), a1, b1, alpha, gamma - beta, None)]
     lo, hi = np.full(n, np.inf), np.full(n, -np.inf)
-    s_lo, s_hi = np.zeros((n, 2)), np.zeros((n, 2))
+    lo_t, hi_t = np.zeros(n), np.zeros(n)
+    lo_k, hi_k = np.full(n, -1, dtype=np.int8), np.full(n, -1, dtype=np.int8)
     feasible = np.zeros(n, dtype=bool)
-    for li, ((o1, o2), (e1, e2)) in enumerate(lines):
-        t0, t1_ = np.full(n, -np.inf), np.full(n, np.inf)
-        ok = near.copy() if li == 4 else np.ones(n, dtype=bool)
-        for cj, (g1, g2, h) in enumerate(cons):
-            if cj == li:
-                continue
-            a, b = g1 * e1 + g2 * e2, h - (g1 * o1 + g2 * o2)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                r = b / a
-            t0 = np.where(a > 0, np.maximum(t0, r), t0)
-            t1_ = np.where(a < 0, np.minimum(t1_, r), t1_)
-            ok &= (a != 0) | (b <= 0)
-        ok &= t0 <= t1_
-        feasible |= ok
-        m = c + o1[:, None] * u - o2[:, None] * w
-        nv = e1[:, None] * u - e2[:, None] * w
-        nn, mn = dot(nv, nv), dot(m, nv)
+    seen = []
+    for k, ((p1, p2), (e1, e2), t0, t1_, a, b, ok) in enumerate(pieces):
         with np.errstate(divide="ignore", invalid="ignore"):
-            tm = np.where(nn > 0, -mn / nn, t0)
-        for tt, is_min in ((t0, False), (t1_, False), (np.clip(tm, t0, t1_), True)):
-            tt = np.where(ok, tt, 0.0)
-            f = np.linalg.norm(m + tt[:, None] * nv, axis=1)
-            s = np.stack([o1 + tt * e1, o2 + tt * e2], axis=1)
-            better_lo = ok & (f < lo)
-            lo, s_lo = np.where(better_lo, f, lo), np.where(better_lo[:, None], s, s_lo)
-            if not is_min:
-                better_hi = ok & (f > hi)
-                hi, s_hi = np.where(better_hi, f, hi), np.where(better_hi[:, None], s, s_hi)
+            r = b / a
+        t0 = np.where(a > 0, np.maximum(t0, r), t0)
+        t1_ = np.where(a < 0, np.minimum(t1_, r), t1_)
+        good = (a != 0) | (b <= 0)
+        ok = good & (t0 <= t1_) if ok is None else ok & good & (t0 <= t1_)
+        seen.append(_piece(c, u, w, (p1, p2), (e1, e2), t0, t1_, ok, k, lo, hi, lo_t, hi_t, lo_k, hi_k))
+        feasible |= ok
+    # The half-plane's own line, clipped by the four sides.
+    e1, e2 = -hy, hx
+    t0, t1_ = np.full(n, -np.inf), np.full(n, np.inf)
+    ok = near & wide
+    for a, b in ((e1, a1 - o1), (-e1, o1 - b1), (e2, -o2), (-e2, o2 - 1.0)):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = b / a
+        t0 = np.where(a > 0, np.maximum(t0, r), t0)
+        t1_ = np.where(a < 0, np.minimum(t1_, r), t1_)
+        ok &= (a != 0) | (b <= 0)
+    ok &= t0 <= t1_
+    feasible |= ok
+    seen.append(_piece(c, u, w, (o1, o2), (e1, e2), t0, t1_, ok, 4, lo, hi, lo_t, hi_t, lo_k, hi_k))
+    s_lo, s_hi = _points(seen, lo_k, lo_t), _points(seen, hi_k, hi_t)
     # The unconstrained minimiser, when it lies inside the polygon.
     uu, ww, uw = dot(u, u), dot(w, w), dot(u, w)
     det = uu * ww - uw * uw
@@ -118,6 +124,35 @@ def polygon(t: Segs, i: Segs, rho) -> tuple[np.ndarray, ...]:
     lo = np.where(better, f, lo)
     s_lo = np.where(better[:, None], np.stack([s1, s2], axis=1), s_lo)
     return feasible, lo, hi, s_lo, s_hi
+
+
+def _piece(c, u, w, origin, step, t0, t1_, ok, k, lo, hi, lo_t, hi_t, lo_k, hi_k):
+    """Fold one piece ``origin + t step``, ``t`` in ``[t0, t1_]`` where ``ok``, into the running
+    ``lo`` / ``hi`` (in place), recording the piece ``k`` and parameter of each; returns the piece."""
+    (o1, o2), (e1, e2) = origin, step
+    m = c + o1[:, None] * u - o2[:, None] * w
+    nv = e1[:, None] * u - e2[:, None] * w
+    nn, mn = dot(nv, nv), dot(m, nv)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tm = np.where(nn > 0, -mn / nn, t0)
+    for tt, is_min in ((t0, False), (t1_, False), (np.clip(tm, t0, t1_), True)):
+        tt = np.where(ok, tt, 0.0)
+        f = np.linalg.norm(m + tt[:, None] * nv, axis=1)
+        better_lo = ok & (f < lo)
+        lo[better_lo], lo_t[better_lo], lo_k[better_lo] = f[better_lo], tt[better_lo], k
+        if not is_min:
+            better_hi = ok & (f > hi)
+            hi[better_hi], hi_t[better_hi], hi_k[better_hi] = f[better_hi], tt[better_hi], k
+    return origin, step
+
+
+def _points(pieces, which: np.ndarray, tt: np.ndarray) -> np.ndarray:
+    """``(s1, s2)`` at parameter ``tt`` of piece ``which`` (rows)."""
+    s = np.zeros((tt.size, 2))
+    for k, ((o1, o2), (e1, e2)) in enumerate(pieces):
+        sel = which == k
+        s[sel, 0], s[sel, 1] = (o1 + tt * e1)[sel], (o2 + tt * e2)[sel]
+    return s
 
 
 def x_range(t: Segs, i: Segs, rho) -> tuple[np.ndarray, np.ndarray]:

@@ -68,7 +68,8 @@ class Open:
         return ~self.possible | (self.unproven() & (self.count <= self.cap))
 
     def recorded(self) -> np.ndarray:
-        """(r, S) open spans whose every kept cell is recorded."""
+        """(r, S) open spans whose every kept cell is recorded. Rows no proof can pass are left
+        out: halving their cells would tighten the upper bound but save no solver start."""
         return self.possible & self.unproven() & (self.count <= self.cap) & (self.cap > 0)
 
     def offer(self, span: int, rows: np.ndarray, score: np.ndarray, q: np.ndarray, s: np.ndarray) -> None:

@@ -143,13 +143,13 @@ def _verify(p: Problem, partner: _Partner, rows: Segs, ii: np.ndarray, q: np.nda
     return prove(t, i, d, p.tol, p.shrink)
 
 
-def _refine(p: Problem, partner: _Partner, rows: Segs, state: Open, starts: range) -> None:
-    """Least squares from the best ``starts`` of every span not proven but not excluded either,
+def _refine(p: Problem, partner: _Partner, rows: Segs, state: Open) -> None:
+    """Least squares from the best starts of every span not proven but not excluded either,
     one start at a time: a later start runs only where the earlier ones failed."""
     kb = partner.chain.dof
     lower = np.concatenate([partner.lower, [0.0, 0.0]])
     upper = np.concatenate([partner.upper, [1.0, 1.0]])
-    for m in starts:
+    for m in range(state.seed_score.shape[2]):
         ri, si = np.nonzero(state.possible & state.unproven() & np.isfinite(state.seed_score[:, :, m]))
         if ri.size == 0:
             return
@@ -291,13 +291,13 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
                 if known is not None:
                     _recheck(prob, part, rows, state, known, order, k, chunk)
                 scan(prob, rows, state)
-                # The first start proves most of what least squares proves; the cells of the spans
-                # still open are then halved, and the other starts run only where some survive.
-                _refine(prob, part, rows, state, range(min(1, starts)))
+                # Spans whose few kept cells all drop when halved hold no solution: least squares
+                # starts only where some survive (halving first costs about what the first start
+                # would prove there, which is nothing).
                 if part.half is not None:
                     exclude(prob, rows, state, part.segs_at, part.lip, part.half, part.cells,
                             depth=_DEPTH, cap=_CAP)
-                _refine(prob, part, rows, state, range(1, starts))
+                _refine(prob, part, rows, state)
                 out.store(k, chunk, order, state)
             done += chunk.size
             if progress is not None:
