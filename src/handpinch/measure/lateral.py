@@ -58,7 +58,7 @@ __all__ = ["lateral_holds", "search_lateral"]
 
 _ROWS = 256  # samples per progress step
 _QUICK, _LONG = 15, 30  # least-squares iterations: every start, then those still improving
-_CELLS, _DEPTH, _CAP = 32, 3, 4096  # cells per open span subdivided at most, halvings, cells per level
+_KIDS, _DEPTH, _CAP = 256, 3, 4096  # first-level cells per open span subdivided, halvings, cells per level
 
 
 @dataclass(frozen=True)
@@ -171,6 +171,15 @@ def _refine(p: Problem, partner: _Partner, rows: Segs, state: Open) -> None:
         state.proven[ri[ok], si[ok]] = True
         state.q[ri[ok], si[ok]] = np.clip(q[ok, :kb], partner.lower, partner.upper)
         state.s[ri[ok], si[ok]] = s[ok]
+
+
+def _cells(part: _Partner) -> int:
+    """Cells per open span the node pass records for the subdivision: as many as make ``_KIDS``
+    cells at the first halving (each cell has 2^j children, j the joints the segment depends on);
+    more cost more than the least-squares starts they save."""
+    if part.lip is None:
+        return 0
+    return _KIDS >> int(np.count_nonzero(part.lip))
 
 
 def _subset(fun, rows: np.ndarray):
@@ -287,7 +296,7 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
                 rows = segs({f: v[chunk] for f, v in spos.items()}, *frames)
                 provable = (np.full(chunk.size, prob.provable) if sample_is_thumb
                             else ~slab_empty(rows, prob.shrink))
-                state = Open.empty(chunk.size, d.size, kb, starts, prob.exclude, provable, _CELLS)
+                state = Open.empty(chunk.size, d.size, kb, starts, prob.exclude, provable, _cells(part))
                 if known is not None:
                     _recheck(prob, part, rows, state, known, order, k, chunk)
                 scan(prob, rows, state)
