@@ -126,7 +126,7 @@ def search_alignment(sample_q: np.ndarray, sample: ChainModel, partner: ChainMod
     half = cell_halfwidths(seed_q, partner.lower, partner.upper)
     # Seeds that are not a grid cover nothing provably: then no sample is excluded.
     reach = np.inf if half is None else float(partner.direction_lipschitz() @ half)
-    cells = None if not np.isfinite(reach) else PartnerCells(
+    cells = None if half is None or not np.isfinite(reach) else PartnerCells(
         partner, seed_q, half, nodes[partner.distal], nodes[partner.tip], tree, good, reach)
     for start in range(0, n, _BATCH):
         rows = np.arange(start, min(n, start + _BATCH))

@@ -303,7 +303,7 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
                 # Spans whose few kept cells all drop when halved hold no solution: least squares
                 # starts only where some survive (halving first costs about what the first start
                 # would prove there, which is nothing).
-                if part.half is not None:
+                if part.half is not None and part.lip is not None and part.cells is not None:
                     exclude(prob, rows, state, part.segs_at, part.lip, part.half, part.cells,
                             depth=_DEPTH, cap=_CAP)
                 _refine(prob, part, rows, state)
@@ -339,7 +339,7 @@ def _provable(partner: ChainModel, pair: tuple[str, str], at_nodes: Segs, shrink
     """False when the partner's segment is an index phalanx that no configuration can prove
     on: both ends on one link (a rigid motion keeps its length) and shorter than ``shrink / 2``,
     so its x range is thinner than ``prove`` needs (``slab_empty``) everywhere in the box."""
-    rigid = partner._frame(pair[0])[0] == partner._frame(pair[1])[0]
+    rigid = partner.same_link(*pair)
     return not (rigid and bool(np.all(np.linalg.norm(at_nodes.u, axis=1) < 0.5 * shrink)))
 
 
