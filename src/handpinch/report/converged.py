@@ -6,7 +6,7 @@ for scrambled-Sobol samples of a digit's continuous joint box, whether *some* pa
 configuration in the partner's continuous box forms the pinch; the partner's grid only seeds
 that search. Each ratio comes with a standard error (independent scrambles) and a bracket: the
 lower bound is the samples proven by a found configuration (the ratio), the upper bound those
-not excluded by a Lipschitz bound over the seed grid's cells.
+not excluded by Lipschitz bounds over the seed grid's cells (halved where that decides).
 
 Everything here is fixed by constants (samples, seed, replicates, resolutions) so the report is
 reproducible; ``ConvergedConfig`` lets tests run the same code on a reduced configuration.

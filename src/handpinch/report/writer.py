@@ -142,7 +142,8 @@ _CONVERGED_INTRO = (
     "joint box (scrambled-Sobol samples) from which the pinch can be formed with some configuration of the "
     "partner in its continuous box; the partner's grid only seeds the search. Each value is ratio ± standard "
     "error [lower, upper]: the ratio is the lower bound (a partner configuration was found), the upper bound "
-    "counts the samples not excluded by a Lipschitz bound over the seed grid. The paper's measure and "
+    "counts the samples not excluded by Lipschitz bounds over the seed grid's cells, halved where that "
+    "decides. The paper's measure and "
     "Tables 11-15 above are unchanged.")
 
 
