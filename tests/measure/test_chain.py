@@ -104,35 +104,27 @@ def test_lipschitz_bounds_bound_the_jacobians(paper_hands, seed, case):
 
 
 @pytest.mark.parametrize("case", ["case1", "case4"])
-def test_a_rigid_distal_segment_keeps_its_length(paper_hands, case):
+def test_rigid_segments_keep_their_length(paper_hands, case):
+    """``rigid_distal_length`` is the distal segment's length at every configuration, and
+    ``same_link`` holds for exactly the point pairs whose distance never changes."""
     hand = paper_hands[case]
-    rigid = 0
+    rigid = moving = 0
     for digit in hand.digits:
         m = chain_model(hand, digit)
         length = m.rigid_distal_length()
         rigid += length is not None
-        q = m.lower + np.random.default_rng(1).random((64, m.dof)) * (m.upper - m.lower)
-        p = m.positions(q, (m.distal, m.tip))
-        seen = np.linalg.norm(p[m.tip] - p[m.distal], axis=1)
-        if length is not None:
-            np.testing.assert_allclose(seen, length, rtol=0, atol=1e-12)
-    assert rigid > 0  # some digit has a rigid distal segment, or the test checks nothing
-
-
-@pytest.mark.parametrize("case", ["case1", "case4"])
-def test_same_link_is_a_segment_of_constant_length(paper_hands, case):
-    hand = paper_hands[case]
-    moving = 0
-    for digit in hand.digits:
-        m = chain_model(hand, digit)
         assert m.same_link(m.tip, m.tip)
-        assert m.same_link(m.distal, m.tip) == (m.rigid_distal_length() is not None)
-        q = m.lower + np.random.default_rng(2).random((64, m.dof)) * (m.upper - m.lower)
-        p = m.positions(q, m.points)
+        assert m.same_link(m.distal, m.tip) == (length is not None)
+        q = m.lower + np.random.default_rng(1).random((64, m.dof)) * (m.upper - m.lower)
+        p = m.positions(q, (m.distal, m.tip, *m.points))
+        if length is not None:
+            seen = np.linalg.norm(p[m.tip] - p[m.distal], axis=1)
+            np.testing.assert_allclose(seen, length, rtol=0, atol=1e-12)
         for a, b in itertools.combinations(m.points, 2):
             spread = np.ptp(np.linalg.norm(p[b] - p[a], axis=1))
             if m.same_link(a, b):
                 assert spread < 1e-12, (digit, a, b)
             else:
                 moving += spread > 1e-9
-    assert moving > 0  # some pair of points on different links, or the test checks little
+    assert rigid > 0  # some digit has a rigid distal segment, or the test checks nothing
+    assert moving > 0  # some pair of points on different links moves
