@@ -166,6 +166,8 @@ def alignment(pinch: str, digits: Digits, settings: Settings, advance: Advance) 
             check_memory(size * INDEX_BYTES_PER_CONFIG, f"the alignment index of {', '.join(group)} "
                          f"({size:,} configurations)")
             index = _alignment_index(digits, group, settings)
+            if digits.jobs > 1:
+                index.share_hits(shared_array)
             found: AlignmentResult = stream(digits.hand, reference, ref_grid, index, jobs=digits.jobs,
                                             progress=of(k))
             ref_masks.update(found.reference_masks)

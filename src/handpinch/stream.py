@@ -31,7 +31,7 @@ from .detect.blocks import BlockDetector, Collector
 from .grid import JointGrid
 from .hand import Hand
 from .kinematics import BYTES_PER_POINT, check_memory, grid_blocks
-from .parallel import map_blocks
+from .parallel import map_blocks, shared_array
 
 #: Most configurations per block: 48 MB of distal and tip positions.
 MAX_BLOCK = 1 << 20
@@ -106,7 +106,9 @@ def stream(
     items = parts(blocks.ranges, per_block if least is not None else grid.size)
     # Workers write their blocks' reference rows into shared masks: only the partner hits, a
     # few indices, travel back, and this process has nothing to copy while the workers run.
-    out = Collector(detector, grid.size, shared=jobs > 1 and len(items) > 1)
+    shared = jobs > 1 and len(items) > 1
+    out = Collector(detector, grid.size,
+                    reference=shared_array((detector.reference_rows, grid.size), bool) if shared else None)
     # The kinematic block last composed in this process (each worker has its own copy).
     kept: dict[int, dict[str, Any]] = {}
 

@@ -231,19 +231,34 @@ def test_paper_case1_res1_equals_brute_force():
 
 @settings(max_examples=120, deadline=None)
 @given(ref=dyadic_digit(), a=dyadic_digit(), b=dyadic_digit(), opts=options,
-       cuts=st.lists(st.integers(0, 30), max_size=6), data=st.data())
-def test_index_blocks_in_any_order_equal_brute_force(ref, a, b, opts, cuts, data):
+       cuts=st.lists(st.integers(0, 30), max_size=6), data=st.data(), shared=st.booleans())
+def test_index_blocks_in_any_order_equal_brute_force(ref, a, b, opts, cuts, data, shared):
+    """With ``shared``, two copies of the index (two worker processes) share their record of
+    detected partner cells and take the blocks in turn, as ``share_hits`` lets them."""
     from handpinch.detect.alignment import AlignmentIndex
     from handpinch.detect.blocks import Collector
 
     partners = {"index": a, "middle": b}
     index = AlignmentIndex(partners, **opts)
+    workers = [index]
+    if shared:
+        memory: list[np.ndarray] = []
+
+        def alloc(shape, dtype):
+            if not memory:
+                memory.append(np.zeros(shape, dtype))
+            return memory[0]
+
+        workers.append(AlignmentIndex(partners, **opts))
+        for w in workers:
+            w.share_hits(alloc)
+        assert workers[0].part_hit is workers[1].part_hit
     n = ref[0].shape[0]
     edges = sorted({0, n, *(c % (n + 1) for c in cuts)})
     spans = list(zip(edges[:-1], edges[1:], strict=True))
-    out = Collector(index, n)
-    for start, stop in data.draw(st.permutations(spans)):  # every block once, in any order
-        out.add(start, index.block(ref[0][start:stop], ref[1][start:stop]))
+    out = Collector(index, n, reference=np.zeros((index.reference_rows, n), dtype=bool))
+    for k, (start, stop) in enumerate(data.draw(st.permutations(spans))):  # every block once, any order
+        out.add(start, workers[k % len(workers)].block(ref[0][start:stop], ref[1][start:stop]))
     assert_same(out.result(), detect_alignment_reference(*ref, partners, **opts))
 
 

@@ -35,7 +35,6 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import paper
-from ..parallel import shared_array
 from ._index import (
     CAP,
     PartnerCells,
@@ -231,12 +230,22 @@ class AlignmentIndex:
 
     def _ready(self, partners: Partners) -> None:
         self.partners = partners
-        # Shared with the worker processes forked after this (``handpinch.stream``): a partner
-        # cell one process detects lets every process skip the pairs it would add nothing to.
-        self.part_hit = shared_array((partners.pad + 1,), bool)
+        self.part_hit = np.zeros(partners.pad + 1, dtype=bool)
         self.part_hit[-1] = True  # the padding column
         self.reference_rows = len(partners.names)
         self.partner_shapes: dict[str, tuple[int, ...]] = {"cells": (partners.pad,)}
+
+    def share_hits(self, alloc: Callable[[tuple[int, ...], type], np.ndarray]) -> None:
+        """Keep the record of detected partner cells in a zeroed array from ``alloc(shape, dtype)``.
+
+        In memory shared with the worker processes forked after this
+        (``handpinch.parallel.shared_array``), a cell one process detects lets every process skip
+        the pairs it would add nothing to. The masks do not depend on it: a pair is skipped only
+        when both its sides are detected already, and whoever detected them reports them.
+        """
+        hits = alloc(self.part_hit.shape, bool)
+        hits[:] = self.part_hit
+        self.part_hit = hits
 
     def block(self, distal: np.ndarray, tip: np.ndarray) -> BlockHits:
         """Test reference configurations, (B, 3) distal-joint and tip positions."""

@@ -73,17 +73,18 @@ class Collector:
     ----------
     detector : the detector whose blocks are collected.
     n : reference configurations in all.
-    shared : keep the reference masks in memory shared with worker processes forked after this
-        (``handpinch.parallel.shared_array``), so that a worker writes its block's rows in place
-        (``write``) and sends back only the partner hits.
+    reference : the (R, n) bool array to fill, zeroed, or None for a new one. Pass one in memory
+        shared with worker processes forked after this (``handpinch.parallel.shared_array``), and
+        a worker can write its block's rows in place (``write``) and send back only the partner
+        hits.
     """
 
-    def __init__(self, detector: BlockDetector, n: int, *, shared: bool = False) -> None:
-        from ..parallel import shared_array
-
+    def __init__(self, detector: BlockDetector, n: int, *, reference: np.ndarray | None = None) -> None:
         self.detector = detector
         shape = (detector.reference_rows, n)
-        self.reference = shared_array(shape, bool) if shared else np.zeros(shape, dtype=bool)
+        if reference is not None and reference.shape != shape:
+            raise ValueError(f"reference masks of shape {reference.shape}, expected {shape}")
+        self.reference = np.zeros(shape, dtype=bool) if reference is None else reference
         self.partner = {k: np.zeros(shape, dtype=bool) for k, shape in detector.partner_shapes.items()}
 
     def add(self, start: int, hits: BlockHits) -> None:
