@@ -103,3 +103,12 @@ def test_no_cells_no_row_and_zero_width_joints_are_not_split():
     out = refine_cells(2, np.array([1]), np.zeros((1, 2)), np.array([0.5, 0.0]), keep, depth=2, cap=99)
     assert out.tolist() == [False, True]
     assert [h.tolist() for h in seen] == [[0.25, 0.0], [0.125, 0.0]]
+
+
+def test_children_cover_the_cell_in_bit_order():
+    from handpinch.measure.cells import children
+
+    kids, half = children(np.array([[1.0, 5.0, 2.0]]), np.array([0.5, 0.0, 0.25]))
+    assert half.tolist() == [0.25, 0.0, 0.125]
+    # Child b is on the upper side along the i-th split joint where bit (j - 1 - i) of b is set.
+    assert kids.tolist() == [[0.75, 5.0, 1.875], [0.75, 5.0, 2.125], [1.25, 5.0, 1.875], [1.25, 5.0, 2.125]]

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..detect.geometry import norm3
-from .cells import refine_cells
+from .cells import children, refine_cells
 
 _PAIRS = 2**15  # sample-node pairs per chunk of fine nodes
 # Shells holding at most this many fine nodes are searched for fine edges from their nodes, and
@@ -245,15 +245,11 @@ def _first_level(part, grid, node):
     the cells of ``node`` (grid nodes), composed once per node. A child is told from its centre's
     side of its node along each split joint."""
     split = np.flatnonzero(grid.half > 0)
-    half = grid.half.copy()
-    half[split] /= 2.0
-    signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * split.size, indexing="ij")).reshape(split.size, -1).T
     nodes, index = np.unique(node, return_inverse=True)
-    kids = np.repeat(grid.q[nodes], signs.shape[0], axis=0)
-    kids[:, split] += np.tile(signs, (nodes.size, 1)) * half[split]
+    kids, half = children(grid.q[nodes], grid.half)
     table = part.positions(np.clip(kids, part.lower, part.upper), (part.tip,))[part.tip]
-    table = table.reshape(nodes.size, signs.shape[0], 3)
-    weight = 2 ** np.arange(split.size)[::-1]
+    table = table.reshape(nodes.size, 2 ** split.size, 3)
+    weight = 2 ** np.arange(split.size)[::-1]  # a child's index from its sides (``children``)
 
     def tips(cell, centres):
         up = centres[:, split] > grid.q[node[cell]][:, split]

@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["refine_cells"]
+__all__ = ["children", "refine_cells"]
 
 #: ``keep(rows, centres, half)``: per cell (row id, centre ``(P, k)``, half-widths ``(k,)``
 #: common to all), may the cell hold a solution for its row.
@@ -49,22 +49,32 @@ def refine_cells(n_rows: int, rows: np.ndarray, centres: np.ndarray, half: np.nd
     half = np.asarray(half, dtype=float).reshape(-1)
     centres = np.asarray(centres, dtype=float).reshape(rows.size, half.size)
     still = np.zeros(n_rows, dtype=bool)
-    split = np.flatnonzero(half > 0)
-    signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * split.size, indexing="ij")).reshape(split.size, -1).T
+    per = 2 ** int(np.count_nonzero(half > 0))
     for _ in range(depth):
-        if rows.size == 0 or split.size == 0:
+        if rows.size == 0 or per == 1:
             break
-        count = np.bincount(rows, minlength=n_rows)
-        full = count * signs.shape[0] > cap
+        full = np.bincount(rows, minlength=n_rows) * per > cap
         still |= full
         stay = ~full[rows]
-        rows, centres = rows[stay], centres[stay]
-        half = half.copy()
-        half[split] /= 2.0
-        kids = np.repeat(centres, signs.shape[0], axis=0)
-        kids[:, split] += np.tile(signs, (centres.shape[0], 1)) * half[split]
-        rows = np.repeat(rows, signs.shape[0])
+        kids, half = children(centres[stay], half)
+        rows = np.repeat(rows[stay], per)
         kept = np.asarray(keep(rows, kids, half), dtype=bool)
         rows, centres = rows[kept], kids[kept]
     still[rows] = True
     return still
+
+
+def children(centres: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cells of half the size that cover cells ``centres`` (P, k) of half-widths ``half``.
+
+    Returns ``(kids, half / 2)``: ``kids`` (P * 2^j, k), the ``2^j`` children of each cell in turn
+    (``j`` the joints of nonzero width, the others not split), child ``b`` of a cell lying on the
+    upper side of its centre along the ``i``-th split joint where bit ``j - 1 - i`` of ``b`` is set.
+    """
+    split = np.flatnonzero(half > 0)
+    half = half.copy()
+    half[split] /= 2.0
+    signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * split.size, indexing="ij")).reshape(split.size, -1).T
+    kids = np.repeat(centres, signs.shape[0], axis=0)
+    kids[:, split] += np.tile(signs, (centres.shape[0], 1)) * half[split]
+    return kids, half
