@@ -6,6 +6,11 @@ half-plane in ``(s1, s2)``, so the feasible set is a convex polygon; the distanc
 affine map, is convex on it, so the distances reached form exactly ``[min, max]`` over the polygon
 (a vertex gives the max; the 2x2 normal equations or an edge the min), and the distance grows
 monotonically along the segment from the minimiser to the maximiser, which stays inside.
+
+``polygon`` and ``enclosure`` are the definitions, in numpy; the search calls their compiled
+twins, ``intervals`` and ``bounds`` (``_lateral_kernel``), which give the same bits about fifteen
+and eight times faster. The kernels are imported on first use: numba's import alone takes a
+third of a second, which no command but a converged lateral search should pay.
 """
 
 from __future__ import annotations
@@ -45,10 +50,20 @@ def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("ij,ij->i", a, b)
 
 
-def intervals(t: Segs, i: Segs, rho) -> tuple[np.ndarray, ...]:
-    """The polygon's distance interval (see ``polygon``); degenerate rows divide by zero harmlessly."""
-    with np.errstate(all="ignore"):
-        return polygon(t, i, rho)
+def intervals(t: Segs, i: Segs, rho: float) -> tuple[np.ndarray, ...]:
+    """``polygon``, compiled (``_lateral_kernel``, the same to the last bit); degenerate rows
+    divide by zero harmlessly."""
+    from ._lateral_kernel import polygon_kernel
+
+    n = t.p0.shape[0]
+    out = (np.zeros(n, dtype=bool), np.empty(n), np.empty(n), np.empty((n, 2)), np.empty((n, 2)))
+    polygon_kernel(*_rows(t, i), float(rho), *out)
+    return out
+
+
+def _rows(t: Segs, i: Segs) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    c = np.ascontiguousarray
+    return c(t.p0, dtype=float), c(t.u, dtype=float), c(i.p0, dtype=float), c(i.u, dtype=float)
 
 
 def polygon(t: Segs, i: Segs, rho) -> tuple[np.ndarray, ...]:
@@ -176,8 +191,18 @@ def slab_empty(i: Segs, shrink: float) -> np.ndarray:
     return np.maximum(i.p0[:, 0], q1x) - np.minimum(i.p0[:, 0], q1x) < shrink
 
 
-def bounds(t: Segs, i: Segs, rho) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Cheap enclosure of ``intervals``: the x condition's ``s1`` range, y at the best corner,
+def bounds(t: Segs, i: Segs, rho: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``enclosure``, compiled (``_lateral_kernel``, the same to the last bit)."""
+    from ._lateral_kernel import bounds_kernel
+
+    n = t.p0.shape[0]
+    out = (np.zeros(n, dtype=bool), np.empty(n), np.empty(n))
+    bounds_kernel(*_rows(t, i), float(rho), *out)
+    return out
+
+
+def enclosure(t: Segs, i: Segs, rho) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cheap enclosure of ``polygon``: the x condition's ``s1`` range, y at the best corner,
     bounding spheres below and the farthest corner above."""
     a1, b1 = x_range(t, i, rho)
     c = t.p0 - i.p0
