@@ -1,7 +1,8 @@
 """The compiled lateral polygon and its enclosure against the numpy definitions, bit for bit."""
 
 import numpy as np
-from hypothesis import given, settings
+import pytest
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from handpinch.measure._lateral_polygon import Segs, bounds, enclosure, intervals, polygon
@@ -52,3 +53,53 @@ vec = st.lists(coord, min_size=12, max_size=12)
 def test_kernel_equals_numpy_property(rows, rho):
     a = np.array(rows, dtype=float).reshape(-1, 4, 3)
     _check(Segs(a[:, 0], a[:, 1]), Segs(a[:, 2], a[:, 3]), rho)
+
+
+def _search(case, sample_is_thumb: bool, n: int, seed: int, step: float, spans):
+    from handpinch.grid import JointGrid
+    from handpinch.measure.chain import chain_model
+    from handpinch.measure.lateral import search_lateral
+    from handpinch.measure.samples import grid_samples, sobol_samples
+
+    thumb, index = chain_model(case, "thumb"), chain_model(case, "index")
+    sample, partner = (thumb, index) if sample_is_thumb else (index, thumb)
+    q = sobol_samples(sample.lower, sample.upper, n, seed=seed).angles
+    nodes = grid_samples(JointGrid.for_digit(case.digit(partner.digit), step_deg=step)).angles
+    return search_lateral(q, sample, partner, nodes, spans, sample_is_thumb=sample_is_thumb)
+
+
+def _assert_same_search(a, b) -> None:
+    for name in ("proven", "possible", "partner_q"):
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+    for name in ("s1", "s2"):
+        assert np.array_equal(a.extra[name], b.extra[name], equal_nan=True), name
+
+
+@pytest.mark.parametrize(("sample_is_thumb", "step", "spans"), [
+    (True, 30.0, np.array([0.0, 0.1, 0.2, 0.3, 0.5, 0.7])),
+    (False, 20.0, np.array([0.05, 0.1, 0.15, 0.2, 0.25, 0.3])),
+    (True, 20.0, np.array([0.02, 0.13, 0.4])),  # not evenly spaced: the spans are searched for
+])
+def test_compiled_node_pass_equals_the_numpy_pass(case1, monkeypatch, sample_is_thumb, step, spans):
+    from handpinch.measure import _lateral_search
+    from reference.lateral_node_pass import pairs
+
+    fast = _search(case1, sample_is_thumb, 96, 5, step, spans)
+    monkeypatch.setattr(_lateral_search, "_pairs", pairs)
+    slow = _search(case1, sample_is_thumb, 96, 5, step, spans)
+    assert fast.proven.any() and (fast.possible & ~fast.proven).any()  # not vacuous
+    _assert_same_search(fast, slow)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**16), sample_is_thumb=st.booleans(), step=st.sampled_from([25.0, 40.0]))
+def test_compiled_node_pass_equals_the_numpy_pass_property(case1, monkeypatch, seed, sample_is_thumb, step):
+    from handpinch.measure import _lateral_search
+    from reference.lateral_node_pass import pairs
+
+    spans = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
+    fast = _search(case1, sample_is_thumb, 16, seed, step, spans)
+    with monkeypatch.context() as m:
+        m.setattr(_lateral_search, "_pairs", pairs)
+        slow = _search(case1, sample_is_thumb, 16, seed, step, spans)
+    _assert_same_search(fast, slow)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._lateral_polygon import Segs, bisect, bounds, intervals, lateral_holds, norm, violation
+from ._lateral_polygon import Segs, norm
 
 _SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
 _PAIRS = 1 << 12  # pairs per polygon computation (about 60 work arrays of this length stay in cache)
@@ -71,28 +71,6 @@ class Open:
         """(r, S) open spans whose every kept cell is recorded. Rows no proof can pass are left
         out: halving their cells would tighten the upper bound but save no solver start."""
         return self.possible & self.unproven() & (self.count <= self.cap) & (self.cap > 0)
-
-    def offer(self, span: int, rows: np.ndarray, score: np.ndarray, q: np.ndarray, s: np.ndarray) -> None:
-        """Keep, per row, the ``n`` lowest-scoring starts among the current and the offered ones."""
-        keep = score < self.seed_score[rows, span, -1]
-        rows, score, q, s = rows[keep], score[keep], q[keep], s[keep]
-        if rows.size == 0:
-            return
-        # Only the rows offered to: their kept starts first, then the offers, as one sort.
-        n = self.seed_score.shape[2]
-        mine = np.unique(rows)
-        all_rows = np.concatenate([np.repeat(mine, n), rows])
-        all_score = np.concatenate([self.seed_score[mine, span].reshape(-1), score])
-        all_q = np.concatenate([self.seed_q[mine, span].reshape(mine.size * n, -1), q])
-        all_s = np.concatenate([self.seed_s[mine, span].reshape(mine.size * n, 2), s])
-        order = np.lexsort((all_score, all_rows))
-        sorted_rows = all_rows[order]
-        rank = np.arange(order.size) - np.searchsorted(sorted_rows, sorted_rows, side="left")
-        top = rank < n
-        dst, pick = (sorted_rows[top], rank[top]), order[top]
-        self.seed_score[dst[0], span, dst[1]] = all_score[pick]
-        self.seed_q[dst[0], span, dst[1]] = all_q[pick]
-        self.seed_s[dst[0], span, dst[1]] = all_s[pick]
 
 
 @dataclass(frozen=True)
@@ -193,66 +171,27 @@ def slab_screen(p: Problem, box_r, box_g, live: np.ndarray, need: np.ndarray, ni
     return ok
 
 
+def span_grid(spans: np.ndarray) -> tuple[bool, float]:
+    """Whether the spans are evenly spaced (``open_pairs`` then locates them by arithmetic), and
+    the step."""
+    step = float(spans[1] - spans[0]) if spans.size > 1 else 0.0
+    return bool(step > 0 and np.allclose(np.diff(spans), step, rtol=1e-9, atol=0.0)), step
+
+
 def _pairs(p: Problem, rows: Segs, state: Open, ii: np.ndarray, uu: np.ndarray) -> None:
     """Exact intervals of the pairs that may prove an open span, relaxed ones of those that may
-    make an open span possible: proofs, exclusions and starts for the refinement."""
-    t, i = p.pair(rows, ii, uu)
-    fb, lb, hb = bounds(t, i, 0.0)
-    exact = fb & open_pairs(state.unproven(), ii, lb - p.tol, hb + p.tol, p.spans)
-    if exact.any():
-        _exact_pass(p, state, ii[exact], uu[exact], t.take(exact), i.take(exact))
-    if p.exclude:
-        relax = p.rho + p.tol
-        fb, lb, hb = bounds(t, i, relax)
-        loose = fb & open_pairs(state.relaxing(), ii, lb - relax, hb + relax, p.spans)
-        if loose.any():
-            _relaxed_pass(p, state, ii[loose], uu[loose], t.take(loose), i.take(loose))
+    make an open span possible: proofs, exclusions and starts for the refinement
+    (``_lateral_nodes.node_pass``, compiled)."""
+    from ._lateral_nodes import node_pass
 
-
-def _exact_pass(p: Problem, state: Open, ii: np.ndarray, uu: np.ndarray, t: Segs, i: Segs) -> None:
-    fe, le, he, sle, she = intervals(t, i, -p.shrink)
-    for s, d in enumerate(p.spans):
-        open_ = fe & ~state.proven[ii, s]
-        cov = open_ & (le - p.tol <= d) & (d <= he + p.tol)
-        if cov.any():
-            j = np.flatnonzero(cov)
-            j = j[np.unique(ii[j], return_index=True)[1]]
-            sj = bisect(t.take(j), i.take(j), sle[j], she[j], np.full(j.size, d))
-            good = lateral_holds(t.p0[j], t.p1[j], i.p0[j], i.p1[j], sj[:, 0], sj[:, 1], d, p.tol)
-            j, sj = j[good], sj[good]
-            state.proven[ii[j], s] = True
-            state.possible[ii[j], s] |= p.exclude  # the relaxed polygon holds the exact one
-            state.q[ii[j], s] = p.node_q[uu[j]]
-            state.s[ii[j], s] = sj
-        # Starts for the refinement: the nodes nearest d on the exact polygon.
-        j = np.flatnonzero(open_ & ~state.proven[ii, s])
+    even, step = span_grid(p.spans)
+    rec = np.zeros((p.spans.size, ii.size), dtype=bool)
+    c = np.ascontiguousarray
+    node_pass(c(rows.p0), c(rows.u), c(p.nodes.p0), c(p.nodes.u), p.rows_thumb, c(ii), c(uu), p.spans,
+              even, step, p.tol, p.shrink, p.rho, p.exclude, c(p.node_q), state.proven, state.possible,
+              state.q, state.s, state.seed_score, state.seed_q, state.seed_s, state.provable, state.count,
+              state.cap, rec)
+    for s, hit in enumerate(rec):
+        j = np.flatnonzero(hit)
         if j.size:
-            gap = np.maximum(np.maximum(le[j] - d, d - he[j]), 0.0)
-            if p.exclude:  # a start in a cell the relaxed bound excludes would have to leave it
-                keep = gap <= p.rho + p.tol
-                j, gap = j[keep], gap[keep]
-            low = le[j] >= d
-            state.offer(s, ii[j], gap, p.node_q[uu[j]], np.where(low[:, None], sle[j], she[j]))
-
-
-def _relaxed_pass(p: Problem, state: Open, ii: np.ndarray, uu: np.ndarray, t: Segs, i: Segs) -> None:
-    relax = p.rho + p.tol
-    fr, lr, hr, slr, shr = intervals(t, i, relax)
-    relaxing = state.relaxing()
-    for s, d in enumerate(p.spans):
-        hit = fr & (lr - relax <= d) & (d <= hr + relax) & relaxing[ii, s]
-        if state.cap:
-            rec = np.flatnonzero(hit & ~state.proven[ii, s] & state.provable[ii])
-            if rec.size:
-                state.cells.append((ii[rec], np.full(rec.size, s), uu[rec]))
-                np.add.at(state.count[:, s], ii[rec], 1)
-        cov = hit & ~state.possible[ii, s]
-        state.possible[ii[cov], s] = True
-        # Starts from nodes that meet the conditions only relaxed, ranked with the exact ones by
-        # how far (model units) the start is from the span plus how far it violates x and y.
-        j = np.flatnonzero(cov & ~state.proven[ii, s] & state.provable[ii])
-        if j.size:
-            low = lr[j] >= d
-            start = np.where(low[:, None], slr[j], shr[j])
-            gap = np.maximum(np.maximum(lr[j] - d, d - hr[j]), 0.0)
-            state.offer(s, ii[j], gap + violation(t.take(j), i.take(j), start), p.node_q[uu[j]], start)
+            state.cells.append((ii[j], np.full(j.size, s), uu[j]))
