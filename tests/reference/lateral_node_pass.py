@@ -53,7 +53,8 @@ def offer(self: Open, span: int, rows: np.ndarray, score: np.ndarray, q: np.ndar
 def pairs(p: Problem, rows: Segs, state: Open, ii: np.ndarray, uu: np.ndarray) -> None:
     """Exact intervals of the pairs that may prove an open span, relaxed ones of those that may
     make an open span possible: proofs, exclusions and starts for the refinement."""
-    t, i = p.pair(rows, ii, uu)
+    a, b = rows.take(ii), p.nodes.take(uu)
+    t, i = (a, b) if p.rows_thumb else (b, a)
     fb, lb, hb = _enclosure(t, i, 0.0)
     exact = fb & open_pairs(state.unproven(), ii, lb - p.tol, hb + p.tol, p.spans)
     if exact.any():

@@ -18,7 +18,6 @@ import numpy as np
 
 from ._lateral_kernel import (
     _dot3,
-    _inline,
     _jit,
     _mn,
     _mx,
@@ -29,7 +28,7 @@ from ._lateral_kernel import (
 )
 
 
-@_inline
+@_jit
 def _any_open(open_row, lo, hi, spans, even, step):
     """``_lateral_search.open_pairs`` for one pair: may an open span lie in ``[lo, hi]``?"""
     n = spans.size
@@ -47,7 +46,7 @@ def _any_open(open_row, lo, hi, spans, even, step):
     return False
 
 
-@_inline
+@_jit
 def _bisect(tp0, tu, a, ip0, iu, b, lo_s, hi_s, d, out):
     """``_lateral_polygon.bisect`` of one pair (``lo_s``, ``hi_s`` (2,)): the point into ``out`` (2,)."""
     base = np.empty(3)
@@ -88,7 +87,7 @@ def _bisect(tp0, tu, a, ip0, iu, b, lo_s, hi_s, d, out):
             out[k] = _mn(_mx(lo_s[k] + mid * (hi_s[k] - lo_s[k]), 0.0), 1.0)
 
 
-@_inline
+@_jit
 def _holds(tp0, tu, a, ip0, iu, b, s1, s2, d, tol):
     """``_lateral_polygon.lateral_holds`` at the points ``s1, s2`` of one pair."""
     e = np.empty(3)
@@ -104,7 +103,7 @@ def _holds(tp0, tu, a, ip0, iu, b, s1, s2, d, tol):
     return (abs(dist - d) <= tol) and (lat[1] >= lai[1]) and (_mn(b0, b1) <= x) and (x <= _mx(b0, b1))
 
 
-@_inline
+@_jit
 def _violation(tp0, tu, a, ip0, iu, b, s1, s2):
     """``_lateral_polygon.violation`` of one pair at ``s1, s2``."""
     p0, p1 = tp0[a, 0] + s1 * tu[a, 0], tp0[a, 1] + s1 * tu[a, 1]
@@ -114,7 +113,7 @@ def _violation(tp0, tu, a, ip0, iu, b, s1, s2):
     return (_mx(q1 - p1, 0.0) + _mx(_mn(x0, x1) - p0, 0.0)) + _mx(p0 - _mx(x0, x1), 0.0)
 
 
-@_inline
+@_jit
 def _offer(seed_score, seed_q, seed_s, r, k, score, qrow, s1, s2):
     """``Open.offer`` of one start: kept if among the lowest, after the kept ones it ties with."""
     n = seed_score.shape[2]

@@ -3,6 +3,7 @@ samples, screened cheaply, then proven exactly or excluded per cell on the later
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,8 +11,15 @@ import numpy as np
 from ._lateral_polygon import Segs, norm
 
 _SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
-_PAIRS = 1 << 12  # pairs per polygon computation (about 60 work arrays of this length stay in cache)
+_PAIRS = 1 << 12  # pairs per call of the compiled node pass (a row's pairs are never split)
 _FIRST = 1024  # nodes in the first chunk; each next chunk is twice as wide
+
+
+def span_grid(spans: np.ndarray) -> tuple[bool, float]:
+    """Whether the spans are evenly spaced (``open_pairs`` then locates them by arithmetic), and
+    the step."""
+    step = float(spans[1] - spans[0]) if spans.size > 1 else 0.0
+    return bool(step > 0 and np.allclose(np.diff(spans), step, rtol=1e-9, atol=0.0)), step
 
 
 def open_pairs(open_: np.ndarray, ii: np.ndarray, lo: np.ndarray, hi: np.ndarray,
@@ -20,8 +28,8 @@ def open_pairs(open_: np.ndarray, ii: np.ndarray, lo: np.ndarray, hi: np.ndarray
     located by arithmetic (with 1e-7 of a step to spare, so never fewer), others by a search."""
     cs = np.concatenate([np.zeros((open_.shape[0], 1), dtype=np.int32),
                          np.cumsum(open_, axis=1, dtype=np.int32)], axis=1)
-    step = spans[1] - spans[0] if spans.size > 1 else 0.0
-    if step > 0 and np.allclose(np.diff(spans), step, rtol=1e-9, atol=0.0):
+    even, step = span_grid(spans)
+    if even:
         with np.errstate(invalid="ignore"):
             a = np.clip(np.ceil((lo - spans[0]) / step - 1e-7), 0, spans.size).astype(np.intp)
             b = np.clip(np.floor((hi - spans[0]) / step + 1e-7) + 1, 0, spans.size).astype(np.intp)
@@ -87,10 +95,10 @@ class Problem:
     shrink: float
     provable: bool = True  # False: the partner's segment can never pass ``prove`` (see ``lateral``)
 
-    def pair(self, rows: Segs, ii: np.ndarray, uu: np.ndarray) -> tuple[Segs, Segs]:
-        """Thumb and index segments of the pairs (row ``ii``, node ``uu``)."""
-        a, b = rows.take(ii), self.nodes.take(uu)
-        return (a, b) if self.rows_thumb else (b, a)
+    @functools.cached_property
+    def grid(self) -> tuple[bool, float]:
+        """``span_grid`` of the spans, read by every batch of the node pass."""
+        return span_grid(self.spans)
 
 
 def scan(problem: Problem, rows: Segs, state: Open) -> None:
@@ -171,20 +179,13 @@ def slab_screen(p: Problem, box_r, box_g, live: np.ndarray, need: np.ndarray, ni
     return ok
 
 
-def span_grid(spans: np.ndarray) -> tuple[bool, float]:
-    """Whether the spans are evenly spaced (``open_pairs`` then locates them by arithmetic), and
-    the step."""
-    step = float(spans[1] - spans[0]) if spans.size > 1 else 0.0
-    return bool(step > 0 and np.allclose(np.diff(spans), step, rtol=1e-9, atol=0.0)), step
-
-
 def _pairs(p: Problem, rows: Segs, state: Open, ii: np.ndarray, uu: np.ndarray) -> None:
     """Exact intervals of the pairs that may prove an open span, relaxed ones of those that may
     make an open span possible: proofs, exclusions and starts for the refinement
     (``_lateral_nodes.node_pass``, compiled)."""
     from ._lateral_nodes import node_pass
 
-    even, step = span_grid(p.spans)
+    even, step = p.grid
     rec = np.zeros((p.spans.size, ii.size), dtype=bool)
     c = np.ascontiguousarray
     node_pass(c(rows.p0), c(rows.u), c(p.nodes.p0), c(p.nodes.u), p.rows_thumb, c(ii), c(uu), p.spans,
