@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from handpinch.kinematics import configuration, frame_positions
 from handpinch.measure.chain import chain_model
+from reference.chain_walk import walk
 
 CASES = ("case1", "case4")
 
@@ -54,11 +55,63 @@ def other_hands(tmp_path_factory):
     left = folder / "case4_left.urdf"
     left.write_text(mirror_urdf(paper.case_urdf("case4").read_text(encoding="utf-8")), encoding="utf-8")
     models = Path(__file__).resolve().parents[1] / "models"
+    slider = folder / "slider.urdf"
+    slider.write_text(SLIDER, encoding="utf-8")
     return {"case4_left": load_hand(left), "coupled_palm": load_hand(models / "coupled_palm.urdf"),
-            "mini_hand": load_hand(models / "mini_hand.urdf")}
+            "mini_hand": load_hand(models / "mini_hand.urdf"), "slider": load_hand(slider)}
 
 
-@pytest.mark.parametrize("name", ["case1", "case4", "case4_left", "coupled_palm", "mini_hand"])
+#: A finger with a prismatic joint between revolute ones, placed at an angle.
+SLIDER = """<robot name="slider">
+  <link name="palm"/>
+  <joint name="thumb_j1" type="revolute"><parent link="palm"/><child link="thumb_l1"/>
+    <origin xyz="0.02 0.03 0" rpy="0.3 0 0.2"/><axis xyz="1 0 0"/><limit lower="0" upper="1.5708" effort="1" velocity="1"/></joint>
+  <link name="thumb_l1"/>
+  <joint name="thumb_tip_joint" type="fixed"><parent link="thumb_l1"/><child link="thumb_tip"/><origin xyz="0 0 0.05"/></joint>
+  <link name="thumb_tip"/>
+  <joint name="index_j1" type="revolute"><parent link="palm"/><child link="index_l1"/>
+    <origin xyz="0 0 0.08" rpy="0 0.4 0"/><axis xyz="0 1 0"/><limit lower="-0.5" upper="1.2" effort="1" velocity="1"/></joint>
+  <link name="index_l1"/>
+  <joint name="index_slide" type="prismatic"><parent link="index_l1"/><child link="index_l2"/>
+    <origin xyz="0 0.01 0.04" rpy="0.1 -0.2 0.3"/><axis xyz="0 0.6 0.8"/><limit lower="0" upper="0.02" effort="1" velocity="1"/></joint>
+  <link name="index_l2"/>
+  <joint name="index_j3" type="revolute"><parent link="index_l2"/><child link="index_l3"/>
+    <origin xyz="0 0 0.03"/><axis xyz="1 0 0"/><limit lower="0" upper="1.5" effort="1" velocity="1"/></joint>
+  <link name="index_l3"/>
+  <joint name="index_tip_joint" type="fixed"><parent link="index_l3"/><child link="index_tip"/><origin xyz="0 0 0.02"/></joint>
+  <link name="index_tip"/>
+</robot>
+"""
+
+TWIN_MODELS = ["case1", "case4", "case4_left", "coupled_palm", "mini_hand", "slider"]
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), name=st.sampled_from(TWIN_MODELS), n=st.integers(0, 40))
+def test_compiled_walk_is_the_numpy_walk_bit_for_bit(paper_hands, other_hands, seed, name, n):
+    """Positions and Jacobians of the compiled walk equal the numpy walk's to the last bit, inside
+    the box and outside it, on every frame of every digit, with a row of NaN among them."""
+    hand = paper_hands.get(name) or other_hands[name]
+    rng = np.random.default_rng(seed)
+    for digit in hand.digits:
+        m = chain_model(hand, digit)
+        span = m.upper - m.lower
+        q = m.lower - span + rng.random((n, m.dof)) * 3 * span
+        if n:
+            q[rng.integers(n)] = np.nan
+        frames = tuple(rng.permutation(list(dict.fromkeys((m.distal, m.tip, *m.points)))))
+        with np.errstate(invalid="ignore"):
+            ref_pos, ref_jac = walk(m, q, frames, jacobians=True)
+        pos, jac = m.jacobians(q, frames)
+        only = m.positions(q, frames[:1])
+        assert list(pos) == list(frames) and list(only) == [frames[0]]
+        for f in frames:
+            assert np.array_equal(pos[f], ref_pos[f], equal_nan=True), (name, digit, f)
+            assert np.array_equal(jac[f], ref_jac[f], equal_nan=True), (name, digit, f)
+        assert np.array_equal(only[frames[0]], ref_pos[frames[0]], equal_nan=True)
+
+
+@pytest.mark.parametrize("name", TWIN_MODELS)
 def test_jacobians_are_the_derivative_of_pinocchio_forward_kinematics(paper_hands, other_hands, name):
     hand = paper_hands.get(name) or other_hands[name]
     h = 1e-6

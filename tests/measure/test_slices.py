@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from handpinch.grid import JointGrid
-from handpinch.measure import _lateral_search, chain, lateral, tip
+from handpinch.measure import _lateral_search, lateral, tip
 from handpinch.measure.alignment import search_alignment
 from handpinch.measure.chain import chain_model
 from handpinch.measure.lateral import search_lateral
@@ -62,7 +62,6 @@ def chunks(request, monkeypatch):
         monkeypatch.setattr(_lateral_search, "_SCREEN", 3000)
         monkeypatch.setattr(_lateral_search, "_PAIRS", 500)
         monkeypatch.setattr(_lateral_search, "_FIRST", 64)
-        monkeypatch.setattr(chain, "_ROWS", 33)
     return request.param
 
 

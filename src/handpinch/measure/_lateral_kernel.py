@@ -15,24 +15,23 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-_jit = njit(cache=True, error_model="numpy", nogil=True)
+from ._jit import jit
 
 
-@_jit
+@jit
 def _mx(a, b):
     """``np.maximum``: nan if either is."""
     return a if (a >= b or a != a) else b
 
 
-@_jit
+@jit
 def _mn(a, b):
     """``np.minimum``: nan if either is."""
     return a if (a <= b or a != a) else b
 
 
-@_jit
+@jit
 def _x_range(tp0x, tux, ip0x, iux, rho):
     q1x = ip0x + iux
     x_lo = _mn(ip0x, q1x) - rho
@@ -49,25 +48,25 @@ def _x_range(tp0x, tux, ip0x, iux, rho):
     return _mx(a1, 0.0), _mn(b1, 1.0)
 
 
-@_jit
+@jit
 def _norm3(x0, x1, x2):
     """``np.linalg.norm`` of a 3-vector: squares summed in order."""
     return math.sqrt((x0 * x0 + x1 * x1) + x2 * x2)
 
 
-@_jit
+@jit
 def _dot3(a0, a1, a2, b0, b1, b2):
     """``np.einsum("ij,ij->i")`` of 3-vectors, which adds the outer terms first."""
     return (a0 * b0 + a2 * b2) + a1 * b1
 
 
-@_jit
+@jit
 def _enorm3(x0, x1, x2):
     """``_lateral_polygon.norm``: the square root of ``_dot3``."""
     return math.sqrt(_dot3(x0, x1, x2, x0, x1, x2))
 
 
-@_jit
+@jit
 def _clip_range(t0, t1, a, b):
     """One side ``a t >= b`` applied to ``[t0, t1]``, as ``polygon`` does it."""
     r = b / a
@@ -78,7 +77,7 @@ def _clip_range(t0, t1, a, b):
     return t0, t1, (a != 0) or (b <= 0)
 
 
-@_jit
+@jit
 def _piece(c, u, w, o1, o2, e1, e2, t0, t1, ok, k, best):
     """Fold one piece into ``best = [lo, hi, lo_t, hi_t, lo_k, hi_k]`` (``polygon``'s ``_piece``)."""
     m0 = c[0] + o1 * u[0] - o2 * w[0]
@@ -106,7 +105,7 @@ def _piece(c, u, w, o1, o2, e1, e2, t0, t1, ok, k, best):
             best[1], best[3], best[5] = f, tt, k
 
 
-@_jit
+@jit
 def polygon_pair(tp0, tu, a, ip0, iu, b, rho, c, u, w, best, origins, s_lo, s_hi, o):
     """``polygon`` of thumb row ``a`` and index row ``b``: returns ``(feasible, lo, hi)`` and
     writes the two points into row ``o`` of ``s_lo``, ``s_hi``; ``c, u, w, best, origins`` are
@@ -189,13 +188,13 @@ def polygon_pair(tp0, tu, a, ip0, iu, b, rho, c, u, w, best, origins, s_lo, s_hi
     return feas, lo_v, hi_v
 
 
-@_jit
+@jit
 def scratch():
     """Work arrays of ``polygon_pair``: c, u, w, best, origins."""
     return np.empty(3), np.empty(3), np.empty(3), np.empty(6), np.empty((5, 4))
 
 
-@_jit
+@jit
 def polygon_kernel(tp0, tu, ip0, iu, rho, feasible, lo, hi, s_lo, s_hi):
     """``polygon`` for every row, written into the output arrays."""
     c, u, w, best, origins = scratch()
@@ -204,7 +203,7 @@ def polygon_kernel(tp0, tu, ip0, iu, rho, feasible, lo, hi, s_lo, s_hi):
                                                  s_lo, s_hi, r)
 
 
-@_jit
+@jit
 def bounds_pair(tp0, tu, a, ip0, iu, b, rho):
     """``enclosure`` of thumb row ``a`` and index row ``b``: ``(feasible, lo, hi)``."""
     a1, b1 = _x_range(tp0[a, 0], tu[a, 0], ip0[b, 0], iu[b, 0], rho)
@@ -226,7 +225,7 @@ def bounds_pair(tp0, tu, a, ip0, iu, b, rho):
     return feasible, _mx(low, _enorm3(g0, g1, g2)), h
 
 
-@_jit
+@jit
 def bounds_kernel(tp0, tu, ip0, iu, rho, feasible, lo, hi):
     """``bounds`` for every row, written into the output arrays."""
     for r in range(tp0.shape[0]):

@@ -16,9 +16,9 @@ import math
 
 import numpy as np
 
+from ._jit import jit
 from ._lateral_kernel import (
     _dot3,
-    _jit,
     _mn,
     _mx,
     _norm3,
@@ -28,7 +28,7 @@ from ._lateral_kernel import (
 )
 
 
-@_jit
+@jit
 def _any_open(open_row, lo, hi, spans, even, step):
     """``_lateral_search.open_pairs`` for one pair: may an open span lie in ``[lo, hi]``?"""
     n = spans.size
@@ -46,7 +46,7 @@ def _any_open(open_row, lo, hi, spans, even, step):
     return False
 
 
-@_jit
+@jit
 def _bisect(tp0, tu, a, ip0, iu, b, lo_s, hi_s, d, out):
     """``_lateral_polygon.bisect`` of one pair (``lo_s``, ``hi_s`` (2,)): the point into ``out`` (2,)."""
     base = np.empty(3)
@@ -87,7 +87,7 @@ def _bisect(tp0, tu, a, ip0, iu, b, lo_s, hi_s, d, out):
             out[k] = _mn(_mx(lo_s[k] + mid * (hi_s[k] - lo_s[k]), 0.0), 1.0)
 
 
-@_jit
+@jit
 def _holds(tp0, tu, a, ip0, iu, b, s1, s2, d, tol):
     """``_lateral_polygon.lateral_holds`` at the points ``s1, s2`` of one pair."""
     e = np.empty(3)
@@ -103,7 +103,7 @@ def _holds(tp0, tu, a, ip0, iu, b, s1, s2, d, tol):
     return (abs(dist - d) <= tol) and (lat[1] >= lai[1]) and (_mn(b0, b1) <= x) and (x <= _mx(b0, b1))
 
 
-@_jit
+@jit
 def _violation(tp0, tu, a, ip0, iu, b, s1, s2):
     """``_lateral_polygon.violation`` of one pair at ``s1, s2``."""
     p0, p1 = tp0[a, 0] + s1 * tu[a, 0], tp0[a, 1] + s1 * tu[a, 1]
@@ -113,7 +113,7 @@ def _violation(tp0, tu, a, ip0, iu, b, s1, s2):
     return (_mx(q1 - p1, 0.0) + _mx(_mn(x0, x1) - p0, 0.0)) + _mx(p0 - _mx(x0, x1), 0.0)
 
 
-@_jit
+@jit
 def _offer(seed_score, seed_q, seed_s, r, k, score, qrow, s1, s2):
     """``Open.offer`` of one start: kept if among the lowest, after the kept ones it ties with."""
     n = seed_score.shape[2]
@@ -132,7 +132,7 @@ def _offer(seed_score, seed_q, seed_s, r, k, score, qrow, s1, s2):
     seed_s[r, k, pos, 1] = s2
 
 
-@_jit
+@jit
 def node_pass(r_p0, r_u, n_p0, n_u, rows_thumb, ii, uu, spans, even, step, tol, shrink, rho, exclude,
               node_q, proven, possible, q, s, seed_score, seed_q, seed_s, provable, count, cap, rec):
     """Pairs (row ``ii``, node ``uu``; ``ii`` sorted) against the state arrays of ``Open``, in

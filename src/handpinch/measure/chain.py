@@ -48,22 +48,12 @@ class ChainModel:
     _links: tuple[Link, ...] = field(repr=False)
     _frames: dict[str, tuple[int, np.ndarray]] = field(repr=False)
     _handedness: float = field(repr=False)
-    # Per revolute grid link, rotation @ Rod(x) = P + cos(x) Q + sin(x) S: (P, Q, S) as (3, 3, 1),
-    # always derived from the links (a value passed in, as ``replace`` does, is recomputed).
-    _rodrigues: tuple = field(repr=False, compare=False, default=())
+    # The chain packed as arrays for the compiled walk, always derived from the links (a value
+    # passed in, as ``replace`` does, is recomputed).
+    _packed: _Packed | None = field(repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
-        terms: list[tuple[np.ndarray, np.ndarray, np.ndarray] | None] = []
-        for link in self._links:
-            if link.grid_axis is None or link.prismatic:
-                terms.append(None)
-                continue
-            u = link.axis
-            skew = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-            along = link.rotation @ np.outer(u, u)
-            terms.append((along[:, :, None], (link.rotation - along)[:, :, None],
-                          (link.rotation @ skew)[:, :, None]))
-        object.__setattr__(self, "_rodrigues", tuple(terms))
+        object.__setattr__(self, "_packed", _pack(self._base, self._links))
 
     @property
     def dof(self) -> int:
@@ -160,92 +150,75 @@ class ChainModel:
 
     def _walk(self, q: np.ndarray, frames: Sequence[str], jacobians: bool
               ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        """Compose the chain once; positions of ``frames`` and, if asked, their Jacobians.
+        """Compose the chain once per row (compiled); positions of ``frames`` and, if asked,
+        their Jacobians. A row's result does not depend on the other rows of the call."""
+        from ._chain_kernel import walk
 
-        Rows are composed in blocks of ``_ROWS``, coordinates first (a rotation is (3, 3, n), a
-        point (3, n)), so that every step is a few elementwise passes over contiguous vectors
-        that stay in cache. Elementwise products and sums round each row on its own, so a row's
-        result does not depend on the other rows of the call.
-        """
         wanted = {name: self._frame(name) for name in dict.fromkeys(frames)}
-        n = q.shape[0]
-        pos = {name: np.empty((n, 3)) for name in wanted}
-        jac = {name: np.empty((n, 3, self.dof)) for name in wanted} if jacobians else {}
-        for r0 in range(0, n, _ROWS):
-            block = slice(r0, min(r0 + _ROWS, n))
-            p, j = self._walk_block(np.ascontiguousarray(q[block].T), wanted, jacobians)
-            for name in wanted:
-                pos[name][block] = p[name].T
-                if jacobians:
-                    jac[name][block] = j[name].transpose(2, 0, 1)
-        return pos, jac
-
-    def _walk_block(self, qt: np.ndarray, wanted: dict, jacobians: bool) -> tuple[dict, dict]:
-        n = qt.shape[1]
-        last = max((k for k, _ in wanted.values()), default=-1)
-        rot = np.broadcast_to(self._base[:, :3, None], (3, 3, n))
-        trans = np.broadcast_to(self._base[:, 3, None], (3, n))
-        motions: list[tuple[int, float, bool, np.ndarray, np.ndarray]] = []  # axis, scaling, prismatic, a, o
-        pos: dict[str, np.ndarray] = {}
-        jac: dict[str, np.ndarray] = {}
-        for k, link in enumerate(self._links[: last + 1]):
-            if link.grid_axis is None:
-                fixed = placements(link, np.array([link.offset]))[0]
-                trans = trans + _apply(rot, fixed[:3, 3])
-                rot = _compose(rot, fixed[:3, :3])
-            else:
-                x = link.scaling * qt[link.grid_axis] + link.offset
-                trans = trans + _apply(rot, link.translation)
-                if link.prismatic:
-                    rot = _compose(rot, link.rotation)
-                    trans = trans + x * _apply(rot, link.axis)
-                else:
-                    # rotation @ Rod(x) = P + c Q + s S, constant P, Q, S (Rodrigues' formula).
-                    p_, q_, s_ = self._rodrigues[k]
-                    motion = p_ + np.cos(x) * q_ + np.sin(x) * s_
-                    rot = _compose_rows(rot, motion)
-            if jacobians and link.grid_axis is not None and link.scaling != 0.0:
-                motions.append((link.grid_axis, link.scaling, link.prismatic, _apply(rot, link.axis), trans))
-            for name, (kk, point) in wanted.items():
-                if kk != k:
-                    continue
-                p = trans + _apply(rot, point[:3, 0])
-                pos[name] = p
-                if jacobians:
-                    jac[name] = self._point_jacobian(p, motions)
-        return pos, jac
-
-    def _point_jacobian(self, p: np.ndarray, motions: list) -> np.ndarray:
-        """(3, k, n) ``d p / d q`` of a point (3, n)."""
-        j = np.zeros((3, self.dof, p.shape[1]))
-        for axis, scaling, prismatic, a, o in motions:
-            j[:, axis] += scaling * (a if prismatic else self._handedness * _cross(a, p - o))
-        return j
+        c = self._packed
+        assert c is not None
+        n, m = q.shape[0], len(wanted)
+        # Each link's joint value, cosine and sine, computed by numpy as its walk did (the
+        # compiled cosine need not round as numpy's does); a fixed link's are never read.
+        with np.errstate(invalid="ignore"):
+            x = q[:, c.grid_axis] * c.scaling + c.offset
+            cos, sin = np.cos(x), np.sin(x)
+        pos = np.empty((m, n, 3))
+        jac = np.empty((m, n if jacobians else 0, 3, self.dof))
+        links = np.array([k for k, _ in wanted.values()], dtype=np.int64)
+        points = np.array([p[:3, 0] for _, p in wanted.values()], dtype=float).reshape(m, 3)
+        walk(x, cos, sin, c.revolute, c.prismatic, c.grid_axis, c.scaling, c.shift, c.turn, c.p, c.q, c.s,
+             c.axis, c.moves, c.base, links, points, self._handedness, jacobians, pos, jac)
+        return ({name: pos[f] for f, name in enumerate(wanted)},
+                {name: jac[f] for f, name in enumerate(wanted)} if jacobians else {})
 
 
-#: Rows composed at once: the work arrays of a block stay in cache.
-_ROWS = 2048
+@dataclass(frozen=True)
+class _Packed:
+    """A chain's links as arrays (L links): what the compiled walk reads."""
+
+    revolute: np.ndarray  # (L,) bool, driven by the grid (neither this nor prismatic: fixed)
+    prismatic: np.ndarray  # (L,) bool, driven by the grid
+    grid_axis: np.ndarray  # (L,) the grid joint driving the link (0 for a fixed one)
+    scaling: np.ndarray  # (L,) joint value = scaling * q[grid_axis] + offset
+    offset: np.ndarray
+    shift: np.ndarray  # (L, 3) the placement's translation (a fixed link's whole placement)
+    turn: np.ndarray  # (L, 3, 3) the placement's rotation
+    p: np.ndarray  # (L, 3, 3) per revolute link, rotation @ Rod(x) = p + cos(x) q + sin(x) s
+    q: np.ndarray
+    s: np.ndarray
+    axis: np.ndarray  # (L, 3) unit motion axis in the joint frame
+    moves: np.ndarray  # (L,) bool: driven by the grid with a non-zero scaling
+    base: np.ndarray  # (3, 4) the chain's placement in the hand frame
 
 
-def _compose(rot: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``rot @ m`` per row, rotations (3, 3, n) by one (3, 3)."""
-    return (rot[:, 0, None] * m[0][None, :, None] + rot[:, 1, None] * m[1][None, :, None]
-            + rot[:, 2, None] * m[2][None, :, None])
-
-
-def _compose_rows(rot: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``rot @ m`` per row, both (3, 3, n)."""
-    return rot[:, 0, None] * m[None, 0] + rot[:, 1, None] * m[None, 1] + rot[:, 2, None] * m[None, 2]
-
-
-def _apply(rot: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``rot @ v`` per row, rotations (3, 3, n) and one (3,) vector: (3, n)."""
-    return rot[:, 0] * v[0] + rot[:, 1] * v[1] + rot[:, 2] * v[2]
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross products of (3, n) columns."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def _pack(base: np.ndarray, links: Sequence[Link]) -> _Packed:
+    n = len(links)
+    revolute, prismatic = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    grid_axis = np.zeros(n, dtype=np.int64)
+    scaling, offset = np.zeros(n), np.zeros(n)
+    shift, turn, axis = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3))
+    p, q, s = np.zeros((n, 3, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
+    moves = np.zeros(n, dtype=bool)
+    for i, link in enumerate(links):
+        axis[i] = link.axis
+        if link.grid_axis is None:
+            fixed = placements(link, np.array([link.offset]))[0]
+            shift[i], turn[i] = fixed[:3, 3], fixed[:3, :3]
+            continue
+        grid_axis[i], scaling[i], offset[i] = link.grid_axis, link.scaling, link.offset
+        shift[i], turn[i] = link.translation, link.rotation
+        moves[i] = link.scaling != 0.0
+        if link.prismatic:
+            prismatic[i] = True
+            continue
+        revolute[i] = True
+        u = link.axis
+        skew = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+        along = link.rotation @ np.outer(u, u)
+        p[i], q[i], s[i] = along, link.rotation - along, link.rotation @ skew
+    return _Packed(revolute, prismatic, grid_axis, scaling, offset, shift, turn, p, q, s, axis, moves,
+                   np.ascontiguousarray(base, dtype=float))
 
 
 def unit_direction(start: np.ndarray, end: np.ndarray, j_start: np.ndarray, j_end: np.ndarray

@@ -1,0 +1,13 @@
+"""How the measure's kernels are compiled.
+
+``cache=True``: numba compiles a kernel on its first call and keeps the machine code beside the
+module, so later processes load it instead of compiling. ``error_model="numpy"``: a division by
+zero gives inf or nan, as it does in the numpy code the kernels follow. ``nogil``: a kernel
+releases the GIL, so threads could run kernels side by side.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+jit = njit(cache=True, error_model="numpy", nogil=True)
