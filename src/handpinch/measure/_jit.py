@@ -11,3 +11,15 @@ from __future__ import annotations
 from numba import njit
 
 jit = njit(cache=True, error_model="numpy", nogil=True)
+
+
+@jit
+def maximum(a, b):
+    """``np.maximum`` of two floats: nan if either is."""
+    return a if (a >= b or a != a) else b
+
+
+@jit
+def minimum(a, b):
+    """``np.minimum`` of two floats: nan if either is."""
+    return a if (a <= b or a != a) else b

@@ -17,18 +17,8 @@ import math
 import numpy as np
 
 from ._jit import jit
-
-
-@jit
-def _mx(a, b):
-    """``np.maximum``: nan if either is."""
-    return a if (a >= b or a != a) else b
-
-
-@jit
-def _mn(a, b):
-    """``np.minimum``: nan if either is."""
-    return a if (a <= b or a != a) else b
+from ._jit import maximum as _mx
+from ._jit import minimum as _mn
 
 
 @jit

@@ -17,10 +17,10 @@ import math
 import numpy as np
 
 from ._jit import jit
+from ._jit import maximum as _mx
+from ._jit import minimum as _mn
 from ._lateral_kernel import (
     _dot3,
-    _mn,
-    _mx,
     _norm3,
     bounds_pair,
     polygon_pair,
