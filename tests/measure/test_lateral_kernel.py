@@ -103,3 +103,47 @@ def test_compiled_node_pass_equals_the_numpy_pass_property(case1, monkeypatch, s
         m.setattr(_lateral_search, "_pairs", pairs)
         slow = _search(case1, sample_is_thumb, 16, seed, step, spans)
     _assert_same_search(fast, slow)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**31 - 1), rows_thumb=st.booleans(), n=st.integers(1, 40),
+       digit=st.sampled_from(["thumb", "index"]))
+def test_compiled_residual_equals_the_numpy_residual(case1, seed, rows_thumb, n, digit):
+    """The least-squares residual and its Jacobian, compiled and in numpy, on random unknowns,
+    fixed segments and spans (some zero, where the difference vector is the residual)."""
+    from types import SimpleNamespace
+
+    from handpinch.measure import lateral
+    from handpinch.measure.chain import chain_model
+    from reference.lateral_residual import residual
+
+    rng = np.random.default_rng(seed)
+    chain = chain_model(case1, digit)
+    frames = (chain.distal, chain.tip) if digit == "thumb" else tuple(chain.points[-2:])
+    partner = SimpleNamespace(chain=chain, frames=frames)
+    problem = SimpleNamespace(rows_thumb=rows_thumb)
+    big = n + 5
+    fixed = Segs(rng.normal(size=(big, 3)) * 0.05, rng.normal(size=(big, 3)) * 0.03)
+    fixed.u[::4, 0] = 0.0  # a fixed segment along y-z: its x range is a point
+    d = np.where(rng.random(big) < 0.3, 0.0, rng.random(big) * 0.05)
+    idx = rng.integers(0, big, n)
+    span = chain.upper - chain.lower
+    x = np.concatenate([chain.lower + rng.random((n, chain.dof)) * span, rng.random((n, 2)) * 1.2 - 0.1], axis=1)
+    got = lateral._residual(problem, partner, fixed, d, 2e-9)(x, idx)
+    want = residual(problem, partner, fixed, d, 2e-9)(x, idx)
+    for name, a, b in zip(("r", "jr"), got, want, strict=True):
+        assert np.array_equal(a, b), name
+    assert (got[0][:, 1:4] > 0).any() or n < 5  # hinges active somewhere: the branches are taken
+
+
+@pytest.mark.parametrize("sample_is_thumb", [True, False])
+def test_search_is_the_same_with_the_numpy_residual(case1, monkeypatch, sample_is_thumb):
+    from handpinch.measure import lateral
+    from reference.lateral_residual import residual
+
+    spans = np.array([0.0, 0.1, 0.2, 0.3, 0.5])
+    fast = _search(case1, sample_is_thumb, 64, 9, 30.0, spans)
+    monkeypatch.setattr(lateral, "_residual", residual)
+    slow = _search(case1, sample_is_thumb, 64, 9, 30.0, spans)
+    assert fast.proven.any()
+    _assert_same_search(fast, slow)

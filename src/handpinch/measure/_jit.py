@@ -23,3 +23,9 @@ def maximum(a, b):
 def minimum(a, b):
     """``np.minimum`` of two floats: nan if either is."""
     return a if (a <= b or a != a) else b
+
+
+def load_runtime() -> None:
+    """Load numba's runtime into this process: half a second, once. Worker processes forked
+    after it inherit it and then load each cached kernel in tens of milliseconds."""
+    maximum(0.0, 0.0)

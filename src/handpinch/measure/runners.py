@@ -162,7 +162,9 @@ def _in_parallel(ws: Workspace, pairs: list[tuple[str, str]], search: Callable[.
                  advance: Callable[[int], None] | None) -> dict[tuple[str, str], Any]:
     """Every pair's search in blocks of samples on ``ws.jobs`` processes, joined per pair."""
     from ..parallel import map_blocks
+    from ._jit import load_runtime
 
+    load_runtime()  # once here rather than once in every worker of every pinch's pool
     items = []
     for a, b in pairs:
         n = ws.sample_set(a).size
