@@ -147,3 +147,43 @@ def test_search_is_the_same_with_the_numpy_residual(case1, monkeypatch, sample_i
     slow = _search(case1, sample_is_thumb, 64, 9, 30.0, spans)
     assert fast.proven.any()
     _assert_same_search(fast, slow)
+
+
+@pytest.mark.parametrize(("sample_is_thumb", "step", "spans"), [
+    (True, 30.0, np.array([0.0, 0.1, 0.2, 0.3, 0.5, 0.7])),
+    (False, 20.0, np.array([0.05, 0.1, 0.15, 0.2, 0.25, 0.3])),
+    (True, 20.0, np.array([0.02, 0.13, 0.4])),  # not evenly spaced: the spans are searched for
+])
+def test_compiled_screen_equals_the_numpy_screen(case1, monkeypatch, sample_is_thumb, step, spans):
+    from handpinch.measure import _lateral_search
+    from reference.lateral_node_pass import candidates
+
+    seen = []
+    fast = _search(case1, sample_is_thumb, 96, 5, step, spans)
+    original = _lateral_search._candidates
+
+    def both(*args):  # the numpy screen's pairs, checked against the compiled screen's on the way
+        got, want = original(*args), candidates(*args)
+        seen.append(got[0].size)
+        assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
+        return want
+
+    monkeypatch.setattr(_lateral_search, "_candidates", both)
+    slow = _search(case1, sample_is_thumb, 96, 5, step, spans)
+    assert sum(seen) > 0
+    _assert_same_search(fast, slow)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**16), sample_is_thumb=st.booleans(), step=st.sampled_from([25.0, 40.0]))
+def test_compiled_screen_equals_the_numpy_screen_property(case1, monkeypatch, seed, sample_is_thumb, step):
+    from handpinch.measure import _lateral_search
+    from reference.lateral_node_pass import candidates, pairs
+
+    spans = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
+    fast = _search(case1, sample_is_thumb, 16, seed, step, spans)
+    with monkeypatch.context() as m:  # the whole numpy node pass: screen and pairs
+        m.setattr(_lateral_search, "_candidates", candidates)
+        m.setattr(_lateral_search, "_pairs", pairs)
+        slow = _search(case1, sample_is_thumb, 16, seed, step, spans)
+    _assert_same_search(fast, slow)

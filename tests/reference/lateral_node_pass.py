@@ -1,6 +1,6 @@
-"""The numpy node pass of the converged lateral search, on the numpy polygon: the definition the
-compiled pass (``handpinch.measure._lateral_nodes``) must match bit for bit. A test swaps it in
-for ``_lateral_search._pairs``."""
+"""The numpy node pass of the converged lateral search, on the numpy polygon, and its numpy
+screen: the definitions the compiled pass and screen (``handpinch.measure._lateral_nodes``) must
+match bit for bit. Tests swap them in for ``_lateral_search._pairs`` and ``_candidates``."""
 
 from __future__ import annotations
 
@@ -11,10 +11,11 @@ from handpinch.measure._lateral_polygon import (
     bisect,
     enclosure,
     lateral_holds,
+    norm,
     polygon,
     violation,
 )
-from handpinch.measure._lateral_search import Open, Problem, open_pairs
+from handpinch.measure._lateral_search import Open, Problem, span_grid
 
 
 def _enclosure(t: Segs, i: Segs, rho: float):
@@ -114,3 +115,58 @@ def relaxed_pass(p: Problem, state: Open, ii: np.ndarray, uu: np.ndarray, t: Seg
             start = np.where(low[:, None], slr[j], shr[j])
             gap = np.maximum(np.maximum(lr[j] - d, d - hr[j]), 0.0)
             offer(state, s, ii[j], gap + violation(t.take(j), i.take(j), start), p.node_q[uu[j]], start)
+
+
+def open_pairs(open_: np.ndarray, ii: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                spans: np.ndarray) -> np.ndarray:
+    """Per pair: may an open span of its row ``ii`` lie in ``[lo, hi]``? Evenly spaced spans are
+    located by arithmetic (with 1e-7 of a step to spare, so never fewer), others by a search."""
+    cs = np.concatenate([np.zeros((open_.shape[0], 1), dtype=np.int32),
+                         np.cumsum(open_, axis=1, dtype=np.int32)], axis=1)
+    even, step = span_grid(spans)
+    if even:
+        with np.errstate(invalid="ignore"):
+            a = np.clip(np.ceil((lo - spans[0]) / step - 1e-7), 0, spans.size).astype(np.intp)
+            b = np.clip(np.floor((hi - spans[0]) / step + 1e-7) + 1, 0, spans.size).astype(np.intp)
+    else:
+        a = np.searchsorted(spans, lo, side="left")
+        b = np.searchsorted(spans, hi, side="right")
+    return cs[ii, b] > cs[ii, a]
+
+
+def candidates(p: Problem, live: np.ndarray, nid: np.ndarray, screen_r, screen_g, open_e: np.ndarray,
+               open_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``_lateral_search._candidates`` in numpy: the screen over the whole (live, nid) block."""
+    (mid_r, half_r, box_r), (mid_g, half_g, box_g) = screen_r, screen_g
+    relax = p.rho + p.tol
+    need_e = open_e[live].any(axis=1)
+    ok = slab_screen(p, box_r, box_g, live, need_e, nid, 0.0)
+    loose = p.exclude and bool(open_r[live].any())
+    if loose:
+        ok_r = slab_screen(p, box_r, box_g, live, open_r[live].any(axis=1), nid, relax)
+        li, jj = np.nonzero(ok | ok_r)
+    else:
+        li, jj = np.nonzero(ok)
+    ii = live[li]
+    uu = nid[jj]
+    dist = norm(mid_r[ii] - mid_g[uu])
+    reach = half_r[ii] + half_g[uu]
+    cand = ok[li, jj] & open_pairs(open_e, ii, dist - reach - p.tol, dist + reach + p.tol, p.spans)
+    if loose:
+        cand |= ok_r[li, jj] & open_pairs(open_r, ii, dist - reach - relax, dist + reach + relax, p.spans)
+    return ii[cand], uu[cand]
+
+
+def slab_screen(p: Problem, box_r, box_g, live: np.ndarray, need: np.ndarray, nid: np.ndarray,
+                 relax: float) -> np.ndarray:
+    """(live, nid) pairs whose x ranges overlap and whose y extremes allow the y condition, both
+    relaxed by ``relax``; rows not ``need``-ed are all False."""
+    ok = np.zeros((live.size, nid.size), dtype=bool)
+    sel = live[need]
+    if sel.size == 0:
+        return ok
+    rb = [v[sel, None] for v in box_r]
+    gb = [v[None, nid] for v in box_g]
+    (txlo, txhi, _, tyhi), (ixlo, ixhi, iylo, _) = (rb, gb) if p.rows_thumb else (gb, rb)
+    ok[need] = (txhi >= ixlo - relax) & (txlo <= ixhi + relax) & (tyhi >= iylo - relax)
+    return ok

@@ -30,7 +30,8 @@ from ._lateral_kernel import (
 
 @jit
 def _any_open(open_row, lo, hi, spans, even, step):
-    """``_lateral_search.open_pairs`` for one pair: may an open span lie in ``[lo, hi]``?"""
+    """May a span open in ``open_row`` lie in ``[lo, hi]``? Evenly spaced spans are located by
+    arithmetic (with 1e-7 of a step to spare, so never fewer), others by a search."""
     n = spans.size
     if lo != lo or hi != hi:
         return False
@@ -44,6 +45,64 @@ def _any_open(open_row, lo, hi, spans, even, step):
         if open_row[k]:
             return True
     return False
+
+
+@jit
+def screen_pairs(live, nid, mid_r, half_r, box_r, mid_g, half_g, box_g, rows_thumb, open_e, open_r,
+                 loose, spans, even, step, tol, relax, out_i, out_u):
+    """The pairs (row of ``live``, node of ``nid``) the node pass must see, row by row, nodes in
+    ``nid``'s order, into ``out_i``, ``out_u``; returns how many.
+
+    A pair is seen when its x ranges overlap and its y extremes allow the y condition, and the
+    distance of the segments' midpoints, widened by their half lengths and the tolerance, may
+    reach a span open at its row (``open_e``: to prove); or, with ``loose``, the same relaxed by
+    ``relax`` for a span open to the relaxed test (``open_r``). ``box_*`` (4, n): x low, x high,
+    y low, y high of each segment; ``mid_*``, ``half_*``: midpoints and half lengths.
+    """
+    # The nodes' values gathered once, so that each row reads them in order.
+    m = nid.size
+    gx = np.empty((m, 8))
+    for jj in range(m):
+        g = nid[jj]
+        for c in range(4):
+            gx[jj, c] = box_g[c, g]
+        for c in range(3):
+            gx[jj, 4 + c] = mid_g[g, c]
+        gx[jj, 7] = half_g[g]
+    n = 0
+    n_spans = spans.size
+    for li in range(live.size):
+        i = live[li]
+        need_e = False
+        need_r = False
+        for k in range(n_spans):
+            need_e = need_e or open_e[i, k]
+            need_r = need_r or open_r[i, k]
+        need_r = need_r and loose
+        if not (need_e or need_r):
+            continue
+        rx0, rx1, ry0, ry1 = box_r[0, i], box_r[1, i], box_r[2, i], box_r[3, i]
+        m0, m1, m2, hr = mid_r[i, 0], mid_r[i, 1], mid_r[i, 2], half_r[i]
+        for jj in range(m):
+            if rows_thumb:
+                txlo, txhi, tyhi, ixlo, ixhi, iylo = rx0, rx1, ry1, gx[jj, 0], gx[jj, 1], gx[jj, 2]
+            else:
+                txlo, txhi, tyhi, ixlo, ixhi, iylo = gx[jj, 0], gx[jj, 1], gx[jj, 3], rx0, rx1, ry0
+            ok = need_e and (txhi >= ixlo - 0.0) and (txlo <= ixhi + 0.0) and (tyhi >= iylo - 0.0)
+            ok_r = need_r and (txhi >= ixlo - relax) and (txlo <= ixhi + relax) and (tyhi >= iylo - relax)
+            if not (ok or ok_r):
+                continue
+            e0, e1, e2 = m0 - gx[jj, 4], m1 - gx[jj, 5], m2 - gx[jj, 6]
+            dist = math.sqrt(_dot3(e0, e1, e2, e0, e1, e2))
+            reach = hr + gx[jj, 7]
+            hit = ok and _any_open(open_e[i], dist - reach - tol, dist + reach + tol, spans, even, step)
+            if not hit and ok_r:
+                hit = _any_open(open_r[i], dist - reach - relax, dist + reach + relax, spans, even, step)
+            if hit:
+                out_i[n] = i
+                out_u[n] = nid[jj]
+                n += 1
+    return n
 
 
 @jit

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._lateral_polygon import Segs, norm
+from ._lateral_polygon import Segs
 
 _SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
 _PAIRS = 1 << 12  # pairs per call of the compiled node pass (a row's pairs are never split)
@@ -20,23 +20,6 @@ def span_grid(spans: np.ndarray) -> tuple[bool, float]:
     the step."""
     step = float(spans[1] - spans[0]) if spans.size > 1 else 0.0
     return bool(step > 0 and np.allclose(np.diff(spans), step, rtol=1e-9, atol=0.0)), step
-
-
-def open_pairs(open_: np.ndarray, ii: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                spans: np.ndarray) -> np.ndarray:
-    """Per pair: may an open span of its row ``ii`` lie in ``[lo, hi]``? Evenly spaced spans are
-    located by arithmetic (with 1e-7 of a step to spare, so never fewer), others by a search."""
-    cs = np.concatenate([np.zeros((open_.shape[0], 1), dtype=np.int32),
-                         np.cumsum(open_, axis=1, dtype=np.int32)], axis=1)
-    even, step = span_grid(spans)
-    if even:
-        with np.errstate(invalid="ignore"):
-            a = np.clip(np.ceil((lo - spans[0]) / step - 1e-7), 0, spans.size).astype(np.intp)
-            b = np.clip(np.floor((hi - spans[0]) / step + 1e-7) + 1, 0, spans.size).astype(np.intp)
-    else:
-        a = np.searchsorted(spans, lo, side="left")
-        b = np.searchsorted(spans, hi, side="right")
-    return cs[ii, b] > cs[ii, a]
 
 
 @dataclass
@@ -107,6 +90,7 @@ def scan(problem: Problem, rows: Segs, state: Open) -> None:
     n_nodes = p.nodes.p0.shape[0]
     mid_r, half_r, *box_r = rows.screen()
     mid_g, half_g, *box_g = p.nodes.screen()
+    box_r, box_g = np.stack(box_r), np.stack(box_g)  # (4, n): x low, x high, y low, y high
     # A stride through the nodes finds proofs early, so later chunks screen fewer open spans.
     order = np.random.default_rng(0).permutation(n_nodes)
     # Node chunks have fixed bounds, growing geometrically, and rows are split at row
@@ -133,26 +117,7 @@ def scan(problem: Problem, rows: Segs, state: Open) -> None:
 def _chunk(p: Problem, rows: Segs, state: Open, live: np.ndarray, nid: np.ndarray, screen_r, screen_g,
            open_e: np.ndarray, open_r: np.ndarray) -> None:
     """Rows ``live`` against nodes ``nid``: the cheap screen, then the polygons of the pairs left."""
-    (mid_r, half_r, box_r), (mid_g, half_g, box_g) = screen_r, screen_g
-    relax = p.rho + p.tol
-    # x ranges and y extremes first: the distances only of the pairs they leave. The exact screen
-    # only for rows with a span to prove, the relaxed one only for rows with one to make possible.
-    need_e = open_e[live].any(axis=1)
-    ok = slab_screen(p, box_r, box_g, live, need_e, nid, 0.0)
-    loose = p.exclude and bool(open_r[live].any())
-    if loose:
-        ok_r = slab_screen(p, box_r, box_g, live, open_r[live].any(axis=1), nid, relax)
-        li, jj = np.nonzero(ok | ok_r)
-    else:
-        li, jj = np.nonzero(ok)
-    ii = live[li]
-    uu = nid[jj]
-    dist = norm(mid_r[ii] - mid_g[uu])
-    reach = half_r[ii] + half_g[uu]
-    cand = ok[li, jj] & open_pairs(open_e, ii, dist - reach - p.tol, dist + reach + p.tol, p.spans)
-    if loose:
-        cand |= ok_r[li, jj] & open_pairs(open_r, ii, dist - reach - relax, dist + reach + relax, p.spans)
-    ii, uu = ii[cand], uu[cand]
+    ii, uu = _candidates(p, live, nid, screen_r, screen_g, open_e, open_r)
     b0 = 0
     while b0 < ii.size:  # batches end at row boundaries (ii is sorted)
         b1 = min(b0 + _PAIRS, ii.size)
@@ -164,19 +129,21 @@ def _chunk(p: Problem, rows: Segs, state: Open, live: np.ndarray, nid: np.ndarra
         b0 = b1
 
 
-def slab_screen(p: Problem, box_r, box_g, live: np.ndarray, need: np.ndarray, nid: np.ndarray,
-                 relax: float) -> np.ndarray:
-    """(live, nid) pairs whose x ranges overlap and whose y extremes allow the y condition, both
-    relaxed by ``relax``; rows not ``need``-ed are all False."""
-    ok = np.zeros((live.size, nid.size), dtype=bool)
-    sel = live[need]
-    if sel.size == 0:
-        return ok
-    rb = [v[sel, None] for v in box_r]
-    gb = [v[None, nid] for v in box_g]
-    (txlo, txhi, _, tyhi), (ixlo, ixhi, iylo, _) = (rb, gb) if p.rows_thumb else (gb, rb)
-    ok[need] = (txhi >= ixlo - relax) & (txlo <= ixhi + relax) & (tyhi >= iylo - relax)
-    return ok
+def _candidates(p: Problem, live: np.ndarray, nid: np.ndarray, screen_r, screen_g, open_e: np.ndarray,
+                open_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(row, node) pairs of ``live`` x ``nid`` that pass the screen (``_lateral_nodes.screen_pairs``,
+    compiled): x ranges and y extremes first, then the midpoint distances against the spans open
+    at the row, exactly for the spans to prove, relaxed for those to make possible."""
+    from ._lateral_nodes import screen_pairs
+
+    (mid_r, half_r, box_r), (mid_g, half_g, box_g) = screen_r, screen_g
+    out_i = np.empty(live.size * nid.size, dtype=np.intp)
+    out_u = np.empty_like(out_i)
+    even, step = p.grid
+    c = np.ascontiguousarray
+    n = screen_pairs(c(live), c(nid), mid_r, half_r, box_r, mid_g, half_g, box_g, p.rows_thumb, c(open_e),
+                     c(open_r), p.exclude, p.spans, even, step, p.tol, p.rho + p.tol, out_i, out_u)
+    return out_i[:n], out_u[:n]
 
 
 def _pairs(p: Problem, rows: Segs, state: Open, ii: np.ndarray, uu: np.ndarray) -> None:
