@@ -88,9 +88,9 @@ def scan(problem: Problem, rows: Segs, state: Open) -> None:
     """Every node against every row: proofs at nodes, exclusions per cell, starts for refinement."""
     p = problem
     n_nodes = p.nodes.p0.shape[0]
-    mid_r, half_r, *box_r = rows.screen()
-    mid_g, half_g, *box_g = p.nodes.screen()
-    box_r, box_g = np.stack(box_r), np.stack(box_g)  # (4, n): x low, x high, y low, y high
+    mid_r, half_r, *xy_r = rows.screen()
+    mid_g, half_g, *xy_g = p.nodes.screen()
+    box_r, box_g = np.stack(xy_r), np.stack(xy_g)  # (4, n): x low, x high, y low, y high
     # A stride through the nodes finds proofs early, so later chunks screen fewer open spans.
     order = np.random.default_rng(0).permutation(n_nodes)
     # Node chunks have fixed bounds, growing geometrically, and rows are split at row
