@@ -365,3 +365,43 @@ def test_the_cell_exclusion_only_tightens_the_upper_bound(case4, monkeypatch, se
     assert twin.any()
     assert not np.any(twin & ~on.possible)
     recheck(on, q, a, b, thumb)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(0, 30), m=st.integers(0, 40),
+       kind=st.sampled_from(["shared", "own", "one"]), sign=st.sampled_from([1.0, -1.0]))
+def test_compiled_gaps_equal_the_numpy_gaps(seed, n, m, kind, sign):
+    """Tip distances and posture violations, compiled and in numpy, for tips shared by every
+    sample, a row of tips per sample, and one tip per sample (``tips[:, None]``)."""
+    from handpinch.measure._tip_screen import gaps
+    from reference.tip_gaps import gaps as reference
+
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=(n, 3))
+    tips = {"shared": rng.normal(size=(m, 3)), "own": rng.normal(size=(n, m, 3)),
+            "one": rng.normal(size=(n, 3))[:, None, :]}[kind]
+    got, want = gaps(a, tips, sign), reference(a, tips, sign)
+    for x, y in zip(got, want, strict=True):
+        assert x.shape == y.shape and np.array_equal(x, y)
+
+
+def test_search_is_the_same_with_the_numpy_gaps(case4, monkeypatch):
+    from handpinch.measure import _tip_screen, tip
+    from handpinch.measure.samples import sobol_samples
+    from reference.tip_gaps import gaps as reference
+
+    thumb, index = chain_model(case4, "thumb"), chain_model(case4, "index")
+    q = sobol_samples(thumb.lower, thumb.upper, 64, seed=3).angles
+    nodes = seeds(case4, "index", 15.0)
+    spans = case4.span_m(np.round(np.arange(11) * 0.1, 10))
+
+    def run():
+        return tip.search_tip(q, thumb, index, nodes, spans, sample_is_thumb=True, contact_tol=case4.span_m(1e-9))
+
+    fast = run()
+    monkeypatch.setattr(_tip_screen, "gaps", reference)
+    monkeypatch.setattr(tip, "gaps", reference)
+    slow = run()
+    assert fast.proven.any()
+    for name in ("proven", "possible", "partner_q"):
+        assert np.array_equal(getattr(fast, name), getattr(slow, name), equal_nan=True), name

@@ -84,20 +84,15 @@ def ball_edges(pb, grid, tree, rows, ss, li, si):
 def gaps(a, tips, sign):
     """Tip distances ``(n, M)`` of samples ``a`` to ``tips`` (M, 3), or to their own row of
     ``tips`` (n, M, 3), and the posture violation ``max(sign * dy, -sign * dz)``; every caller
-    evaluates them by these same expressions, so a node's values do not depend on which screen
-    computed them."""
-    t = tips if tips.ndim == 3 else tips[None]
-    dy = t[:, :, 1] - a[:, 1, None]
-    dz = t[:, :, 2] - a[:, 2, None]
-    viol = np.maximum(sign * dy, -sign * dz)
-    d = t[:, :, 0] - a[:, 0, None]
-    d *= d
-    dy *= dy
-    dz *= dz
-    d += dy
-    d += dz
-    del dy, dz
-    np.sqrt(d, out=d)
+    evaluates them here (compiled: ``_tip_kernel.gaps``), so a node's values do not depend on
+    which screen computed them."""
+    from ._tip_kernel import gaps as kernel
+
+    t = np.ascontiguousarray(tips if tips.ndim == 3 else tips[None], dtype=float)
+    a = np.ascontiguousarray(a, dtype=float)
+    d = np.empty((a.shape[0], t.shape[1]))
+    viol = np.empty_like(d)
+    kernel(a, t, t.shape[0] > 1, float(sign), d, viol)
     return d, viol
 
 

@@ -51,6 +51,7 @@ class ChainModel:
     # The chain packed as arrays for the compiled walk, always derived from the links (a value
     # passed in, as ``replace`` does, is recomputed).
     _packed: _Packed | None = field(repr=False, compare=False, default=None)
+    _target_cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_packed", _pack(self._base, self._links))
@@ -154,23 +155,31 @@ class ChainModel:
         their Jacobians. A row's result does not depend on the other rows of the call."""
         from ._chain_kernel import walk
 
-        wanted = {name: self._frame(name) for name in dict.fromkeys(frames)}
+        names, links, points = self._targets(tuple(frames))
         c = self._packed
         assert c is not None
-        n, m = q.shape[0], len(wanted)
+        n, m = q.shape[0], len(names)
         # Each link's joint value, cosine and sine, computed by numpy as its walk did (the
         # compiled cosine need not round as numpy's does); a fixed link's are never read.
-        with np.errstate(invalid="ignore"):
-            x = q[:, c.grid_axis] * c.scaling + c.offset
-            cos, sin = np.cos(x), np.sin(x)
+        x = q[:, c.grid_axis] * c.scaling + c.offset
         pos = np.empty((m, n, 3))
         jac = np.empty((m, n if jacobians else 0, 3, self.dof))
-        links = np.array([k for k, _ in wanted.values()], dtype=np.int64)
-        points = np.array([p[:3, 0] for _, p in wanted.values()], dtype=float).reshape(m, 3)
-        walk(x, cos, sin, c.revolute, c.prismatic, c.grid_axis, c.scaling, c.shift, c.turn, c.p, c.q, c.s,
-             c.axis, c.moves, c.base, links, points, self._handedness, jacobians, pos, jac)
-        return ({name: pos[f] for f, name in enumerate(wanted)},
-                {name: jac[f] for f, name in enumerate(wanted)} if jacobians else {})
+        walk(x, np.cos(x), np.sin(x), c.revolute, c.prismatic, c.grid_axis, c.scaling, c.shift, c.turn, c.p,
+             c.q, c.s, c.axis, c.moves, c.base, links, points, self._handedness, jacobians, pos, jac)
+        return ({name: pos[f] for f, name in enumerate(names)},
+                {name: jac[f] for f, name in enumerate(names)} if jacobians else {})
+
+    def _targets(self, frames: tuple[str, ...]) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        """The distinct frames of ``frames``, the links they hang from and their points there,
+        made once per tuple of frames (the searches ask for the same few tuples many times)."""
+        hit = self._target_cache.get(frames)
+        if hit is None:
+            names = tuple(dict.fromkeys(frames))
+            found = [self._frame(name) for name in names]
+            hit = (names, np.array([k for k, _ in found], dtype=np.int64),
+                   np.array([p[:3, 0] for _, p in found], dtype=float).reshape(len(names), 3))
+            self._target_cache[frames] = hit
+        return hit
 
 
 @dataclass(frozen=True)
