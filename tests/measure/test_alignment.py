@@ -3,6 +3,8 @@ brute-force search confirms, and answers that do not depend on the partner's gri
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -139,7 +141,7 @@ def test_bad_options_name_the_option(case1):
 def test_a_partner_without_a_distal_direction_aligns_with_nothing(case1):
     """A distal segment of zero length (tip frame at the distal joint) has no direction."""
     th, ix = chain_model(case1, "thumb"), chain_model(case1, "index")
-    flat = ix.__class__(**{**ix.__dict__, "tip": ix.distal})
+    flat = dataclasses.replace(ix, tip=ix.distal)
     q = sobol_samples(th.lower, th.upper, 32, seed=8).angles
     found = search_alignment(q, th, flat, _seeds(case1, "index", 45), angle_tol=TOL)
     assert not found.proven.any() and not found.possible.any()

@@ -249,7 +249,7 @@ def test_a_partner_without_a_distal_direction_is_only_screened(case4, monkeypatc
     import handpinch.measure.tip as tip
 
     a, b, q = setup(case4, "thumb", "index", 32, seed=4)
-    flat = b.__class__(**{**b.__dict__, "tip": b.distal})
+    flat = dataclasses.replace(b, tip=b.distal)
     assert flat.rigid_distal_length() == 0.0 and b.rigid_distal_length() > 0
     grid = seeds(case4, "index", 20)
     quick = search_tip(q, a, flat, grid, SPANS, sample_is_thumb=True, contact_tol=TOL)
