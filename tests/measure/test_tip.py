@@ -374,7 +374,7 @@ def test_compiled_gaps_equal_the_numpy_gaps(seed, n, m, kind, sign):
     """Tip distances and posture violations, compiled and in numpy, for tips shared by every
     sample, a row of tips per sample, and one tip per sample (``tips[:, None]``)."""
     from handpinch.measure._tip_screen import gaps
-    from reference.tip_gaps import gaps as reference
+    from reference.tip_screen import gaps as reference
 
     rng = np.random.default_rng(seed)
     a = rng.normal(size=(n, 3))
@@ -385,10 +385,11 @@ def test_compiled_gaps_equal_the_numpy_gaps(seed, n, m, kind, sign):
         assert x.shape == y.shape and np.array_equal(x, y)
 
 
-def test_search_is_the_same_with_the_numpy_gaps(case4, monkeypatch):
+def test_search_is_the_same_with_the_numpy_screen(case4, monkeypatch):
     from handpinch.measure import _tip_screen, tip
     from handpinch.measure.samples import sobol_samples
-    from reference.tip_gaps import gaps as reference
+    from reference.tip_screen import gaps as reference
+    from reference.tip_screen import span_counts as reference_counts
 
     thumb, index = chain_model(case4, "thumb"), chain_model(case4, "index")
     q = sobol_samples(thumb.lower, thumb.upper, 64, seed=3).angles
@@ -399,9 +400,35 @@ def test_search_is_the_same_with_the_numpy_gaps(case4, monkeypatch):
         return tip.search_tip(q, thumb, index, nodes, spans, sample_is_thumb=True, contact_tol=case4.span_m(1e-9))
 
     fast = run()
-    monkeypatch.setattr(_tip_screen, "gaps", reference)
-    monkeypatch.setattr(tip, "gaps", reference)
+    for module in (_tip_screen, tip):
+        monkeypatch.setattr(module, "gaps", reference)
+        monkeypatch.setattr(module, "span_counts", reference_counts)
     slow = run()
     assert fast.proven.any()
     for name in ("proven", "possible", "partner_q"):
         assert np.array_equal(getattr(fast, name), getattr(slow, name), equal_nan=True), name
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 12), m=st.integers(0, 30),
+       spans=st.sampled_from([np.round(np.arange(11) * 0.1, 10), np.array([0.0, 0.05, 0.3, 0.31]),
+                              np.array([0.2])]),
+       per_entry=st.booleans(), counts=st.booleans())
+def test_compiled_span_counts_equal_the_numpy_ones(seed, n, m, spans, per_entry, counts):
+    """The spans each node covers, counted per sample, compiled and in numpy: evenly spaced spans
+    and not, one entry per sample or entries assigned to rows, distances on and off the spans."""
+    from handpinch.measure._tip_parts import Spans
+    from handpinch.measure._tip_screen import span_counts
+    from reference.tip_screen import span_counts as reference
+
+    rng = np.random.default_rng(seed)
+    ss = Spans.make(spans)
+    entries = 2 * n if per_entry else n
+    d = rng.random((entries, m)) * 1.4
+    d[:, ::3] = rng.choice(spans, size=d[:, ::3].shape)  # right on a span
+    reach = rng.random((entries, 1)) * 0.05
+    reach[::2] = 0.0  # the span's own slack only: a distance on a span sits at a boundary
+    mask = rng.random((entries, m)) < 0.7
+    row = rng.integers(0, n, entries) if per_entry else None
+    got, want = span_counts(ss, d, reach, mask, row, n, counts), reference(ss, d, reach, mask, row, n, counts)
+    assert got.shape == want.shape == (n, ss.size) and np.array_equal(got, want)

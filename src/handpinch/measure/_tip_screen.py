@@ -96,18 +96,18 @@ def gaps(a, tips, sign):
     return d, viol
 
 
-def covered(first, last, mask, row, n, s_count, counts=False):
-    """(n, S) whether some entry with ``mask`` covers each span: entry ``(r, x)`` covers spans
-    ``[first, last)`` of row ``row[r]`` (``row`` None: row ``r``); with ``counts``, how many do."""
-    width = s_count + 2
-    base = (np.arange(first.shape[0]) if row is None else row) * width
-    dump = n * width  # the bin of entries outside every possible cell
-    first = np.where(mask, first + base[:, None], dump)
-    last = np.where(mask, last + base[:, None], dump)
-    cover = (np.bincount(first.reshape(-1), minlength=dump + 1)
-             - np.bincount(last.reshape(-1), minlength=dump + 1))[:dump]
-    count = np.cumsum(cover.reshape(n, width), axis=1)[:, :s_count]
-    return count if counts else count > 0
+def span_counts(ss, d, reach, mask, row, n, counts=False):
+    """(n, S) whether some entry ``(e, x)`` with ``mask`` covers each span: entry ``(e, x)``
+    covers the spans ``Spans.cover`` gives within ``reach[e]`` of ``d[e, x]``, at row ``row[e]``
+    (``row`` None: row ``e``); with ``counts``, how many do. Compiled: ``_tip_kernel``."""
+    from ._tip_kernel import span_counts as kernel
+
+    d = np.ascontiguousarray(d, dtype=float)
+    rows = np.arange(d.shape[0]) if row is None else np.ascontiguousarray(row, dtype=np.int64)
+    r = np.ascontiguousarray(np.broadcast_to(reach, (d.shape[0], 1))[:, 0], dtype=float)
+    out = np.zeros((n, ss.size), dtype=np.int64)
+    kernel(d, r, np.ascontiguousarray(mask), rows, ss.values, ss.start, ss.step, ss.slack, out)
+    return out if counts else out > 0
 
 
 def possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
@@ -121,7 +121,7 @@ def possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
     span no first node covers are screened node by node.
     """
     n, s_count = d.shape[0], ss.size
-    reps = covered(*ss.cover(d, reach), viol <= reach, None, n, s_count, counts=True)
+    reps = span_counts(ss, d, reach, viol <= reach, None, n, counts=True)
     poss = reps > 0
     wide = reach + tl.radius[None, :] + eps
     maybe = viol - tl.radius[None, :] - eps <= reach
@@ -136,7 +136,7 @@ def possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
         r, b = row[r0:r0 + step], block[r0:r0 + step]
         tips = grid.tip[tl.members[b]]  # (P, T, 3)
         dd, vv = gaps(a[r], tips, sign)
-        poss |= covered(*ss.cover(dd, reach[r]), vv <= reach[r], r, n, s_count)
+        poss |= span_counts(ss, dd, reach[r], vv <= reach[r], r, n)
     return poss, reps
 
 

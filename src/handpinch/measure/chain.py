@@ -161,7 +161,7 @@ class ChainModel:
         n, m = q.shape[0], len(names)
         # Each link's joint value, cosine and sine, computed by numpy as its walk did (the
         # compiled cosine need not round as numpy's does); a fixed link's are never read.
-        x = q[:, c.grid_axis] * c.scaling + c.offset
+        x = np.ascontiguousarray(q[:, c.grid_axis] * c.scaling + c.offset)  # one compiled layout
         pos = np.empty((m, n, 3))
         jac = np.empty((m, n if jacobians else 0, 3, self.dof))
         walk(x, np.cos(x), np.sin(x), c.revolute, c.prismatic, c.grid_axis, c.scaling, c.shift, c.turn, c.p,

@@ -59,8 +59,9 @@ def box_least_squares(fun: Residual, q0: np.ndarray, lower: np.ndarray, upper: n
 
     q = np.array(q0, dtype=float, copy=True)
     n, k = q.shape
-    lo = np.ascontiguousarray(np.broadcast_to(np.asarray(lower, dtype=float), (n, k)))
-    hi = np.ascontiguousarray(np.broadcast_to(np.asarray(upper, dtype=float), (n, k)))
+    # Fresh writable copies: one compiled signature whatever the bounds' shape.
+    lo = np.broadcast_to(np.asarray(lower, dtype=float), (n, k)).copy()
+    hi = np.broadcast_to(np.asarray(upper, dtype=float), (n, k)).copy()
     np.clip(q, lo, hi, out=q)
     rows = np.arange(n)
     r, jac = (np.ascontiguousarray(a, dtype=float) for a in fun(q, rows))

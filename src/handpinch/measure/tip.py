@@ -49,7 +49,7 @@ from ._tip_parts import (
     tiles,
     touch,
 )
-from ._tip_screen import HINGE_WEIGHT, ball_edges, covered, exclude, gaps, possible_tiled
+from ._tip_screen import HINGE_WEIGHT, ball_edges, exclude, gaps, possible_tiled, span_counts
 from .chain import ChainModel
 from .search import SpanSearch
 
@@ -283,7 +283,7 @@ def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, few, local):
             lo, hi = pb.lower[rows][:, None], pb.upper[rows][:, None]
             ok &= np.all((grid.q[None] >= lo) & (grid.q[None] <= hi), axis=2)
             near &= np.all((grid.q[None] >= lo - grid.half) & (grid.q[None] <= hi + grid.half), axis=2)
-        count = covered(*ss.cover(d, reach), near, None, n, s_count, counts=True)
+        count = span_counts(ss, d, reach, near, None, n, counts=True)
         poss = count > 0
         few[:, local] = (count <= _CELLS).T
     else:
