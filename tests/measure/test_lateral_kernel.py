@@ -91,16 +91,22 @@ def test_compiled_node_pass_equals_the_numpy_pass(case1, monkeypatch, sample_is_
     _assert_same_search(fast, slow)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(seed=st.integers(0, 2**16), sample_is_thumb=st.booleans(), step=st.sampled_from([25.0, 40.0]))
-def test_compiled_node_pass_equals_the_numpy_pass_property(case1, monkeypatch, seed, sample_is_thumb, step):
+@settings(max_examples=16, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**16), sample_is_thumb=st.booleans(), step=st.sampled_from([25.0, 40.0]),
+       numpy_parts=st.sampled_from([("_pairs",), ("_candidates", "_pairs")]))
+def test_compiled_node_pass_equals_the_numpy_pass_property(case1, monkeypatch, seed, sample_is_thumb, step,
+                                                           numpy_parts):
+    """Whole searches with the numpy node pass, or the numpy screen and node pass, in place of
+    the compiled ones."""
     from handpinch.measure import _lateral_search
-    from reference.lateral_node_pass import pairs
+    from reference import lateral_node_pass
 
+    twin = {"_pairs": lateral_node_pass.pairs, "_candidates": lateral_node_pass.candidates}
     spans = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
     fast = _search(case1, sample_is_thumb, 16, seed, step, spans)
     with monkeypatch.context() as m:
-        m.setattr(_lateral_search, "_pairs", pairs)
+        for name in numpy_parts:
+            m.setattr(_lateral_search, name, twin[name])
         slow = _search(case1, sample_is_thumb, 16, seed, step, spans)
     _assert_same_search(fast, slow)
 
@@ -171,19 +177,4 @@ def test_compiled_screen_equals_the_numpy_screen(case1, monkeypatch, sample_is_t
     monkeypatch.setattr(_lateral_search, "_candidates", both)
     slow = _search(case1, sample_is_thumb, 96, 5, step, spans)
     assert sum(seen) > 0
-    _assert_same_search(fast, slow)
-
-
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(seed=st.integers(0, 2**16), sample_is_thumb=st.booleans(), step=st.sampled_from([25.0, 40.0]))
-def test_compiled_screen_equals_the_numpy_screen_property(case1, monkeypatch, seed, sample_is_thumb, step):
-    from handpinch.measure import _lateral_search
-    from reference.lateral_node_pass import candidates, pairs
-
-    spans = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
-    fast = _search(case1, sample_is_thumb, 16, seed, step, spans)
-    with monkeypatch.context() as m:  # the whole numpy node pass: screen and pairs
-        m.setattr(_lateral_search, "_candidates", candidates)
-        m.setattr(_lateral_search, "_pairs", pairs)
-        slow = _search(case1, sample_is_thumb, 16, seed, step, spans)
     _assert_same_search(fast, slow)
