@@ -47,7 +47,8 @@ def test_positions_equal_kinematics(request, case):
 
 @pytest.fixture(scope="module")
 def other_hands(tmp_path_factory):
-    """A left hand (case4's exact mirror image), and models with mimic and cross-branch couplings."""
+    """A left hand (case4's exact mirror image), models with mimic and cross-branch couplings,
+    and a finger with a prismatic joint."""
     from handpinch import load_hand, paper
     from test_handedness import mirror_urdf
 
@@ -55,33 +56,10 @@ def other_hands(tmp_path_factory):
     left = folder / "case4_left.urdf"
     left.write_text(mirror_urdf(paper.case_urdf("case4").read_text(encoding="utf-8")), encoding="utf-8")
     models = Path(__file__).resolve().parents[1] / "models"
-    slider = folder / "slider.urdf"
-    slider.write_text(SLIDER, encoding="utf-8")
     return {"case4_left": load_hand(left), "coupled_palm": load_hand(models / "coupled_palm.urdf"),
-            "mini_hand": load_hand(models / "mini_hand.urdf"), "slider": load_hand(slider)}
+            "mini_hand": load_hand(models / "mini_hand.urdf"),
+            "slider": load_hand(models / "prismatic_finger.urdf")}
 
-
-#: A finger with a prismatic joint between revolute ones, placed at an angle.
-SLIDER = """<robot name="slider">
-  <link name="palm"/>
-  <joint name="thumb_j1" type="revolute"><parent link="palm"/><child link="thumb_l1"/>
-    <origin xyz="0.02 0.03 0" rpy="0.3 0 0.2"/><axis xyz="1 0 0"/><limit lower="0" upper="1.5708" effort="1" velocity="1"/></joint>
-  <link name="thumb_l1"/>
-  <joint name="thumb_tip_joint" type="fixed"><parent link="thumb_l1"/><child link="thumb_tip"/><origin xyz="0 0 0.05"/></joint>
-  <link name="thumb_tip"/>
-  <joint name="index_j1" type="revolute"><parent link="palm"/><child link="index_l1"/>
-    <origin xyz="0 0 0.08" rpy="0 0.4 0"/><axis xyz="0 1 0"/><limit lower="-0.5" upper="1.2" effort="1" velocity="1"/></joint>
-  <link name="index_l1"/>
-  <joint name="index_slide" type="prismatic"><parent link="index_l1"/><child link="index_l2"/>
-    <origin xyz="0 0.01 0.04" rpy="0.1 -0.2 0.3"/><axis xyz="0 0.6 0.8"/><limit lower="0" upper="0.02" effort="1" velocity="1"/></joint>
-  <link name="index_l2"/>
-  <joint name="index_j3" type="revolute"><parent link="index_l2"/><child link="index_l3"/>
-    <origin xyz="0 0 0.03"/><axis xyz="1 0 0"/><limit lower="0" upper="1.5" effort="1" velocity="1"/></joint>
-  <link name="index_l3"/>
-  <joint name="index_tip_joint" type="fixed"><parent link="index_l3"/><child link="index_tip"/><origin xyz="0 0 0.02"/></joint>
-  <link name="index_tip"/>
-</robot>
-"""
 
 TWIN_MODELS = ["case1", "case4", "case4_left", "coupled_palm", "mini_hand", "slider"]
 
