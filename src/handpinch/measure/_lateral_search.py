@@ -16,8 +16,8 @@ _FIRST = 1024  # nodes in the first chunk; each next chunk is twice as wide
 
 
 def span_grid(spans: np.ndarray) -> tuple[bool, float]:
-    """Whether the spans are evenly spaced (``open_pairs`` then locates them by arithmetic), and
-    the step."""
+    """Whether the spans are evenly spaced (the compiled screen and node pass then locate a
+    distance among them by arithmetic), and the step."""
     step = float(spans[1] - spans[0]) if spans.size > 1 else 0.0
     return bool(step > 0 and np.allclose(np.diff(spans), step, rtol=1e-9, atol=0.0)), step
 
