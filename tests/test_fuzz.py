@@ -195,6 +195,16 @@ def _source_path(name: str) -> Path:
     return rel if rel.is_absolute() else shared(str(rel))
 
 
+@pytest.fixture(scope="module", autouse=True)
+def compiled_kernels() -> None:
+    """Compile (or load) the converged measure's kernels before any case is timed: the first
+    run after installing compiles them once, in about 20 s, which is no case's own time."""
+    from handpinch import load_hand
+    from handpinch.evaluate import evaluate
+
+    evaluate(load_hand(SOURCES["case1"]), pinches=("alignment", "tip"), step_deg=45.0)
+
+
 @pytest.fixture(scope="session")
 def mirrors(tmp_path_factory) -> Callable[[Path], Path]:
     """Model folder -> its hard-linked (or copied) mirror under a session temporary folder."""
