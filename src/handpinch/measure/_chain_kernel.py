@@ -38,10 +38,11 @@ def walk(x, cos, sin, revolute, prismatic, grid_axis, scaling, shift, turn, p_, 
     ``m`` frames at ``n`` rows.
 
     ``x``, ``cos``, ``sin`` (n, L): each link's joint value and, for a revolute one, its cosine
-    and sine. Per link: whether it is ``revolute`` or ``prismatic`` (neither: fixed); ``grid_axis`` and ``scaling`` of its grid joint; ``shift``
-    (3,) and ``turn`` (3, 3): its placement (a fixed link's whole placement at its value); the
-    Rodrigues terms ``p_``, ``q_``, ``s_`` (3, 3) of a revolute one; its unit ``axis``; ``moves``:
-    whether it contributes to a Jacobian. ``base`` (3, 4): the chain's placement in the hand
+    and sine. Per link: whether it is ``revolute`` or ``prismatic`` (neither: fixed);
+    ``grid_axis`` and ``scaling`` of its grid joint; ``shift`` (3,) and ``turn`` (3, 3): its
+    placement (a fixed link's whole placement at its value); the Rodrigues terms ``p_``, ``q_``,
+    ``s_`` (3, 3) of a revolute one; its unit ``axis``; ``moves``: whether it contributes to a
+    Jacobian. ``base`` (3, 4): the chain's placement in the hand
     frame. Per frame: ``frame_link`` (the link it hangs from) and ``point`` (3,) in that link.
     """
     n, n_links = x.shape

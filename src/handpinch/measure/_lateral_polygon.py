@@ -9,8 +9,7 @@ monotonically along the segment from the minimiser to the maximiser, which stays
 
 ``polygon`` and ``enclosure`` are the definitions, in numpy; the search calls their compiled
 twins, ``intervals`` and ``bounds`` (``_lateral_kernel``), which give the same bits about nine and
-seven times faster. The kernels are imported on first use: numba's import alone takes a
-third of a second, which no command but a converged lateral search should pay.
+seven times faster.
 """
 
 from __future__ import annotations

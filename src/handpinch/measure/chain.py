@@ -48,9 +48,8 @@ class ChainModel:
     _links: tuple[Link, ...] = field(repr=False)
     _frames: dict[str, tuple[int, np.ndarray]] = field(repr=False)
     _handedness: float = field(repr=False)
-    # The chain packed as arrays for the compiled walk, always derived from the links (a value
-    # passed in, as ``replace`` does, is recomputed).
-    _packed: _Packed | None = field(repr=False, compare=False, default=None)
+    # The chain packed as arrays for the compiled walk, derived from the links.
+    _packed: _Packed = field(init=False, repr=False, compare=False)
     _target_cache: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -157,7 +156,6 @@ class ChainModel:
 
         names, links, points = self._targets(tuple(frames))
         c = self._packed
-        assert c is not None
         n, m = q.shape[0], len(names)
         # Each link's joint value, cosine and sine, computed by numpy as its walk did (the
         # compiled cosine need not round as numpy's does); a fixed link's are never read.

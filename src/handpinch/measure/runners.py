@@ -163,7 +163,7 @@ def _in_parallel(ws: Workspace, pairs: list[tuple[str, str]], search: Callable[.
     """Every pair's search in blocks of samples on ``ws.jobs`` processes, joined per pair."""
     from ..parallel import map_blocks
 
-    _load_kernels([ws.model(d) for pair in pairs for d in pair])
+    _load_kernels(ws.model(pairs[0][0]))
     items = []
     for a, b in pairs:
         n = ws.sample_set(a).size
@@ -186,16 +186,16 @@ def _in_parallel(ws: Workspace, pairs: list[tuple[str, str]], search: Callable[.
     return {pair: _join([p for _, p in sorted(found, key=lambda x: x[0])]) for pair, found in parts.items()}
 
 
-def _load_kernels(models: list[ChainModel]) -> None:
+def _load_kernels(model: ChainModel) -> None:
     """Load numba's runtime and the kernels every search runs (the chain walk, the solver) here,
     once, so that the workers forked for each pinch inherit them instead of loading them again
-    (half a second for the runtime, some 50 ms a kernel, in every worker of every pool)."""
+    (half a second for the runtime, some 50 ms a kernel, in every worker of every pool). One
+    chain suffices: the walk is compiled for the argument types, which every chain shares."""
     from ._jit import load_runtime
     from .solve import box_least_squares
 
     load_runtime()
-    for m in models:
-        m.jacobians(m.lower[None, :], (m.tip,))
+    model.jacobians(model.lower[None, :], (model.tip,))
     box_least_squares(lambda q, rows: (q - 0.5, np.ones((q.shape[0], 1, 1))), np.zeros((1, 1)),
                       np.zeros(1), np.ones(1), tol=1e-12)
 

@@ -69,7 +69,7 @@ def box_least_squares(fun: Residual, q0: np.ndarray, lower: np.ndarray, upper: n
     norms(r, cost)
     start = cost.copy()
     lam = np.full(n, damping)
-    iterations = np.zeros(n, dtype=np.int64)
+    iterations = np.zeros(n, dtype=np.int32)
     live = np.flatnonzero(cost >= tol)
     trial = np.empty((n, k))
     for _ in range(max_iter):
@@ -79,4 +79,4 @@ def box_least_squares(fun: Residual, q0: np.ndarray, lower: np.ndarray, upper: n
         propose(live, r, jac, q, lo, hi, lam, step)
         r_new, j_new = (np.ascontiguousarray(a, dtype=float) for a in fun(step, live))
         live = accept(live, step, r_new, j_new, q, r, jac, cost, lam, iterations, tol)
-    return Solution(q, cost, iterations.astype(np.int32), start)
+    return Solution(q, cost, iterations, start)
