@@ -108,3 +108,32 @@ def test_alignment_slices(case1, chunks):
         return search_alignment(qs, a, b, grid, angle_tol=1e-6, partner_lower=lo, partner_upper=hi)
 
     assert_slice_invariant(run, q)
+
+
+@pytest.mark.parametrize("sample, partner", [("thumb", "index"), ("index", "thumb")])
+def test_lateral_searches_a_repeated_segment_once(case1, chunks, monkeypatch, sample, partner):
+    """On a grid a phalanx moved by few joints repeats its segment over many samples; each
+    distinct segment is searched once and its answer copied, the same arrays to the last bit as
+    searching every sample."""
+    a, b = chain_model(case1, sample), chain_model(case1, partner)
+    q = seeds(case1, sample, 30.0)
+    # Every third sample twice in a row: repeats on every phalanx, the thumb's distal one too.
+    q = q[np.sort(np.r_[np.arange(q.shape[0]), np.arange(0, q.shape[0], 3)])]
+    grid = seeds(case1, partner, 30.0)
+    spans = case1.span_m(np.round(np.arange(11) * 0.1, 10))
+    rows: list[int] = []
+    scan = _lateral_search.scan
+
+    def counted(p, segs, state):
+        rows.append(segs.p0.shape[0])
+        scan(p, segs, state)
+
+    monkeypatch.setattr(lateral, "scan", counted)
+    once = arrays(search_lateral(q, a, b, grid, spans, sample_is_thumb=sample == "thumb"))
+    searched = sum(rows)
+    rows.clear()
+    monkeypatch.setattr(lateral, "_once", lambda segs: (np.arange(segs.p0.shape[0]),) * 2)
+    full = arrays(search_lateral(q, a, b, grid, spans, sample_is_thumb=sample == "thumb"))
+    assert searched < sum(rows)  # not vacuous: some segments were searched once for many samples
+    for name, value in full.items():
+        assert np.array_equal(once[name], value, equal_nan=True), f"{name} differs"

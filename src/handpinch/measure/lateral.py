@@ -164,6 +164,13 @@ def _distinct(segs: Segs) -> tuple[np.ndarray, np.ndarray]:
     return index[order], rank[inverse.reshape(-1)]
 
 
+def _once(rows: Segs) -> tuple[np.ndarray, np.ndarray]:
+    """The rows to search, and per row the one whose answer it gets: a sample's answer depends on
+    its segment alone, and on a grid a phalanx moved by few joints repeats its segment over many
+    samples, so each distinct segment is searched once."""
+    return _distinct(rows)
+
+
 def _rows_box(bound, default: np.ndarray, n: int, name: str) -> np.ndarray:
     if bound is None:
         return np.broadcast_to(default, (n, default.size))
@@ -260,9 +267,11 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
             for k, (part, prob) in enumerate(problems):
                 frames = thumb_frames if sample_is_thumb else segment_frames[k]
                 rows = segs({f: v[chunk] for f, v in spos.items()}, *frames)
-                provable = (np.full(chunk.size, prob.provable) if sample_is_thumb
+                first, copy = _once(rows) if known is None else (np.arange(chunk.size),) * 2
+                rows = rows.take(first)
+                provable = (np.full(first.size, prob.provable) if sample_is_thumb
                             else ~slab_empty(rows, prob.shrink))
-                state = Open.empty(chunk.size, d.size, kb, starts, prob.exclude, provable, _cells(part))
+                state = Open.empty(first.size, d.size, kb, starts, prob.exclude, provable, _cells(part))
                 if known is not None:
                     _recheck(prob, part, rows, state, known, order, k, chunk)
                 scan(prob, rows, state)
@@ -273,7 +282,7 @@ def search_lateral(sample_q, sample: ChainModel, partner: ChainModel, seed_q, sp
                     exclude(prob, rows, state, part.segs_at, part.lip, part.half, part.cells,
                             depth=_DEPTH, cap=_CAP)
                 _refine(prob, part, rows, state)
-                out.store(k, chunk, order, state)
+                out.store(k, chunk, order, state, copy)
             done += chunk.size
             if progress is not None:
                 progress(done)
@@ -336,11 +345,12 @@ class _Output:
         return cls(np.zeros((s, k, n), dtype=bool), np.zeros((s, k, n), dtype=bool),
                    np.full((s, k, n, kb), np.nan), np.full((s, k, n), np.nan), np.full((s, k, n), np.nan))
 
-    def store(self, k: int, chunk: np.ndarray, order: np.ndarray, state: Open) -> None:
-        """Write a chunk's state back in the caller's span order."""
+    def store(self, k: int, chunk: np.ndarray, order: np.ndarray, state: Open, copy: np.ndarray) -> None:
+        """Write a chunk's state back in the caller's span order: sample ``chunk[i]`` gets the
+        state's row ``copy[i]``."""
         at = (order[:, None], k, chunk[None, :])
-        self.proven[at] = state.proven.T
-        self.possible[at] = state.possible.T
-        self.q[at] = state.q.transpose(1, 0, 2)
-        self.s1[at] = state.s[:, :, 0].T
-        self.s2[at] = state.s[:, :, 1].T
+        self.proven[at] = state.proven[copy].T
+        self.possible[at] = state.possible[copy].T
+        self.q[at] = state.q[copy].transpose(1, 0, 2)
+        self.s1[at] = state.s[copy, :, 0].T
+        self.s2[at] = state.s[copy, :, 1].T
