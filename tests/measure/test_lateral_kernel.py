@@ -160,21 +160,54 @@ def test_search_is_the_same_with_the_numpy_residual(case1, monkeypatch, sample_i
     (False, 20.0, np.array([0.05, 0.1, 0.15, 0.2, 0.25, 0.3])),
     (True, 20.0, np.array([0.02, 0.13, 0.4])),  # not evenly spaced: the spans are searched for
 ])
-def test_compiled_screen_equals_the_numpy_screen(case1, monkeypatch, sample_is_thumb, step, spans):
+@pytest.mark.parametrize("tree", ["default", "always"])
+def test_compiled_screen_equals_the_numpy_screen(case1, monkeypatch, sample_is_thumb, step, spans, tree):
+    """The compiled screen, pruning by its tree or not, finds the numpy screen's pairs in order.
+    ``always``: a tree of small leaves on every call, however few the nodes."""
     from handpinch.measure import _lateral_search
     from reference.lateral_node_pass import candidates
 
-    seen = []
+    if tree == "always":
+        monkeypatch.setattr(_lateral_search, "TREE_LEAF", 4)
+        monkeypatch.setattr(_lateral_search, "TREE_MIN", 2)
+        monkeypatch.setattr(_lateral_search, "TREE_WORTH", 0.0)
+    seen, pruned = [], []
     fast = _search(case1, sample_is_thumb, 96, 5, step, spans)
     original = _lateral_search._candidates
 
-    def both(*args):  # the numpy screen's pairs, checked against the compiled screen's on the way
-        got, want = original(*args), candidates(*args)
+    def both(p, *args):  # the numpy screen's pairs, checked against the compiled screen's on the way
+        got, want = original(p, *args), candidates(p, *args)
         seen.append(got[0].size)
+        pruned.append(p.tree[0].shape[0] > 0)
         assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
         return want
 
     monkeypatch.setattr(_lateral_search, "_candidates", both)
     slow = _search(case1, sample_is_thumb, 96, 5, step, spans)
     assert sum(seen) > 0
+    assert any(pruned) == (tree == "always") or tree == "default"
     _assert_same_search(fast, slow)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 400), leaf=st.sampled_from([1, 3, 8, 64]),
+       rounded=st.booleans())
+def test_tree_bounds_hold_every_member(seed, n, leaf, rounded):
+    """Every group's bounds hold each member below it: its x and y ranges inside the group's,
+    its midpoint distance plus half length inside the group's ball; the leaves partition."""
+    from handpinch.measure import _lateral_tree
+
+    rng = np.random.default_rng(seed)
+    segs = _pairs(rng, n, rounded)[0]
+    t = _lateral_tree.build(segs, leaf)
+    mid, half, xlo, xhi, ylo, yhi = segs.screen()
+    assert np.array_equal(np.sort(np.unique(t.member_leaf)), np.arange(t.leaves))
+    assert np.bincount(t.member_leaf).max() <= max(leaf, 1)
+    below = [np.flatnonzero(t.member_leaf == t.leaf[g]) if t.leaf[g] >= 0 else None for g in range(t.child.shape[0])]
+    for g in reversed(range(t.child.shape[0])):  # children are numbered after their parent
+        if below[g] is None:
+            below[g] = np.concatenate([below[c] for c in t.child[g] if c >= 0])
+        m, b = below[g], t.bound[g]
+        assert (xlo[m] >= b[0]).all() and (xhi[m] <= b[1]).all() and (ylo[m] >= b[2]).all() and (yhi[m] <= b[3]).all()
+        assert (np.linalg.norm(mid[m] - b[4:7], axis=1) + half[m] <= b[7] + t.slack).all()
+    assert below[0].size == n

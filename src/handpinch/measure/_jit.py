@@ -11,6 +11,9 @@ from __future__ import annotations
 from numba import njit
 
 jit = njit(cache=True, error_model="numpy", nogil=True)
+#: For a small test run once per pair of a hot loop: numba inlines it into each caller, where a
+#: call would cost more than the test.
+inline = njit(cache=True, error_model="numpy", nogil=True, inline="always")
 
 
 @jit

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import inline, jit
 from ._jit import maximum as _mx
 from ._jit import minimum as _mn
 from ._lateral_kernel import (
@@ -47,28 +47,73 @@ def _any_open(open_row, lo, hi, spans, even, step):
     return False
 
 
+@inline
+def _passes(rows_thumb, need_e, need_r, rx0, rx1, ry0, ry1, gxlo, gxhi, gylo, gyhi, m0, m1, m2, c0, c1, c2,
+            reach, open_e_row, open_r_row, spans, even, step, tol, relax):
+    """The screen's test of one row (midpoint ``m``) against a node (midpoint ``c``), or against
+    a group of nodes given the group's x and y extremes, centre and radius (``_lateral_tree``)."""
+    if rows_thumb:
+        txlo, txhi, tyhi, ixlo, ixhi, iylo = rx0, rx1, ry1, gxlo, gxhi, gylo
+    else:
+        txlo, txhi, tyhi, ixlo, ixhi, iylo = gxlo, gxhi, gyhi, rx0, rx1, ry0
+    ok = need_e and (txhi >= ixlo - 0.0) and (txlo <= ixhi + 0.0) and (tyhi >= iylo - 0.0)
+    ok_r = need_r and (txhi >= ixlo - relax) and (txlo <= ixhi + relax) and (tyhi >= iylo - relax)
+    if not (ok or ok_r):
+        return False
+    e0, e1, e2 = m0 - c0, m1 - c1, m2 - c2
+    dist = math.sqrt(_dot3(e0, e1, e2, e0, e1, e2))
+    hit = ok and _any_open(open_e_row, dist - reach - tol, dist + reach + tol, spans, even, step)
+    if not hit and ok_r:
+        hit = _any_open(open_r_row, dist - reach - relax, dist + reach + relax, spans, even, step)
+    return hit
+
+
 @jit
-def screen_pairs(live, nid, mid_r, half_r, box_r, mid_g, half_g, box_g, rows_thumb, open_e, open_r,
-                 loose, spans, even, step, tol, relax, out_i, out_u):
+def _mark(rows_thumb, need_e, need_r, rx0, rx1, ry0, ry1, m0, m1, m2, hr, open_e_row, open_r_row, spans,
+          even, step, tol, relax, child, bound, leaf, slack, flags, stack):
+    """``flags[l]``: may some node of leaf ``l`` pass the screen against this row."""
+    flags[:] = False
+    stack[0] = 0
+    top = 1
+    while top > 0:
+        top -= 1
+        t = stack[top]
+        if not _passes(rows_thumb, need_e, need_r, rx0, rx1, ry0, ry1, bound[t, 0], bound[t, 1], bound[t, 2],
+                       bound[t, 3], m0, m1, m2, bound[t, 4], bound[t, 5], bound[t, 6], (hr + bound[t, 7]) + slack,
+                       open_e_row, open_r_row, spans, even, step, tol, relax):
+            continue
+        if leaf[t] >= 0:
+            flags[leaf[t]] = True
+        else:
+            stack[top] = child[t, 1]
+            stack[top + 1] = child[t, 0]
+            top += 2
+
+
+@jit
+def screen_pairs(live, nid, gx, gl, mid_r, half_r, box_r, rows_thumb, open_e, open_r, loose, spans, even, step,
+                 tol, relax, child, bound, leaf, slack, out_i, out_u):
     """The pairs (row of ``live``, node of ``nid``) the node pass must see, row by row, nodes in
     ``nid``'s order, into ``out_i``, ``out_u``; returns how many.
 
     A pair is seen when its x ranges overlap and its y extremes allow the y condition, and the
     distance of the segments' midpoints, widened by their half lengths and the tolerance, may
     reach a span open at its row (``open_e``: to prove); or, with ``loose``, the same relaxed by
-    ``relax`` for a span open to the relaxed test (``open_r``). ``box_*`` (4, n): x low, x high,
-    y low, y high of each segment; ``mid_*``, ``half_*``: midpoints and half lengths.
+    ``relax`` for a span open to the relaxed test (``open_r``). ``box_r`` (4, n): x low, x high,
+    y low, y high of each row's segment; ``mid_r``, ``half_r``: midpoints and half lengths;
+    ``gx`` (m, 8) the same of each node of ``nid``, in its order (``_lateral_tree.gather``).
+
+    With a tree (``_lateral_tree.Tree``'s arrays, ``gl`` each node's leaf; ``child`` empty for
+    none) a row first marks the leaves whose groups pass the same test on their bounds, and
+    meets only their nodes: the pairs are the same, as that test passes wherever a member's does.
     """
-    # The nodes' values gathered once, so that each row reads them in order.
     m = nid.size
-    gx = np.empty((m, 8))
-    for jj in range(m):
-        g = nid[jj]
-        for c in range(4):
-            gx[jj, c] = box_g[c, g]
-        for c in range(3):
-            gx[jj, 4 + c] = mid_g[g, c]
-        gx[jj, 7] = half_g[g]
+    use_tree = child.shape[0] > 0
+    n_leaves = 0
+    for t in range(leaf.size):
+        n_leaves = max(n_leaves, leaf[t] + 1)
+    flags = np.ones(max(n_leaves, 1), dtype=np.bool_)
+    stack = np.empty(2 * child.shape[0] + 2, dtype=np.int64)
     n = 0
     n_spans = spans.size
     for li in range(live.size):
@@ -83,7 +128,14 @@ def screen_pairs(live, nid, mid_r, half_r, box_r, mid_g, half_g, box_g, rows_thu
             continue
         rx0, rx1, ry0, ry1 = box_r[0, i], box_r[1, i], box_r[2, i], box_r[3, i]
         m0, m1, m2, hr = mid_r[i, 0], mid_r[i, 1], mid_r[i, 2], half_r[i]
+        row_e, row_r = open_e[i], open_r[i]
+        if use_tree:
+            row_slack = slack + 1e-12 * (((abs(m0) + abs(m1)) + abs(m2)) + hr)
+            _mark(rows_thumb, need_e, need_r, rx0, rx1, ry0, ry1, m0, m1, m2, hr, row_e, row_r, spans,
+                  even, step, tol, relax, child, bound, leaf, row_slack, flags, stack)
         for jj in range(m):
+            if use_tree and not flags[gl[jj]]:
+                continue
             if rows_thumb:
                 txlo, txhi, tyhi, ixlo, ixhi, iylo = rx0, rx1, ry1, gx[jj, 0], gx[jj, 1], gx[jj, 2]
             else:
@@ -95,9 +147,9 @@ def screen_pairs(live, nid, mid_r, half_r, box_r, mid_g, half_g, box_g, rows_thu
             e0, e1, e2 = m0 - gx[jj, 4], m1 - gx[jj, 5], m2 - gx[jj, 6]
             dist = math.sqrt(_dot3(e0, e1, e2, e0, e1, e2))
             reach = hr + gx[jj, 7]
-            hit = ok and _any_open(open_e[i], dist - reach - tol, dist + reach + tol, spans, even, step)
+            hit = ok and _any_open(row_e, dist - reach - tol, dist + reach + tol, spans, even, step)
             if not hit and ok_r:
-                hit = _any_open(open_r[i], dist - reach - relax, dist + reach + relax, spans, even, step)
+                hit = _any_open(row_r, dist - reach - relax, dist + reach + relax, spans, even, step)
             if hit:
                 out_i[n] = i
                 out_u[n] = nid[jj]

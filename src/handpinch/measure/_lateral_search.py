@@ -9,10 +9,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._lateral_polygon import Segs
+from ._lateral_tree import LEAF, build, gather
 
 _SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
 _PAIRS = 1 << 12  # pairs per call of the compiled node pass (a row's pairs are never split)
 _FIRST = 1024  # nodes in the first chunk; each next chunk is twice as wide
+# When the screen prunes by a tree (``_candidates``), and the tree's leaves.
+TREE_MIN, TREE_WORTH, TREE_LEAF = 4 * LEAF, 1.0, LEAF
+_NO_TREE = (np.zeros((0, 2), dtype=np.int64), np.zeros((0, 8)), np.zeros(0, dtype=np.int64),
+            np.zeros(1, dtype=np.int64), np.float64(0.0))
 
 
 def span_grid(spans: np.ndarray) -> tuple[bool, float]:
@@ -83,22 +88,42 @@ class Problem:
         """``span_grid`` of the spans, read by every batch of the node pass."""
         return span_grid(self.spans)
 
+    @functools.cached_property
+    def visits(self) -> tuple[np.ndarray, ...]:
+        """The screen's view of the nodes, made once: midpoints, half lengths and (4, U) x and y
+        ranges; the order the node pass visits them in (a fixed stride through them finds
+        proofs early, so later chunks screen fewer open spans); and in that order, what the
+        compiled screen reads per node (``gather``) and each node's leaf of the tree."""
+        mid, half, *xy = self.nodes.screen()
+        box = np.stack(xy)  # (4, U): x low, x high, y low, y high
+        order = np.random.default_rng(0).permutation(mid.shape[0])
+        leaves = self.tree[3][order] if self.tree[0].size else np.zeros(order.size, dtype=np.int64)
+        return mid, half, box, order, gather(mid, half, box)[order], leaves
+
+    @functools.cached_property
+    def tree(self) -> tuple[np.ndarray, ...]:
+        """The screen's ``_lateral_tree`` over the nodes, as the compiled screen reads it
+        (``child`` empty: no tree, below ``TREE_MIN`` nodes)."""
+        if self.nodes.p0.shape[0] < TREE_MIN:
+            return _NO_TREE
+        t = build(self.nodes, TREE_LEAF)
+        return t.child, t.bound, t.leaf, t.member_leaf, np.float64(t.slack)
+
 
 def scan(problem: Problem, rows: Segs, state: Open) -> None:
     """Every node against every row: proofs at nodes, exclusions per cell, starts for refinement."""
     p = problem
     n_nodes = p.nodes.p0.shape[0]
     mid_r, half_r, *xy_r = rows.screen()
-    mid_g, half_g, *xy_g = p.nodes.screen()
-    box_r, box_g = np.stack(xy_r), np.stack(xy_g)  # (4, n): x low, x high, y low, y high
-    # A stride through the nodes finds proofs early, so later chunks screen fewer open spans.
-    order = np.random.default_rng(0).permutation(n_nodes)
+    box_r = np.stack(xy_r)  # (4, n): x low, x high, y low, y high
+    mid_g, half_g, box_g, order, visit, leaves = p.visits
     # Node chunks have fixed bounds, growing geometrically, and rows are split at row
     # boundaries only: each row meets the same nodes in the same order whatever the other rows
     # of the call, so its answer does not depend on them.
     start, width = 0, _FIRST
     while start < n_nodes:
-        nid = order[start:start + width]
+        chunk = slice(start, start + width)
+        nid = order[chunk]
         start += width
         width *= 2
         # A node proves a span near 0 only by touching within contact_tol; such spans are left
@@ -110,8 +135,8 @@ def scan(problem: Problem, rows: Segs, state: Open) -> None:
             break
         per = max(1, _SCREEN // nid.size)
         for r0 in range(0, live.size, per):
-            _chunk(p, rows, state, live[r0:r0 + per], nid, (mid_r, half_r, box_r), (mid_g, half_g, box_g),
-                   open_e, open_r)
+            _chunk(p, rows, state, live[r0:r0 + per], nid, (mid_r, half_r, box_r),
+                   (mid_g, half_g, box_g, visit[chunk], leaves[chunk]), open_e, open_r)
 
 
 def _chunk(p: Problem, rows: Segs, state: Open, live: np.ndarray, nid: np.ndarray, screen_r, screen_g,
@@ -136,13 +161,17 @@ def _candidates(p: Problem, live: np.ndarray, nid: np.ndarray, screen_r, screen_
     at the row, exactly for the spans to prove, relaxed for those to make possible."""
     from ._lateral_nodes import screen_pairs
 
-    (mid_r, half_r, box_r), (mid_g, half_g, box_g) = screen_r, screen_g
+    (mid_r, half_r, box_r), (_, _, _, visit, leaves) = screen_r, screen_g
     out_i = np.empty(live.size * nid.size, dtype=np.intp)
     out_u = np.empty_like(out_i)
     even, step = p.grid
     c = np.ascontiguousarray
-    n = screen_pairs(c(live), c(nid), mid_r, half_r, box_r, mid_g, half_g, box_g, p.rows_thumb, c(open_e),
-                     c(open_r), p.exclude, p.spans, even, step, p.tol, p.rho + p.tol, out_i, out_u)
+    # A row walks the tree once per call: worth it only when the call's nodes outnumber the
+    # tree's groups ``TREE_WORTH`` times.
+    child, bound, leaf, _, slack = p.tree if nid.size >= TREE_WORTH * p.tree[0].shape[0] else _NO_TREE
+    n = screen_pairs(c(live), c(nid), visit, c(leaves), mid_r, half_r, box_r, p.rows_thumb, c(open_e),
+                     c(open_r), p.exclude, p.spans, even, step, p.tol, p.rho + p.tol, child, bound, leaf, slack,
+                     out_i, out_u)
     return out_i[:n], out_u[:n]
 
 
