@@ -389,6 +389,7 @@ def test_search_is_the_same_with_the_numpy_screen(case4, monkeypatch):
     from handpinch.measure import _tip_screen, tip
     from handpinch.measure.samples import sobol_samples
     from reference.tip_screen import gaps as reference
+    from reference.tip_screen import possible_tiled as reference_tiled
     from reference.tip_screen import span_counts as reference_counts
 
     thumb, index = chain_model(case4, "thumb"), chain_model(case4, "index")
@@ -403,6 +404,7 @@ def test_search_is_the_same_with_the_numpy_screen(case4, monkeypatch):
     for module in (_tip_screen, tip):
         monkeypatch.setattr(module, "gaps", reference)
         monkeypatch.setattr(module, "span_counts", reference_counts)
+    monkeypatch.setattr(tip, "possible_tiled", reference_tiled)
     slow = run()
     assert fast.proven.any()
     for name in ("proven", "possible", "partner_q"):
@@ -432,3 +434,44 @@ def test_compiled_span_counts_equal_the_numpy_ones(seed, n, m, spans, per_entry,
     row = rng.integers(0, n, entries) if per_entry else None
     got, want = span_counts(ss, d, reach, mask, row, n, counts), reference(ss, d, reach, mask, row, n, counts)
     assert got.shape == want.shape == (n, ss.size) and np.array_equal(got, want)
+
+
+def _tiled(case4, seed, pair, step, spans, reach):
+    """``possible_tiled``, compiled and in numpy, on samples of ``pair[0]`` against the tiles of
+    ``pair[1]``'s grid, each row's reach ``reach`` HL times a random factor in [0.5, 1.5)."""
+    from handpinch.measure._tip_screen import gaps, possible_tiled
+    from reference.tip_screen import possible_tiled as reference
+
+    a_chain, b_chain = chain_model(case4, pair[0]), chain_model(case4, pair[1])
+    rng = np.random.default_rng(seed)
+    q = sobol_samples(a_chain.lower, a_chain.upper, 16, seed=seed % 1000).angles
+    tips = a_chain.positions(q, (a_chain.tip,))[a_chain.tip]
+    grid = parts.partner_grid(b_chain, seeds(case4, pair[1], step))
+    tl = parts.tiles(b_chain, grid)
+    ss = parts.Spans.make(case4.span_m(spans))
+    sign = 1.0 if pair[0] == "thumb" else -1.0
+    d, viol = gaps(tips, tl.coarse.tip, sign)
+    per_row = case4.span_m(reach) * (0.5 + rng.random((16, 1)))
+    eps = 1e-12 * (1.0 + rng.random((16, 1)))
+    args = (tips, d[:, tl.rep], viol[:, tl.rep], per_row, eps, sign, grid, tl, ss)
+    return possible_tiled(*args), reference(*args)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**31 - 1), pair=st.sampled_from([("thumb", "index"), ("ring", "thumb")]),
+       step=st.sampled_from([15.0, 30.0]), spans=st.sampled_from([np.round(np.arange(13) * 0.1, 10),
+                                                                 np.array([0.05, 0.3, 0.31, 0.9])]),
+       reach=st.sampled_from([1e-3, 0.01, 0.05]))
+def test_compiled_tiled_bound_equals_the_numpy_one(case4, seed, pair, step, spans, reach):
+    """The tiled upper bound with its blocks screened compiled, and in numpy: evenly spaced spans
+    and not, reaches from a hundredth to half of a span step."""
+    got, want = _tiled(case4, seed, pair, step, spans, reach)
+    for x, y in zip(got, want, strict=True):
+        assert np.array_equal(x, y)
+
+
+def test_the_tiled_bounds_blocks_add_spans(case4):
+    """Not vacuous: screening the blocks node by node makes possible spans that no block's first
+    node covers."""
+    (poss, reps), _ = _tiled(case4, 1, ("thumb", "index"), 15.0, np.round(np.arange(13) * 0.1, 10), 1e-3)
+    assert (poss & (reps == 0)).sum() >= 10

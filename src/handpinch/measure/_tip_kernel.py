@@ -1,6 +1,7 @@
 """The converged tip screen compiled: tip distances and posture violations in one pass per pair
-(``_tip_screen.gaps``), and the spans each screened node covers, counted per sample
-(``_tip_screen.span_counts``).
+(``_tip_screen.gaps``), the spans each screened node covers, counted per sample
+(``_tip_screen.span_counts``), and the blocks of the tiled upper bound screened node by node
+(``_tip_screen.possible_tiled``).
 
 The converged tip search screens hundreds of millions of (sample, node) pairs; numpy took a dozen
 passes over arrays of pairs for each block. The arithmetic is the numpy code's in its order
@@ -13,7 +14,7 @@ import math
 
 import numpy as np
 
-from ._jit import jit, maximum
+from ._jit import inline, jit, maximum
 
 
 @jit
@@ -32,30 +33,36 @@ def gaps(a, tips, own, sign, d, viol):
             d[i, j] = math.sqrt((dx * dx + dy * dy) + dz * dz)
 
 
+@inline
+def cover(x, r, values, start, inv, step):
+    """The spans ``[first, last)`` within ``r`` of a distance ``x`` (``r`` includes the spans'
+    slack), or a superset. Evenly spaced spans (``step`` > 0, ``inv = 1 / step``) are located
+    by arithmetic, others by a search."""
+    n_spans = values.size
+    if step == 0:
+        first = np.searchsorted(values, x - r, side="left")
+        last = np.searchsorted(values, x + r, side="right")
+    else:
+        first = int(min(max(np.ceil((x - (start - (-r))) * inv), 0.0), n_spans))
+        last = int(min(max(np.floor((x - (start - r)) * inv) + 1.0, 0.0), n_spans))
+    return first, last
+
+
 @jit
 def span_counts(d, reach, mask, row, values, start, step, slack, out):
     """``out[row[e], k]`` += how many entries ``(e, x)`` with ``mask`` have span ``k`` within
     ``reach[e]`` (plus the spans' ``slack``) of their distance ``d[e, x]``, or a superset:
-    ``Spans.cover``'s indices ``[first, last)`` counted per row (``out`` is (rows, S), zeroed).
-
-    Evenly spaced spans (``step`` > 0) are located by arithmetic, others by a search.
-    """
+    ``cover``'s indices ``[first, last)`` counted per row (``out`` is (rows, S), zeroed)."""
     n_spans = values.size
     diff = np.zeros((out.shape[0], n_spans + 1), dtype=np.int64)
     inv = 1.0 / step if step != 0 else 0.0
     for e in range(d.shape[0]):
         rr = row[e]
         r = reach[e] + slack
-        lo_base, hi_base = start - (-r), start - r
         for x in range(d.shape[1]):
             if not mask[e, x]:
                 continue
-            if step == 0:
-                first = np.searchsorted(values, d[e, x] - r, side="left")
-                last = np.searchsorted(values, d[e, x] + r, side="right")
-            else:
-                first = int(min(max(np.ceil((d[e, x] - lo_base) * inv), 0.0), n_spans))
-                last = int(min(max(np.floor((d[e, x] - hi_base) * inv) + 1.0, 0.0), n_spans))
+            first, last = cover(d[e, x], r, values, start, inv, step)
             diff[rr, first] += 1
             diff[rr, last] -= 1
     for rr in range(out.shape[0]):
@@ -63,3 +70,50 @@ def span_counts(d, reach, mask, row, values, start, step, slack, out):
         for k in range(n_spans):
             run += diff[rr, k]
             out[rr, k] += run
+
+
+@jit
+def tiled_blocks(a, d_rep, v_rep, reach, eps, sign, tips, members, radius, values, start, step, slack, poss):
+    """The blocks of the tiled upper bound screened node by node, in place on ``poss`` (n, S),
+    which holds on entry the spans some block's first node covers.
+
+    A block (members ``members[b]``, within ``radius[b]`` of its first node, whose distance and
+    violation are ``d_rep[i, b]``, ``v_rep[i, b]``) is screened for sample ``i`` when its first
+    node, widened by the radius and ``eps[i]``, may be in posture and may cover a span not yet
+    possible; each member in posture (violation within ``reach[i]``) then makes possible the
+    spans within ``reach[i]`` of its distance to ``a[i]`` (as ``gaps`` computes it)."""
+    n, nb = d_rep.shape
+    n_spans = values.size
+    inv = 1.0 / step if step != 0 else 0.0
+    count = np.zeros(n_spans + 1, dtype=np.int64)
+    more = np.zeros(n_spans, dtype=np.bool_)
+    for i in range(n):
+        # count[k]: spans below k not yet possible, so a block may add one in [first, last)
+        # only if count[last] > count[first]; it is read before any block adds.
+        for k in range(n_spans):
+            count[k + 1] = count[k] + (0 if poss[i, k] else 1)
+        if count[n_spans] == 0:
+            continue
+        more[:] = False
+        ri, ei = reach[i], eps[i]
+        r_member = ri + slack
+        a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
+        for b in range(nb):
+            if not ((v_rep[i, b] - radius[b]) - ei <= ri):
+                continue
+            first, last = cover(d_rep[i, b], ((ri + radius[b]) + ei) + slack, values, start, inv, step)
+            if not (count[last] > count[first]):
+                continue
+            for x in range(members.shape[1]):
+                g = members[b, x]
+                dx = tips[g, 0] - a0
+                dy = tips[g, 1] - a1
+                dz = tips[g, 2] - a2
+                if not (maximum(sign * dy, -sign * dz) <= ri):
+                    continue
+                f, last_m = cover(math.sqrt((dx * dx + dy * dy) + dz * dz), r_member, values, start, inv, step)
+                for k in range(f, last_m):
+                    more[k] = True
+        for k in range(n_spans):
+            if more[k]:
+                poss[i, k] = True

@@ -78,22 +78,6 @@ class Spans:
         np.clip(t, 0, self.size, out=t)
         return t.astype(np.int16)
 
-    def cover(self, d: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
-        """Indices ``[first, last)`` of the spans within ``reach`` of each distance, or a superset."""
-        r = reach + self.slack
-        if self.step == 0:
-            return (np.searchsorted(self.values, d - r, "left").astype(np.int64),
-                    np.searchsorted(self.values, d + r, "right").astype(np.int64))
-        out = []
-        for shift, rnd, add in ((-r, np.ceil, 0), (r, np.floor, 1)):
-            t = np.subtract(d, self.start - shift)
-            t *= 1.0 / self.step
-            rnd(t, out=t)
-            t += add
-            np.clip(t, 0, self.size, out=t)
-            out.append(t.astype(np.int64))
-        return out[0], out[1]
-
 
 def partner_grid(partner: ChainModel, seed_q: np.ndarray) -> Grid:
     q = np.clip(np.asarray(seed_q, dtype=float), partner.lower, partner.upper)

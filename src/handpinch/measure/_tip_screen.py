@@ -98,7 +98,7 @@ def gaps(a, tips, sign):
 
 def span_counts(ss, d, reach, mask, row, n, counts=False):
     """(n, S) whether some entry ``(e, x)`` with ``mask`` covers each span: entry ``(e, x)``
-    covers the spans ``Spans.cover`` gives within ``reach[e]`` of ``d[e, x]``, at row ``row[e]``
+    covers the spans ``_tip_kernel.cover`` gives within ``reach[e]`` of ``d[e, x]``, at row ``row[e]``
     (``row`` None: row ``e``); with ``counts``, how many do. Compiled: ``_tip_kernel``."""
     from ._tip_kernel import span_counts as kernel
 
@@ -118,25 +118,17 @@ def possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
     within ``radius`` of it, so their distance and posture violation differ from its by at most
     that: a block whose first node misses a span's shell, or the posture half-spaces, by more than
     ``reach + radius`` holds no node that covers the span. Only the blocks that may still cover a
-    span no first node covers are screened node by node.
+    span no first node covers are screened node by node (compiled: ``_tip_kernel.tiled_blocks``).
     """
-    n, s_count = d.shape[0], ss.size
+    from ._tip_kernel import tiled_blocks
+
+    n = d.shape[0]
     reps = span_counts(ss, d, reach, viol <= reach, None, n, counts=True)
     poss = reps > 0
-    wide = reach + tl.radius[None, :] + eps
-    maybe = viol - tl.radius[None, :] - eps <= reach
-    first, last = ss.cover(d, wide)
-    # A block that may cover a span no first node covers is screened node by node.
-    count = np.zeros((n, s_count + 1), dtype=np.int32)
-    np.cumsum(~poss, axis=1, out=count[:, 1:])
-    hit = maybe & (np.take_along_axis(count, last, axis=1) > np.take_along_axis(count, first, axis=1))
-    row, block = np.nonzero(hit)
-    step = _PAIRS // tl.members.shape[1] + 1
-    for r0 in range(0, row.size, step):
-        r, b = row[r0:r0 + step], block[r0:r0 + step]
-        tips = grid.tip[tl.members[b]]  # (P, T, 3)
-        dd, vv = gaps(a[r], tips, sign)
-        poss |= span_counts(ss, dd, reach[r], vv <= reach[r], r, n)
+    c = np.ascontiguousarray
+    tiled_blocks(c(a, dtype=float), c(d), c(viol), c(np.broadcast_to(reach, (n, 1))[:, 0], dtype=float),
+                 c(np.broadcast_to(eps, (n, 1))[:, 0], dtype=float), float(sign), grid.tip, tl.members, tl.radius,
+                 ss.values, ss.start, ss.step, ss.slack, poss)
     return poss, reps
 
 
