@@ -388,6 +388,7 @@ def test_compiled_gaps_equal_the_numpy_gaps(seed, n, m, kind, sign):
 def test_search_is_the_same_with_the_numpy_screen(case4, monkeypatch):
     from handpinch.measure import _tip_screen, tip
     from handpinch.measure.samples import sobol_samples
+    from reference.tip_screen import bracket as reference_bracket
     from reference.tip_screen import gaps as reference
     from reference.tip_screen import possible_tiled as reference_tiled
     from reference.tip_screen import span_counts as reference_counts
@@ -405,6 +406,7 @@ def test_search_is_the_same_with_the_numpy_screen(case4, monkeypatch):
         monkeypatch.setattr(module, "gaps", reference)
         monkeypatch.setattr(module, "span_counts", reference_counts)
     monkeypatch.setattr(tip, "possible_tiled", reference_tiled)
+    monkeypatch.setattr(tip, "bracket", reference_bracket)
     slow = run()
     assert fast.proven.any()
     for name in ("proven", "possible", "partner_q"):
@@ -475,3 +477,29 @@ def test_the_tiled_bounds_blocks_add_spans(case4):
     node covers."""
     (poss, reps), _ = _tiled(case4, 1, ("thumb", "index"), 15.0, np.round(np.arange(13) * 0.1, 10), 1e-3)
     assert (poss & (reps == 0)).sum() >= 10
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), shape=st.lists(st.integers(1, 5), min_size=0, max_size=4),
+       n=st.integers(1, 6), spans=st.sampled_from([np.round(np.arange(11) * 0.1, 10),
+                                                    np.array([0.0, 0.05, 0.3, 0.31]), np.array([0.4])]),
+       posture=st.floats(0.1, 1.0))
+def test_compiled_bracketing_edges_equal_the_numpy_ones(seed, shape, n, spans, posture):
+    """The bracketing edges of a chunk, compiled and in numpy, on random distances (some right on a
+    span) over grids of any shape: the same two edges for every (sample, span), ties included."""
+    from types import SimpleNamespace
+
+    from handpinch.measure._tip_screen import bracket
+    from reference.tip_screen import bracket as reference
+
+    rng = np.random.default_rng(seed)
+    m = int(np.prod(shape))
+    ss = parts.Spans.make(spans)
+    d = rng.random((n, m)) * 1.2
+    d[:, ::4] = rng.choice(spans, size=d[:, ::4].shape)
+    ok = rng.random((n, m)) < posture
+    poss = rng.random((n, spans.size)) < 0.8
+    grid = SimpleNamespace(shape=tuple(shape))
+    got, want = bracket(d, ok, poss, grid, ss), reference(d, ok, poss, grid, ss)
+    for x, y in zip(got, want, strict=True):
+        assert np.array_equal(x, y)

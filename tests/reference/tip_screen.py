@@ -88,3 +88,69 @@ def possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
         dd, vv = gaps(a[r], tips, sign)
         poss |= span_counts(ss, dd, reach[r], vv <= reach[r], r, n)
     return poss, reps
+
+
+def below(ss, d):
+    """The number of spans ``ss`` below each distance (off by one right at a span: it only picks
+    edges to bisect, which are checked)."""
+    if ss.step == 0:
+        return np.searchsorted(ss.values * ss.values, d * d, "left").astype(np.int16)
+    t = np.subtract(d, ss.start)
+    t *= 1.0 / ss.step
+    np.ceil(t, out=t)
+    np.clip(t, 0, ss.size, out=t)
+    return t.astype(np.int16)
+
+
+def bracket(d, ok, poss, grid, ss):
+    """``_tip_screen.bracket``: the edges are found per axis over the whole chunk, and repeated
+    keys resolved by the order of numpy's fancy assignment."""
+    n, s_count = d.shape[0], ss.size
+    c = below(ss, d)
+    cand_a = np.full(n * s_count, -1, dtype=np.int64)
+    cand_b = np.full(n * s_count, -1, dtype=np.int64)
+    low_c = np.where(ok, c, s_count + 1).min(axis=1)
+    high_c = np.where(ok, c, -1).max(axis=1)
+    span_i = np.arange(s_count)
+    wanted = ((low_c[:, None] <= span_i) & (span_i < high_c[:, None]) & poss
+              & (ss.values > 0)[None, :])
+    inner = 1
+    for j in reversed(range(len(grid.shape))):
+        sub = np.flatnonzero((wanted & (cand_a.reshape(n, s_count) < 0)).any(axis=1))
+        if sub.size == 0:
+            break
+        if grid.shape[j] > 1:
+            _edges(c[sub], ok[sub], sub, grid.shape, j, inner, s_count, cand_a, cand_b)
+        inner *= grid.shape[j]
+    return cand_a, cand_b
+
+
+def _edges(c, ok, sub, shape, j, inner, s_count, cand_a, cand_b) -> None:
+    """Record the bracketing edges along axis ``j`` (stride ``inner`` in the flat grid) of the
+    chunk's samples ``sub`` (whose rows ``c`` and ``ok`` hold)."""
+    n, m = c.shape
+    cc, oo = c.reshape((n, *shape)), ok.reshape((n, *shape))
+    lo = [slice(None)] * cc.ndim
+    hi = list(lo)
+    lo[j + 1], hi[j + 1] = slice(0, -1), slice(1, None)
+    valid = cc[tuple(lo)] != cc[tuple(hi)]
+    valid &= oo[tuple(lo)]
+    valid &= oo[tuple(hi)]
+    flat = np.flatnonzero(valid)
+    if flat.size == 0:
+        return
+    per = valid[0].size
+    r, e = np.divmod(flat, per)
+    node = e + (e // (inner * (shape[j] - 1))) * inner  # the edge's low end in the full grid
+    at = r * m + node
+    r = sub[r]
+    c_lo, c_hi = c.reshape(-1)[at], c.reshape(-1)[at + inner]
+    low = np.minimum(c_lo, c_hi).astype(np.int64)
+    span_w = np.abs(c_hi.astype(np.int64) - c_lo)
+    code = j * m + node
+    for w in range(int(span_w.max())):
+        sel = span_w > w
+        key = r[sel] * s_count + low[sel] + w
+        cand_a[key] = code[sel]
+        fresh = cand_b[key] < 0
+        cand_b[key[fresh][::-1]] = code[sel][fresh][::-1]

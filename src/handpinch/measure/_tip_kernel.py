@@ -117,3 +117,73 @@ def tiled_blocks(a, d_rep, v_rep, reach, eps, sign, tips, members, radius, value
         for k in range(n_spans):
             if more[k]:
                 poss[i, k] = True
+
+
+@jit
+def bracket(d, ok, poss, values, values2, start, step, shape, cand_a, cand_b):
+    """The grid edges bracketing each possible (sample, span > 0) pair, into ``cand_a`` and
+    ``cand_b`` (n * S, filled with -1): ``code = axis * M + node`` of the edge's low end, or -1.
+
+    ``d`` (n, M) are the samples' distances to the grid's nodes (C order, ``shape``), ``ok`` (n, M)
+    the nodes in posture. A node lies below ``c`` spans (``Spans.below``, by arithmetic on evenly
+    spaced spans, else by a search of the squared spans ``values2``); an edge whose ends are both
+    in posture brackets the spans ``[min c, max c)`` of its ends. Axes are searched last first,
+    each only while the sample has a wanted span (possible, ``low c <= span < high c`` over its
+    posture nodes) no earlier axis bracketed. Per axis, ``cand_a`` gets the edge of lowest
+    ``min c`` (the last such in node order), ``cand_b`` (where still -1) that of highest ``min c``
+    (the first such): the order in which numpy's assignments of the twin resolve repeats.
+    """
+    n, m = d.shape
+    n_spans = values.size
+    k = shape.size
+    inv = 1.0 / step if step != 0 else 0.0
+    c = np.empty(m, dtype=np.int64)
+    wanted = np.zeros(n_spans, dtype=np.bool_)
+    a_low = np.empty(n_spans, dtype=np.int64)
+    a_code = np.empty(n_spans, dtype=np.int64)
+    b_low = np.empty(n_spans, dtype=np.int64)
+    b_code = np.empty(n_spans, dtype=np.int64)
+    for i in range(n):
+        low_c, high_c = n_spans + 1, -1
+        for x in range(m):
+            if step == 0:
+                c[x] = np.searchsorted(values2, d[i, x] * d[i, x], side="left")
+            else:
+                c[x] = int(min(max(np.ceil((d[i, x] - start) * inv), 0.0), n_spans))
+            if ok[i, x]:
+                low_c = min(low_c, c[x])
+                high_c = max(high_c, c[x])
+        for t in range(n_spans):
+            wanted[t] = low_c <= t and t < high_c and poss[i, t] and values[t] > 0
+        base = i * n_spans
+        inner = 1
+        for j in range(k - 1, -1, -1):
+            need = False
+            for t in range(n_spans):
+                need = need or (wanted[t] and cand_a[base + t] < 0)
+            if not need:
+                break
+            size = shape[j]
+            if size > 1:
+                a_code[:] = -1
+                b_code[:] = -1
+                # The edges' low ends in node order: every node but the last along axis j.
+                for outer in range(m // (size * inner)):
+                    for node in range(outer * size * inner, (outer * size + size - 1) * inner):
+                        other = node + inner
+                        c0, c1 = c[node], c[other]
+                        if c0 == c1 or not (ok[i, node] and ok[i, other]):
+                            continue
+                        low, high = min(c0, c1), max(c0, c1)
+                        code = j * m + node
+                        for t in range(low, high):
+                            if a_code[t] < 0 or low <= a_low[t]:
+                                a_low[t], a_code[t] = low, code
+                            if b_code[t] < 0 or low > b_low[t]:
+                                b_low[t], b_code[t] = low, code
+                for t in range(n_spans):
+                    if a_code[t] >= 0:
+                        cand_a[base + t] = a_code[t]
+                    if b_code[t] >= 0 and cand_b[base + t] < 0:
+                        cand_b[base + t] = b_code[t]
+            inner *= size

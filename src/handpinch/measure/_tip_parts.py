@@ -46,8 +46,8 @@ class Problem:
 
 @dataclass(frozen=True, eq=False)
 class Spans:
-    """Sorted spans, with the arithmetic of evenly spaced ones (the usual case) to bucket
-    distances without a binary search."""
+    """Sorted spans, with the arithmetic of evenly spaced ones (the usual case), by which the
+    compiled screen (``_tip_kernel``) buckets distances without a binary search."""
 
     values: np.ndarray
     start: float
@@ -66,17 +66,6 @@ class Spans:
     @property
     def size(self) -> int:
         return int(self.values.size)
-
-    def below(self, d: np.ndarray) -> np.ndarray:
-        """The number of spans below each distance (off by one right at a span: it only picks
-        edges to bisect, which are checked)."""
-        if self.step == 0:
-            return np.searchsorted(self.values * self.values, d * d, "left").astype(np.int16)
-        t = np.subtract(d, self.start)
-        t *= 1.0 / self.step
-        np.ceil(t, out=t)
-        np.clip(t, 0, self.size, out=t)
-        return t.astype(np.int16)
 
 
 def partner_grid(partner: ChainModel, seed_q: np.ndarray) -> Grid:

@@ -132,6 +132,25 @@ def possible_tiled(a, d, viol, reach, eps, sign, grid, tl, ss):
     return poss, reps
 
 
+def bracket(d, ok, poss, grid, ss):
+    """The two grid edges ``(cand_a, cand_b)``, (n * S,) codes ``axis * M + node`` or -1, that
+    bracket each possible (sample, span > 0) pair: an edge brackets span ``i`` when both its ends
+    are in posture (``ok``) and ``i`` lies in ``[min c, max c)`` of its ends, ``c`` the number of
+    spans below the node's distance ``d`` (compiled: ``_tip_kernel.bracket``). A bracketing edge
+    needs posture nodes on both sides of the shell, so only pairs with ``min c <= i < max c`` over
+    the sample's posture nodes are wanted; axes are searched in turn, last first, each only for
+    the samples that still have such a pair unbracketed."""
+    from ._tip_kernel import bracket as kernel
+
+    n = d.shape[0]
+    cand_a = np.full(n * ss.size, -1, dtype=np.int64)
+    cand_b = np.full(n * ss.size, -1, dtype=np.int64)
+    c = np.ascontiguousarray
+    kernel(c(d), c(ok), c(poss), ss.values, ss.values * ss.values, ss.start, ss.step,
+           np.asarray(grid.shape, dtype=np.int64), cand_a, cand_b)
+    return cand_a, cand_b
+
+
 def _eps(a, scale):
     """The rounding margin of a distance from samples ``a``, per row, as ``tip._screen``'s."""
     return 1e-12 * (1.0 + np.max(np.abs(a), axis=1) + scale)

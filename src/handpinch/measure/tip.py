@@ -49,7 +49,15 @@ from ._tip_parts import (
     tiles,
     touch,
 )
-from ._tip_screen import HINGE_WEIGHT, ball_edges, exclude, gaps, possible_tiled, span_counts
+from ._tip_screen import (
+    HINGE_WEIGHT,
+    ball_edges,
+    bracket,
+    exclude,
+    gaps,
+    possible_tiled,
+    span_counts,
+)
 from .chain import ChainModel
 from .search import SpanSearch
 
@@ -291,64 +299,13 @@ def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, few, local):
         few[:, local] = (count <= _FEW).T
     possible[:, local] = poss.T
     grid = seeder
-    # Lower bound: an edge brackets span i when i is in [min(c), max(c)) of its ends, c the number
-    # of spans below the node's distance.
-    c = ss.below(d)
-    cand_a = np.full(n * s_count, -1, dtype=np.int64)
-    cand_b = np.full(n * s_count, -1, dtype=np.int64)
-    # A bracketing edge needs posture nodes on both sides of the shell, so a pair (sample, i)
-    # can only be bracketed when min(c) <= i < max(c) over the sample's posture nodes. Axes are
-    # searched in turn, each only for the samples that still have such a pair unbracketed.
-    low_c = np.where(ok, c, s_count + 1).min(axis=1)
-    high_c = np.where(ok, c, -1).max(axis=1)
-    span_i = np.arange(s_count)
-    wanted = ((low_c[:, None] <= span_i) & (span_i < high_c[:, None]) & poss
-              & (ss.values > 0)[None, :])
-    inner = 1
-    for j in reversed(range(len(grid.shape))):
-        sub = np.flatnonzero((wanted & (cand_a.reshape(n, s_count) < 0)).any(axis=1))
-        if sub.size == 0:
-            break
-        if grid.shape[j] > 1:
-            _edges(c[sub], ok[sub], sub, grid.shape, j, inner, s_count, cand_a, cand_b)
-        inner *= grid.shape[j]
+    cand_a, cand_b = bracket(d, ok, poss, grid, ss)
     starts = _starts(d, viol, grid, ss.values, poss, cand_a.reshape(n, s_count) >= 0, seeds)
     out = []
     for cand in (cand_a, cand_b):
         key = np.flatnonzero(cand >= 0)
         out.append(np.column_stack([local[key // s_count], key % s_count, cand[key]]))
     return out[0], out[1], (local[starts[0]], starts[1], starts[2])
-
-
-def _edges(c, ok, sub, shape, j, inner, s_count, cand_a, cand_b) -> None:
-    """Record the bracketing edges along axis ``j`` (stride ``inner`` in the flat grid) of the
-    chunk's samples ``sub`` (whose rows ``c`` and ``ok`` hold)."""
-    n, m = c.shape
-    cc, oo = c.reshape((n, *shape)), ok.reshape((n, *shape))
-    lo = [slice(None)] * cc.ndim
-    hi = list(lo)
-    lo[j + 1], hi[j + 1] = slice(0, -1), slice(1, None)
-    valid = cc[tuple(lo)] != cc[tuple(hi)]
-    valid &= oo[tuple(lo)]
-    valid &= oo[tuple(hi)]
-    flat = np.flatnonzero(valid)
-    if flat.size == 0:
-        return
-    per = valid[0].size
-    r, e = np.divmod(flat, per)
-    node = e + (e // (inner * (shape[j] - 1))) * inner  # the edge's low end in the full grid
-    at = r * m + node
-    r = sub[r]
-    c_lo, c_hi = c.reshape(-1)[at], c.reshape(-1)[at + inner]
-    low = np.minimum(c_lo, c_hi).astype(np.int64)
-    span_w = np.abs(c_hi.astype(np.int64) - c_lo)
-    code = j * m + node
-    for w in range(int(span_w.max())):
-        sel = span_w > w
-        key = r[sel] * s_count + low[sel] + w
-        cand_a[key] = code[sel]
-        fresh = cand_b[key] < 0
-        cand_b[key[fresh][::-1]] = code[sel][fresh][::-1]
 
 
 def _starts(d, viol, grid, ss, poss, bracketed, seeds):
