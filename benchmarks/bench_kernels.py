@@ -5,8 +5,11 @@ input, checks that they agree bit for bit, and prints both with their ratio:
 
     kernel: chain walk (case4 index, 256 rows, Jacobians): numpy 140.2 us, compiled 28.1 us, 4.99x
 
-The last lines run whole converged searches (Case 1, thumb samples against the index) with the
-compiled parts and with every numpy twin swapped in. Peak memory is the process's maximum RSS.
+Then whole converged searches (Case 1, thumb samples against the index) with the compiled parts
+and with every numpy twin swapped in; and Case 4's lateral search at Res 1, by the index's own
+grid samples against the thumb's grid (the searches ``handpinch evaluate case4`` runs), with the
+lateral screen's tree of partner segments and each distinct segment searched once, against the
+search without either (``search:`` lines, same arrays). Peak memory is the process's maximum RSS.
 
     python benchmarks/bench_kernels.py [--repeat N]
 """
@@ -104,6 +107,56 @@ def bench_tip_screen(repeat: int) -> None:
           _best(lambda: run(_tip_screen.span_counts), repeat))
 
 
+def bench_tip_bound(case4, repeat: int) -> None:
+    """The tiled upper bound and the bracketing edges of a chunk of Case 4 thumb samples against
+    the index grid at Res 1, as ``tip._screen`` calls them."""
+    thumb, index = chain_model(case4, "thumb"), chain_model(case4, "index")
+    q = sobol_samples(thumb.lower, thumb.upper, 64, seed=4).angles
+    tips = thumb.positions(q, (thumb.tip,))[thumb.tip]
+    grid = _tip_parts.partner_grid(index, grid_samples(JointGrid.for_digit(case4.digit("index"))).angles)
+    tl = _tip_parts.tiles(index, grid)
+    ss = Spans.make(case4.span_m(np.round(np.arange(13) * 0.1, 10)))
+    d, viol = _tip_screen.gaps(tips, tl.coarse.tip, 1.0)
+    reach = np.full((64, 1), grid.rho + case4.span_m(1e-9))
+    eps = np.full((64, 1), 1e-12)
+    args = (tips, d[:, tl.rep], viol[:, tl.rep], reach, eps, 1.0, grid, tl, ss)
+    _same(_tip_screen.possible_tiled(*args), tip_screen.possible_tiled(*args))
+    _line(f"tip tiled bound (64 samples x {tl.rep.size:,} blocks of {tl.members.shape[1]})",
+          _best(lambda: tip_screen.possible_tiled(*args), repeat), _best(lambda: _tip_screen.possible_tiled(*args), repeat))
+    poss = _tip_screen.possible_tiled(*args)[0]
+    edges = (d, viol <= 0, poss, tl.coarse, ss)
+    _same(_tip_screen.bracket(*edges), tip_screen.bracket(*edges))
+    _line(f"tip bracketing edges (64 samples x {d.shape[1]:,} nodes)", _best(lambda: tip_screen.bracket(*edges), repeat),
+          _best(lambda: _tip_screen.bracket(*edges), repeat))
+
+
+def bench_lateral_pruning(case4, repeat: int) -> None:
+    """Case 4's lateral search from the index's grid samples (every 8th) against the thumb's grid:
+    with the screen's tree and the segments searched once, and without either."""
+    thumb, index = chain_model(case4, "thumb"), chain_model(case4, "index")
+    q = grid_samples(JointGrid.for_digit(case4.digit("index"))).angles[::8]
+    nodes = grid_samples(JointGrid.for_digit(case4.digit("thumb"))).angles
+    spans = case4.span_m(np.round(np.arange(11) * 0.1, 10))
+
+    def run():
+        return lateral.search_lateral(q, index, thumb, nodes, spans, sample_is_thumb=False)
+
+    fast = run()
+    pruned = _best(run, repeat)
+    saved = _lateral_search.TREE_MIN, lateral._once
+    try:
+        _lateral_search.TREE_MIN = 2**62
+        lateral._once = lambda segs: (np.arange(segs.p0.shape[0]),) * 2
+        slow = run()
+        _same((fast.proven, fast.possible, fast.partner_q), (slow.proven, slow.possible, slow.partner_q))
+        every = _best(run, repeat)
+    finally:
+        _lateral_search.TREE_MIN, lateral._once = saved
+    print(f"search: lateral case4 ({q.shape[0]:,} index grid samples x {nodes.shape[0]:,} thumb nodes): "
+          f"every pair screened and every sample searched {every:.2f} s, pruned by the tree and "
+          f"segments searched once {pruned:.2f} s, {every / pruned:.2f}x", flush=True)
+
+
 def _searches(case1):
     thumb, index = chain_model(case1, "thumb"), chain_model(case1, "index")
     q = sobol_samples(thumb.lower, thumb.upper, 256, seed=11).angles
@@ -128,6 +181,7 @@ _TWINS = [
     (_lateral_search, "_pairs", lateral_node_pass.pairs),
     (_tip_screen, "gaps", tip_screen.gaps), (tip, "gaps", tip_screen.gaps),
     (_tip_screen, "span_counts", tip_screen.span_counts), (tip, "span_counts", tip_screen.span_counts),
+    (tip, "possible_tiled", tip_screen.possible_tiled), (tip, "bracket", tip_screen.bracket),
 ]
 
 
@@ -157,7 +211,9 @@ def main(argv: list[str] | None = None) -> int:
     bench_walk(case4, args.repeat)
     bench_solve(case4, args.repeat)
     bench_tip_screen(args.repeat)
+    bench_tip_bound(case4, args.repeat)
     bench_searches(case1, max(1, args.repeat // 2))
+    bench_lateral_pruning(case4, max(1, args.repeat // 2))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"kernel: peak memory {peak:.0f} MB (maximum RSS of this process)")
     return 0
