@@ -503,3 +503,25 @@ def test_compiled_bracketing_edges_equal_the_numpy_ones(seed, shape, n, spans, p
     got, want = bracket(d, ok, poss, grid, ss), reference(d, ok, poss, grid, ss)
     for x, y in zip(got, want, strict=True):
         assert np.array_equal(x, y)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), m=st.integers(1, 300), most=st.sampled_from([0, 3, 16, 256]),
+       rounded=st.booleans())
+def test_ball_counts_are_exact_up_to_the_cap(seed, m, most, rounded):
+    """The shells' node counts, found from the nearest nodes: equal to scipy's ball counts where
+    those are at most ``most``, above ``most`` elsewhere; radii equal to a node's distance too."""
+    from handpinch.measure._tip_screen import _ball_counts
+
+    rng = np.random.default_rng(seed)
+    nodes = rng.normal(size=(m, 3))
+    if rounded:
+        nodes = np.round(nodes, 1)
+    tree = cKDTree(nodes)
+    centre = rng.normal(size=(10, 3))
+    at = rng.integers(0, 10, 40)  # several radii per centre
+    radius = rng.random(40) * 3.0
+    radius[::3] = np.linalg.norm(nodes[rng.integers(0, m, radius[::3].size)] - centre[at[::3]], axis=1)
+    want = tree.query_ball_point(centre[at], radius, return_length=True)
+    got = _ball_counts(tree, centre, radius, most, at)
+    assert np.array_equal(np.minimum(got, most + 1), np.minimum(want, most + 1))

@@ -35,7 +35,8 @@ def ball_edges(pb, grid, tree, rows, ss, li, si):
     if li.size == 0:
         return empty, none
     centre, radius = pb.tip[rows[li]], ss[si]
-    count = tree.query_ball_point(centre, radius, return_length=True)
+    samples, which = np.unique(li, return_inverse=True)
+    count = _ball_counts(tree, pb.tip[rows[samples]], radius, _BALL, which.reshape(-1))
     few = np.flatnonzero(count <= _BALL)
     starts = none
     if few.size:
@@ -79,6 +80,26 @@ def ball_edges(pb, grid, tree, rows, ss, li, si):
     _, first = np.unique(cand[:, 0], return_index=True)
     cand = cand[first]
     return np.column_stack([li[cand[:, 0]], si[cand[:, 0]], cand[:, 1]]), starts
+
+
+def _ball_counts(tree, centre, radius, most, at=None):
+    """``tree.query_ball_point(centre[at], radius, return_length=True)`` where it is at most
+    ``most``, and some number above ``most`` elsewhere (``at`` None: every centre in turn).
+
+    A ball as wide as the hand holds most of the grid, and counting all of it is what the search
+    needed least. A ball holds more than ``most`` nodes when its radius exceeds the distance of
+    the centre's ``most + 1``-th nearest node, found once per centre for all its radii; only the
+    balls that are not clearly so are counted.
+    """
+    at = np.arange(centre.shape[0]) if at is None else at
+    count = np.full(at.size, most + 1, dtype=np.int64)
+    surely = np.zeros(at.size, dtype=bool)
+    if tree.n > most and at.size:
+        gap, _ = tree.query(centre, k=[most + 1])
+        surely = np.asarray(gap).reshape(-1)[at] < radius * (1 - 1e-9)
+    exact = np.flatnonzero(~surely)
+    count[exact] = tree.query_ball_point(centre[at[exact]], radius[exact], return_length=True)
+    return count
 
 
 def gaps(a, tips, sign):
