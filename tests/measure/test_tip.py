@@ -391,6 +391,7 @@ def test_search_is_the_same_with_the_numpy_screen(case4, monkeypatch):
     from reference.tip_screen import bracket as reference_bracket
     from reference.tip_screen import gaps as reference
     from reference.tip_screen import possible_tiled as reference_tiled
+    from reference.tip_screen import solver_starts as reference_starts
     from reference.tip_screen import span_counts as reference_counts
 
     thumb, index = chain_model(case4, "thumb"), chain_model(case4, "index")
@@ -407,6 +408,7 @@ def test_search_is_the_same_with_the_numpy_screen(case4, monkeypatch):
         monkeypatch.setattr(module, "span_counts", reference_counts)
     monkeypatch.setattr(tip, "possible_tiled", reference_tiled)
     monkeypatch.setattr(tip, "bracket", reference_bracket)
+    monkeypatch.setattr(tip, "solver_starts", reference_starts)
     slow = run()
     assert fast.proven.any()
     for name in ("proven", "possible", "partner_q"):
@@ -525,3 +527,30 @@ def test_ball_counts_are_exact_up_to_the_cap(seed, m, most, rounded):
     want = tree.query_ball_point(centre[at], radius, return_length=True)
     got = _ball_counts(tree, centre, radius, most, at)
     assert np.array_equal(np.minimum(got, most + 1), np.minimum(want, most + 1))
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), shape=st.lists(st.integers(1, 20), min_size=0, max_size=3),
+       n=st.integers(1, 6), seeds=st.integers(1, 5), ties=st.booleans())
+def test_compiled_solver_starts_equal_the_numpy_ones(seed, shape, n, seeds, ties):
+    """The solver starts of a chunk, compiled and in numpy, over grids of any shape, with slabs
+    whose residuals tie (the lower slab first in both) or not."""
+    from types import SimpleNamespace
+
+    from handpinch.measure._tip_screen import solver_starts
+    from reference.tip_screen import solver_starts as reference
+
+    rng = np.random.default_rng(seed)
+    m = int(np.prod(shape))
+    spans = np.array([0.0, 0.2, 0.5, 0.9])
+    d = rng.random((n, m)) * 1.2
+    viol = rng.normal(size=(n, m)) * 0.1
+    if ties:
+        d, viol = np.round(d, 1), np.round(viol, 1)
+    poss, bracketed = rng.random((n, 4)) < 0.8, rng.random((n, 4)) < 0.3
+    grid = SimpleNamespace(shape=tuple(shape), q=rng.normal(size=(m, max(len(shape), 1))))
+    limit = float(rng.choice([0.0, 0.1, 1.0]))
+    got = solver_starts(d, viol, grid, spans, poss, bracketed, seeds, limit)
+    want = reference(d, viol, grid, spans, poss, bracketed, seeds, limit)
+    for x, y in zip(got, want, strict=True):
+        assert x.shape == y.shape and np.array_equal(x, y)

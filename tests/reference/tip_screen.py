@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from handpinch.measure._tip_screen import HINGE_WEIGHT
+
 
 def gaps(a, tips, sign):
     """Tip distances ``(n, M)`` of samples ``a`` to ``tips`` (M, 3), or to their own row of
@@ -154,3 +156,38 @@ def _edges(c, ok, sub, shape, j, inner, s_count, cand_a, cand_b) -> None:
         cand_a[key] = code[sel]
         fresh = cand_b[key] < 0
         cand_b[key[fresh][::-1]] = code[sel][fresh][::-1]
+
+
+def solver_starts(d, viol, grid, ss, poss, bracketed, seeds, limit):
+    """``_tip_screen.solver_starts``: each slab's residual by array reshaping, the best slabs by
+    a stable sort."""
+    d32 = d.astype(np.float32)
+    hinge2 = np.square(np.maximum(viol, 0.0), dtype=np.float32) * np.float32(HINGE_WEIGHT)
+    shape = grid.shape or (1,)
+    j = int(np.argmax(shape))
+    before, slabs, after = int(np.prod(shape[:j])), shape[j], int(np.prod(shape[j + 1:]))
+    kk = min(seeds, slabs)
+    ls, ss_, qs = [], [], []
+    for i, s in enumerate(ss):
+        if s == 0:
+            continue
+        li = np.flatnonzero(poss[:, i] & ~bracketed[:, i])
+        if li.size == 0:
+            continue
+        res = np.square(d32[li] - np.float32(s))
+        res += hinge2[li]
+        res = res.reshape(li.size, before, slabs, after).transpose(0, 2, 1, 3).reshape(li.size, slabs, -1)
+        inside = np.argmin(res, axis=2)
+        value = np.take_along_axis(res, inside[:, :, None], axis=2)[:, :, 0]
+        pick = np.argsort(value, axis=1, kind="stable")[:, :kk]
+        w = np.take_along_axis(inside, pick, axis=1)
+        best = (w // after) * (slabs * after) + pick * after + w % after
+        good = np.take_along_axis(value, pick, axis=1) <= np.float32(limit) ** 2
+        good[:, 0] = True  # the best start is always tried
+        good = good.reshape(-1)
+        ls.append(np.repeat(li, kk)[good])
+        ss_.append(np.full(li.size * kk, i)[good])
+        qs.append(grid.q[best.reshape(-1)[good]])
+    if not ls:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, grid.q.shape[1]))
+    return np.concatenate(ls), np.concatenate(ss_), np.concatenate(qs)

@@ -187,3 +187,63 @@ def bracket(d, ok, poss, values, values2, start, step, shape, cand_a, cand_b):
                     if b_code[t] >= 0 and cand_b[base + t] < 0:
                         cand_b[base + t] = b_code[t]
             inner *= size
+
+
+@jit
+def starts(d, viol, poss, bracketed, values, shape, seeds, weight, limit2, out_row, out_span, out_node):
+    """The solver starts of the possible (sample, span > 0) pairs no edge brackets, into the
+    ``out_*`` arrays (span by span, then sample by sample, best first); returns how many.
+
+    Ranking residual ``(d - s)^2 + weight * max(0, violation)^2``, in float32 (it only ranks). Over
+    each slab of the grid joint with the most values its least residual (first in node order);
+    the ``seeds`` slabs of least residual, ties to the lower slab, give a start each at that
+    node, the best always and the others only if their residual is at most ``limit2``."""
+    n, m = d.shape
+    k = shape.size
+    j, slabs = 0, 1
+    for a in range(k):
+        if shape[a] > slabs:
+            j, slabs = a, shape[a]
+    after = 1
+    for a in range(j + 1, k):
+        after *= shape[a]
+    before = m // (slabs * after)
+    kk = min(seeds, slabs)
+    value = np.empty(slabs, dtype=np.float32)
+    inside = np.empty(slabs, dtype=np.int64)
+    taken = np.zeros(slabs, dtype=np.bool_)
+    w32 = np.float32(weight)
+    out = 0
+    for t in range(values.size):
+        if values[t] == 0:
+            continue
+        s32 = np.float32(values[t])
+        for i in range(n):
+            if not poss[i, t] or bracketed[i, t]:
+                continue
+            for sl in range(slabs):
+                best = np.float32(np.inf)
+                at = -1
+                for b in range(before):
+                    for a in range(after):
+                        node = (b * slabs + sl) * after + a
+                        g = np.float32(d[i, node]) - s32
+                        h = np.float32(max(viol[i, node], 0.0))
+                        r = g * g + (h * h) * w32
+                        if at < 0 or r < best:
+                            best, at = r, b * after + a
+                value[sl], inside[sl] = best, at
+                taken[sl] = False
+            for rank in range(kk):
+                pick = -1
+                for sl in range(slabs):
+                    if not taken[sl] and (pick < 0 or value[sl] < value[pick]):
+                        pick = sl
+                taken[pick] = True
+                if rank > 0 and not (value[pick] <= limit2):
+                    continue
+                w = inside[pick]
+                out_row[out], out_span[out] = i, t
+                out_node[out] = (w // after) * (slabs * after) + pick * after + w % after
+                out += 1
+    return out

@@ -172,6 +172,28 @@ def bracket(d, ok, poss, grid, ss):
     return cand_a, cand_b
 
 
+def solver_starts(d, viol, grid, values, poss, bracketed, seeds, limit):
+    """Solver starts ``(local, span, q0)`` for the possible (sample, span > 0) pairs that no edge
+    brackets (compiled: ``_tip_kernel.starts``).
+
+    The residual ``(d - s)^2 + W max(0, posture violation)^2`` (``HINGE_WEIGHT``; float32: it
+    only ranks) is minimised over each slab of the grid joint with the most values, and the
+    ``seeds`` best slabs (ties to the lower slab) give the starts: good nodes spread over that
+    joint rather than crowded in one place. After the best, a start whose residual is above
+    ``limit^2`` is not tried.
+    """
+    from ._tip_kernel import starts as kernel
+
+    n = d.shape[0]
+    kk = min(seeds, max(grid.shape or (1,)))
+    size = int(np.count_nonzero(values > 0)) * n * kk
+    row, span, node = (np.empty(size, dtype=np.int64) for _ in range(3))
+    c = np.ascontiguousarray
+    count = kernel(c(d), c(viol), c(poss), c(bracketed), values, np.asarray(grid.shape, dtype=np.int64), int(seeds),
+                   np.float32(HINGE_WEIGHT), np.float32(limit) ** 2, row, span, node)
+    return row[:count], span[:count], grid.q[node[:count]]
+
+
 def _eps(a, scale):
     """The rounding margin of a distance from samples ``a``, per row, as ``tip._screen``'s."""
     return 1e-12 * (1.0 + np.max(np.abs(a), axis=1) + scale)

@@ -50,12 +50,12 @@ from ._tip_parts import (
     touch,
 )
 from ._tip_screen import (
-    HINGE_WEIGHT,
     ball_edges,
     bracket,
     exclude,
     gaps,
     possible_tiled,
+    solver_starts,
     span_counts,
 )
 from .chain import ChainModel
@@ -66,7 +66,6 @@ __all__ = ["search_tip"]
 _WORK_BYTES = 64 * 2**20  # work arrays per chunk of samples
 _PAIRS = 2**15  # sample-node pairs per chunk, for speed
 _BLOCK = 1024  # samples per block: candidates are bisected and refined block by block
-_HINGE_WEIGHT = HINGE_WEIGHT  # the ranking of refinement starts (see _tip_screen)
 # After the best start of a (sample, span), a start whose ranking residual is above this
 # fraction of the seeding grid's Lipschitz radius is not tried: such starts were most of the
 # solver's work, and on the Shadow hand's thumb against its index grid none of the successful
@@ -300,49 +299,9 @@ def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, few, local):
     possible[:, local] = poss.T
     grid = seeder
     cand_a, cand_b = bracket(d, ok, poss, grid, ss)
-    starts = _starts(d, viol, grid, ss.values, poss, cand_a.reshape(n, s_count) >= 0, seeds)
+    starts = solver_starts(d, viol, grid, ss.values, poss, cand_a.reshape(n, s_count) >= 0, seeds, _LIMIT * grid.rho)
     out = []
     for cand in (cand_a, cand_b):
         key = np.flatnonzero(cand >= 0)
         out.append(np.column_stack([local[key // s_count], key % s_count, cand[key]]))
     return out[0], out[1], (local[starts[0]], starts[1], starts[2])
-
-
-def _starts(d, viol, grid, ss, poss, bracketed, seeds):
-    """Solver starts for possible (sample, span > 0) pairs that no edge brackets.
-
-    The residual ``(d - s)^2 + W max(0, posture violation)^2`` (``_HINGE_WEIGHT``; float32: it
-    only ranks) is minimised over each slab of the grid joint with the most values, and the
-    ``seeds`` best slabs give the starts: good nodes spread over that joint rather than crowded
-    in one place.
-    """
-    d32 = d.astype(np.float32)
-    hinge2 = np.square(np.maximum(viol, 0.0), dtype=np.float32) * np.float32(_HINGE_WEIGHT)
-    shape = grid.shape or (1,)
-    j = int(np.argmax(shape))
-    before, slabs, after = int(np.prod(shape[:j])), shape[j], int(np.prod(shape[j + 1:]))
-    kk = min(seeds, slabs)
-    ls, ss_, qs = [], [], []
-    for i, s in enumerate(ss):
-        if s == 0:
-            continue
-        li = np.flatnonzero(poss[:, i] & ~bracketed[:, i])
-        if li.size == 0:
-            continue
-        res = np.square(d32[li] - np.float32(s))
-        res += hinge2[li]
-        res = res.reshape(li.size, before, slabs, after).transpose(0, 2, 1, 3).reshape(li.size, slabs, -1)
-        inside = np.argmin(res, axis=2)
-        value = np.take_along_axis(res, inside[:, :, None], axis=2)[:, :, 0]
-        pick = np.argsort(value, axis=1)[:, :kk]
-        w = np.take_along_axis(inside, pick, axis=1)
-        best = (w // after) * (slabs * after) + pick * after + w % after
-        good = np.take_along_axis(value, pick, axis=1) <= np.float32(_LIMIT * grid.rho) ** 2
-        good[:, 0] = True  # the best start is always tried
-        good = good.reshape(-1)
-        ls.append(np.repeat(li, kk)[good])
-        ss_.append(np.full(li.size * kk, i)[good])
-        qs.append(grid.q[best.reshape(-1)[good]])
-    if not ls:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, grid.q.shape[1]))
-    return np.concatenate(ls), np.concatenate(ss_), np.concatenate(qs)
