@@ -64,7 +64,10 @@ from .search import SpanSearch
 __all__ = ["search_tip"]
 
 _WORK_BYTES = 64 * 2**20  # work arrays per chunk of samples
-_PAIRS = 2**15  # sample-node pairs per chunk, for speed
+# Sample-node pairs per chunk of the screen. With the screen compiled per sample the chunk only
+# sets how often numpy's glue runs: on LEAP's index samples against the thumb 2**16 took 10 %
+# less than 2**15 (four samples a chunk) and 2**17 no less.
+_PAIRS = 2**16
 _BLOCK = 1024  # samples per block: candidates are bisected and refined block by block
 # After the best start of a (sample, span), a start whose ranking residual is above this
 # fraction of the seeding grid's Lipschitz radius is not tried: such starts were most of the
@@ -189,7 +192,7 @@ def _block(pb, grid, tl, tree, rows, sp, bounded, seeds, hints, out, alive) -> N
     ss = sp.values
     m = grid.q.shape[0] if tl is None else tl.coarse.q.shape[0]
     per = 96 if not bounded else 96 + 2 * grid.q.shape[1]
-    # Chunks of a few hundred thousand sample-node pairs stay in cache; 64 MB bounds them.
+    # _PAIRS sets the chunks; 64 MB bounds their work arrays.
     chunk = max(1, min(_WORK_BYTES // (m * per), _PAIRS // m))
     edges_a, edges_b = [], []
     few = np.zeros_like(possible)  # pairs the screen saw few nodes for: worth refining
