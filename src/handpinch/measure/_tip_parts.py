@@ -29,6 +29,7 @@ class Grid:
     direction: np.ndarray  # (M, 3)
     half: np.ndarray  # (k,) h_j / 2
     rho: float  # sum_j L_j h_j / 2
+    scale: float  # max |tip| over the grid, for rounding bounds
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,7 +86,7 @@ def partner_grid(partner: ChainModel, seed_q: np.ndarray) -> Grid:
     rho = float(np.sum(np.where(h > 0, lip * h, 0.0)) / 2)
     pos = partner.positions(q, (partner.distal, partner.tip))
     return Grid(shape, q, pos[partner.tip], unit_directions(pos[partner.distal], pos[partner.tip]),
-                 h / 2, rho)
+                 h / 2, rho, float(np.max(np.abs(pos[partner.tip]), initial=0.0)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,7 +105,6 @@ class Tiles:
     rep: np.ndarray  # (B,) each block's first node, as an index into coarse
     members: np.ndarray  # (B, 2^k) the block's nodes in the fine grid (repeated at an odd end)
     radius: np.ndarray  # (B,) max |tip(member) - tip(rep)|
-    scale: float  # max |tip| over the fine grid, for rounding bounds
 
 
 def tiles(partner: ChainModel, grid: Grid) -> Tiles:
@@ -121,7 +121,7 @@ def tiles(partner: ChainModel, grid: Grid) -> Tiles:
     multi = np.minimum(base[:, :, None] + offsets[:, None, :], limit)
     members = np.ravel_multi_index(tuple(multi), shape)
     radius = np.linalg.norm(grid.tip[members] - coarse.tip[rep][:, None], axis=2).max(axis=1)
-    return Tiles(coarse, rep, members, radius, float(np.max(np.abs(grid.tip), initial=0.0)))
+    return Tiles(coarse, rep, members, radius)
 
 
 def row_bounds(option: str, value, shape: tuple[int, ...]) -> np.ndarray:

@@ -211,7 +211,7 @@ def kept_nodes(pb, grid, tl, rows, ss, li, si, bounded, most):
     """
     r, s = rows[li], ss.values[si]
     a = pb.tip[r]
-    scale = float(np.max(np.abs(grid.tip), initial=0.0))
+    scale = grid.scale
     reach = grid.rho + pb.tol + _eps(a, scale)
     m = grid.q.shape[0]
     gathered = np.ones(li.size, dtype=bool)
@@ -320,7 +320,7 @@ def exclude(pb, grid, tl, rows, ss, li, si, bounded, *, depth, cap, most, cells)
     small = gathered & (count <= cells)
     sel = small[pair]
     pair, node = pair[sel], node[sel]
-    scale = float(np.max(np.abs(grid.tip), initial=0.0))
+    scale = grid.scale
     first = None if bounded or node.size == 0 else _first_level(pb.partner, grid, node)
     keep = cell_test(pb, rows[li[pair]], ss.values[si[pair]], scale,
                      pb.partner.point_lipschitz(pb.partner.tip), first)

@@ -281,7 +281,7 @@ def _screen(pb, grid, tl, rows, ss, bounded, seeds, possible, few, local):
     a = pb.tip[rows]
     # The distance is computed coordinate-wise, so its rounding is a few ulps of the positions.
     # Per row, so a sample's answer does not depend on the other samples of its chunk.
-    scale = np.max(np.abs(a), axis=1, keepdims=True) + np.max(np.abs(grid.tip), initial=0.0)
+    scale = np.max(np.abs(a), axis=1, keepdims=True) + grid.scale
     eps = 1e-12 * (1.0 + scale)
     reach = grid.rho + pb.tol + eps
     seeder = grid if tl is None else tl.coarse
