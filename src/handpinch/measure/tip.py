@@ -68,7 +68,10 @@ _WORK_BYTES = 64 * 2**20  # work arrays per chunk of samples
 # sets how often numpy's glue runs: on LEAP's index samples against the thumb 2**16 took 10 %
 # less than 2**15 (four samples a chunk) and 2**17 no less.
 _PAIRS = 2**16
-_BLOCK = 1024  # samples per block: candidates are bisected and refined block by block
+# Samples per block: candidates are bisected and refined block by block, so larger blocks pay
+# the solver's per-call work less often (LEAP, 8,000 thumb samples: 4,096 about 5 % less CPU
+# than 1,024).
+_BLOCK = 4096
 # After the best start of a (sample, span), a start whose ranking residual is above this
 # fraction of the seeding grid's Lipschitz radius is not tried: such starts were most of the
 # solver's work, and on the Shadow hand's thumb against its index grid none of the successful
