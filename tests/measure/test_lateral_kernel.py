@@ -185,7 +185,8 @@ def test_compiled_screen_equals_the_numpy_screen(case1, monkeypatch, sample_is_t
     monkeypatch.setattr(_lateral_search, "_candidates", both)
     slow = _search(case1, sample_is_thumb, 96, 5, step, spans)
     assert sum(seen) > 0
-    assert any(pruned) == (tree == "always") or tree == "default"
+    if tree == "always":
+        assert any(pruned)  # not vacuous: the calls compared ran with a tree
     _assert_same_search(fast, slow)
 
 

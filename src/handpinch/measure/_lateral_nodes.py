@@ -109,10 +109,7 @@ def screen_pairs(live, nid, gx, gl, mid_r, half_r, box_r, rows_thumb, open_e, op
     """
     m = nid.size
     use_tree = child.shape[0] > 0
-    n_leaves = 0
-    for t in range(leaf.size):
-        n_leaves = max(n_leaves, leaf[t] + 1)
-    flags = np.ones(max(n_leaves, 1), dtype=np.bool_)
+    flags = np.ones(max(leaf.size, 1), dtype=np.bool_)  # leaves number fewer than the groups
     stack = np.empty(2 * child.shape[0] + 2, dtype=np.int64)
     n = 0
     n_spans = spans.size
@@ -136,6 +133,7 @@ def screen_pairs(live, nid, gx, gl, mid_r, half_r, box_r, rows_thumb, open_e, op
         for jj in range(m):
             if use_tree and not flags[gl[jj]]:
                 continue
+            # ``_passes`` spelled out: called here, even inlined, it made the screen a third slower.
             if rows_thumb:
                 txlo, txhi, tyhi, ixlo, ixhi, iylo = rx0, rx1, ry1, gx[jj, 0], gx[jj, 1], gx[jj, 2]
             else:

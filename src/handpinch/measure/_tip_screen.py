@@ -82,16 +82,15 @@ def ball_edges(pb, grid, tree, rows, ss, li, si):
     return np.column_stack([li[cand[:, 0]], si[cand[:, 0]], cand[:, 1]]), starts
 
 
-def _ball_counts(tree, centre, radius, most, at=None):
+def _ball_counts(tree, centre, radius, most, at):
     """``tree.query_ball_point(centre[at], radius, return_length=True)`` where it is at most
-    ``most``, and some number above ``most`` elsewhere (``at`` None: every centre in turn).
+    ``most``, and some number above ``most`` elsewhere.
 
     A ball as wide as the hand holds most of the grid, and counting all of it is what the search
     needed least. A ball holds more than ``most`` nodes when its radius exceeds the distance of
     the centre's ``most + 1``-th nearest node, found once per centre for all its radii; only the
     balls that are not clearly so are counted.
     """
-    at = np.arange(centre.shape[0]) if at is None else at
     count = np.full(at.size, most + 1, dtype=np.int64)
     surely = np.zeros(at.size, dtype=bool)
     if tree.n > most and at.size:
