@@ -160,17 +160,24 @@ def test_search_is_the_same_with_the_numpy_residual(case1, monkeypatch, sample_i
     (False, 20.0, np.array([0.05, 0.1, 0.15, 0.2, 0.25, 0.3])),
     (True, 20.0, np.array([0.02, 0.13, 0.4])),  # not evenly spaced: the spans are searched for
 ])
-@pytest.mark.parametrize("tree", ["default", "always"])
+@pytest.mark.parametrize("tree", ["default", "always", "always, walking every chunk"])
 def test_compiled_screen_equals_the_numpy_screen(case1, monkeypatch, sample_is_thumb, step, spans, tree):
     """The compiled screen, pruning by its tree or not, finds the numpy screen's pairs in order.
-    ``always``: a tree of small leaves on every call, however few the nodes."""
+    ``always``: a tree of small leaves on every call, however few the nodes, a row walking it
+    again only when its open spans changed; or on every call."""
     from handpinch.measure import _lateral_search
     from reference.lateral_node_pass import candidates
 
-    if tree == "always":
+    walks = []
+    if tree != "default":
         monkeypatch.setattr(_lateral_search, "TREE_LEAF", 4)
         monkeypatch.setattr(_lateral_search, "TREE_MIN", 2)
         monkeypatch.setattr(_lateral_search, "TREE_WORTH", 0.0)
+        if tree == "always":
+            keep = _lateral_search._walks
+            monkeypatch.setattr(_lateral_search, "_walks", lambda p, n: walks.append(keep(p, n)) or walks[-1])
+        else:
+            monkeypatch.setattr(_lateral_search, "_WALKS", 0)
     seen, pruned = [], []
     fast = _search(case1, sample_is_thumb, 96, 5, step, spans)
     original = _lateral_search._candidates
@@ -185,8 +192,10 @@ def test_compiled_screen_equals_the_numpy_screen(case1, monkeypatch, sample_is_t
     monkeypatch.setattr(_lateral_search, "_candidates", both)
     slow = _search(case1, sample_is_thumb, 96, 5, step, spans)
     assert sum(seen) > 0
-    if tree == "always":
+    if tree != "default":
         assert any(pruned)  # not vacuous: the calls compared ran with a tree
+    if tree == "always":
+        assert any(np.any(w[3] >= 0) for w in walks)  # and rows kept their walks between chunks
     _assert_same_search(fast, slow)
 
 

@@ -137,7 +137,7 @@ def open_pairs(open_: np.ndarray, ii: np.ndarray, lo: np.ndarray, hi: np.ndarray
 def candidates(p: Problem, live: np.ndarray, nid: np.ndarray, screen_r, screen_g, open_e: np.ndarray,
                open_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``_lateral_search._candidates`` in numpy: the screen over the whole (live, nid) block."""
-    (mid_r, half_r, box_r), (mid_g, half_g, box_g, *_) = screen_r, screen_g
+    (mid_r, half_r, box_r, *_), (mid_g, half_g, box_g, *_) = screen_r, screen_g
     relax = p.rho + p.tol
     need_e = open_e[live].any(axis=1)
     ok = slab_screen(p, box_r, box_g, live, need_e, nid, 0.0)

@@ -14,6 +14,7 @@ from ._lateral_tree import LEAF, build, gather
 _SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
 _PAIRS = 1 << 12  # pairs per call of the compiled node pass (a row's pairs are never split)
 _FIRST = 1024  # nodes in the first chunk; each next chunk is twice as wide
+_WALKS = 1 << 26  # bytes of leaves kept per call of ``scan`` (``_walks``)
 # When the screen prunes by a tree (``_candidates``), and the tree's leaves.
 TREE_MIN, TREE_WORTH, TREE_LEAF = 4 * LEAF, 1.0, LEAF
 _NO_TREE = (np.zeros((0, 2), dtype=np.int64), np.zeros((0, 8)), np.zeros(0, dtype=np.int64),
@@ -91,14 +92,12 @@ class Problem:
     @functools.cached_property
     def visits(self) -> tuple[np.ndarray, ...]:
         """The screen's view of the nodes, made once: midpoints, half lengths and (4, U) x and y
-        ranges; the order the node pass visits them in (a fixed stride through them finds
-        proofs early, so later chunks screen fewer open spans); and in that order, what the
-        compiled screen reads per node (``gather``) and each node's leaf of the tree."""
+        ranges, and the order the node pass visits them in (a fixed stride through them finds
+        proofs early, so later chunks screen fewer open spans)."""
         mid, half, *xy = self.nodes.screen()
         box = np.stack(xy)  # (4, U): x low, x high, y low, y high
         order = np.random.default_rng(0).permutation(mid.shape[0])
-        leaves = self.tree[3][order] if self.tree[0].size else np.zeros(order.size, dtype=np.int64)
-        return mid, half, box, order, gather(mid, half, box)[order], leaves
+        return mid, half, box, order
 
     @functools.cached_property
     def tree(self) -> tuple[np.ndarray, ...]:
@@ -109,23 +108,41 @@ class Problem:
         t = build(self.nodes, TREE_LEAF)
         return t.child, t.bound, t.leaf, t.member_leaf, np.float64(t.slack)
 
+    @functools.cached_property
+    def chunks(self) -> list[tuple[np.ndarray, tuple[np.ndarray, ...]]]:
+        """The node chunks, fixed per problem (``_FIRST`` nodes, each next twice as wide), each
+        with what the compiled screen reads of it: with the tree (a chunk whose nodes outnumber
+        the tree's groups ``TREE_WORTH`` times) its nodes grouped by leaf, so a sample meets the
+        nodes of the leaves it marks without a look at the others."""
+        mid, half, box, order = self.visits
+        child, bound, leaf, member_leaf, slack = self.tree
+        view = gather(mid, half, box)
+        out, start, width = [], 0, _FIRST
+        while start < order.size:
+            nid = order[start:start + width]
+            start, width = start + width, 2 * width
+            if child.shape[0] and nid.size >= TREE_WORTH * child.shape[0]:
+                of = member_leaf[nid]
+                at = np.argsort(of, kind="stable")  # by leaf, in visiting order within one
+                runs = np.searchsorted(of[at], np.arange(leaf.max() + 2))
+                out.append((nid, (view[nid[at]], runs, at, child, bound, leaf, slack)))
+            else:
+                none = _NO_TREE[0], _NO_TREE[1], _NO_TREE[2], _NO_TREE[4]
+                out.append((nid, (view[nid], np.array([0, nid.size]), np.arange(nid.size), *none)))
+        return out
+
 
 def scan(problem: Problem, rows: Segs, state: Open) -> None:
     """Every node against every row: proofs at nodes, exclusions per cell, starts for refinement."""
     p = problem
-    n_nodes = p.nodes.p0.shape[0]
     mid_r, half_r, *xy_r = rows.screen()
     box_r = np.stack(xy_r)  # (4, n): x low, x high, y low, y high
-    mid_g, half_g, box_g, order, visit, leaves = p.visits
+    mid_g, half_g, box_g, _ = p.visits
+    walks = _walks(p, rows.p0.shape[0])
     # Node chunks have fixed bounds, growing geometrically, and rows are split at row
     # boundaries only: each row meets the same nodes in the same order whatever the other rows
     # of the call, so its answer does not depend on them.
-    start, width = 0, _FIRST
-    while start < n_nodes:
-        chunk = slice(start, start + width)
-        nid = order[chunk]
-        start += width
-        width *= 2
+    for nid, view in p.chunks:
         # A node proves a span near 0 only by touching within contact_tol; such spans are left
         # to the refinement, which starts from the nodes other spans bring in.
         open_e = state.unproven() & (p.spans > 10.0 * p.tol)
@@ -135,8 +152,22 @@ def scan(problem: Problem, rows: Segs, state: Open) -> None:
             break
         per = max(1, _SCREEN // nid.size)
         for r0 in range(0, live.size, per):
-            _chunk(p, rows, state, live[r0:r0 + per], nid, (mid_r, half_r, box_r),
-                   (mid_g, half_g, box_g, visit[chunk], leaves[chunk]), open_e, open_r)
+            _chunk(p, rows, state, live[r0:r0 + per], nid, (mid_r, half_r, box_r, walks),
+                   (mid_g, half_g, box_g, view), open_e, open_r)
+
+
+def _walks(p: Problem, n: int) -> tuple[np.ndarray, ...]:
+    """Each row's last walk of the tree: the open spans it walked for (to prove, to relax) and
+    the leaves it marked (``n_marks`` -1: none yet). The same open spans mark the same leaves, so
+    a row walks again only when its spans changed: late in a pass, chunk after chunk, they
+    seldom do. Left out (every chunk walks) when the leaves would take more than ``_WALKS``
+    bytes."""
+    leaves = int(p.tree[2].max(initial=-1)) + 1
+    if leaves == 0 or n * leaves * 4 > _WALKS:
+        leaves = n = 0
+    s = p.spans.size
+    return (np.zeros((n, s), dtype=bool), np.zeros((n, s), dtype=bool), np.empty((n, leaves), dtype=np.int32),
+            np.full(n, -1, dtype=np.int64))
 
 
 def _chunk(p: Problem, rows: Segs, state: Open, live: np.ndarray, nid: np.ndarray, screen_r, screen_g,
@@ -161,16 +192,13 @@ def _candidates(p: Problem, live: np.ndarray, nid: np.ndarray, screen_r, screen_
     at the row, exactly for the spans to prove, relaxed for those to make possible."""
     from ._lateral_nodes import screen_pairs
 
-    (mid_r, half_r, box_r), (_, _, _, visit, leaves) = screen_r, screen_g
+    (mid_r, half_r, box_r, walks), (_, _, _, (gx, runs, at, child, bound, leaf, slack)) = screen_r, screen_g
     out_i = np.empty(live.size * nid.size, dtype=np.intp)
     out_u = np.empty_like(out_i)
     even, step = p.grid
     c = np.ascontiguousarray
-    # A row walks the tree once per call: worth it only when the call's nodes outnumber the
-    # tree's groups ``TREE_WORTH`` times.
-    child, bound, leaf, _, slack = p.tree if nid.size >= TREE_WORTH * p.tree[0].shape[0] else _NO_TREE
-    n = screen_pairs(c(live), c(nid), visit, c(leaves), mid_r, half_r, box_r, p.rows_thumb, c(open_e),
-                     c(open_r), p.exclude, p.spans, even, step, p.tol, p.rho + p.tol, child, bound, leaf, slack,
+    n = screen_pairs(c(live), c(nid), gx, runs, at, mid_r, half_r, box_r, p.rows_thumb, c(open_e), c(open_r),
+                     p.exclude, p.spans, even, step, p.tol, p.rho + p.tol, child, bound, leaf, slack, *walks,
                      out_i, out_u)
     return out_i[:n], out_u[:n]
 

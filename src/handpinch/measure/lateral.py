@@ -297,19 +297,23 @@ def _problems(partner: ChainModel, frames: list[tuple[str, str]], nodes: np.ndar
               tol: float) -> list[tuple[_Partner, Problem]]:
     """Per phalanx: the partner's distinct segments over the nodes and their cell bound ``rho``."""
     kb = partner.dof
-    out, cache = [], {}
+    out: list[tuple[_Partner, Problem]] = []
+    made: dict[tuple[str, str], tuple[_Partner, Problem]] = {}
     for pair in frames:
-        if pair not in cache:
-            cache[pair] = segs(partner.positions(nodes, pair), *pair)
-        first, group = _distinct(cache[pair])
-        lip = np.maximum(partner.point_lipschitz(pair[0]), partner.point_lipschitz(pair[1]))
-        rho = float(lip @ cover) if cover is not None else 0.0
-        part = _Partner(partner, pair, box[:kb], box[kb:], lip, cover,
-                        cell_table(nodes, group, lip, box[:kb]) if cover is not None else None)
-        shrink = tol * 1e-3
-        out.append((part, Problem(rows_thumb, spans, cache[pair].take(first), nodes[first], rho,
-                                  cover is not None, tol, shrink,
-                                  not rows_thumb or _provable(partner, pair, cache[pair], shrink))))
+        # The index's samples meet the thumb's one segment on every phalanx: one problem (its
+        # tree and screen views made once) serves them all.
+        if pair not in made:
+            at_nodes = segs(partner.positions(nodes, pair), *pair)
+            first, group = _distinct(at_nodes)
+            lip = np.maximum(partner.point_lipschitz(pair[0]), partner.point_lipschitz(pair[1]))
+            rho = float(lip @ cover) if cover is not None else 0.0
+            part = _Partner(partner, pair, box[:kb], box[kb:], lip, cover,
+                            cell_table(nodes, group, lip, box[:kb]) if cover is not None else None)
+            shrink = tol * 1e-3
+            made[pair] = (part, Problem(rows_thumb, spans, at_nodes.take(first), nodes[first], rho,
+                                        cover is not None, tol, shrink,
+                                        not rows_thumb or _provable(partner, pair, at_nodes, shrink)))
+        out.append(made[pair])
     return out
 
 
