@@ -304,6 +304,58 @@ def _offer(seed_score, seed_q, seed_s, r, k, score, qrow, s1, s2):
     seed_s[r, k, pos, 1] = s2
 
 
+@inline
+def _gap_bound(lb, hb, d):
+    """A lower bound, a little under, on the gap between span ``d`` and the interval of any
+    polygon within the enclosure ``[lb, hb]`` (``bounds_pair``): the margin is far above the
+    rounding of either."""
+    return _mx(_mx(lb - d, d - hb), 0.0) - 1e-12 * ((1.0 + abs(d)) + (abs(lb) + abs(hb)))
+
+
+@inline
+def _may_prove_or_seed(r, lb, hb, spans, proven, seed_score, tol, rho, exclude):
+    """Can the exact polygon of a pair with enclosure ``[lb, hb]`` change the state: prove an
+    open span, or offer it a start better than its worst kept one? If not, the pass skips it,
+    and the state is what it would have been: a start no better than the worst kept is not
+    kept (``_offer``), and kept starts only get better."""
+    last = seed_score.shape[2] - 1
+    for k in range(spans.size):
+        if proven[r, k]:
+            continue
+        g = _gap_bound(lb, hb, spans[k])
+        if g <= tol:
+            return True
+        if exclude and g > rho + tol:
+            continue
+        if g < seed_score[r, k, last]:
+            return True
+    return False
+
+
+@inline
+def _may_mark_or_seed(r, snap_row, before_row, lb, hb, spans, proven, possible, provable, count, cap, seed_score,
+                      relax):
+    """Can the relaxed polygon of a pair with enclosure ``[lb, hb]`` change the state: make a
+    span possible, record a cell that may be halved (cells recorded past ``cap`` are never
+    halved: ``Open.recorded``), or offer a start better than the worst kept one?"""
+    last = seed_score.shape[2] - 1
+    for k in range(spans.size):
+        if not snap_row[k]:
+            continue
+        g = _gap_bound(lb, hb, spans[k])
+        if g > relax:
+            continue
+        if not possible[r, k]:
+            return True
+        if proven[r, k] or not provable[r]:
+            continue
+        if cap > 0 and count[r, k] <= cap:
+            return True
+        if not before_row[k] and g < seed_score[r, k, last]:
+            return True
+    return False
+
+
 @jit
 def node_pass(r_p0, r_u, n_p0, n_u, rows_thumb, ii, uu, spans, even, step, tol, shrink, rho, exclude,
               node_q, proven, possible, q, s, seed_score, seed_q, seed_s, provable, count, cap, rec):
@@ -331,6 +383,8 @@ def node_pass(r_p0, r_u, n_p0, n_u, rows_thumb, ii, uu, spans, even, step, tol, 
         a, b = (r, g) if rows_thumb else (g, r)
         fb, lb, hb = bounds_pair(tp0, tu, a, ip0, iu, b, 0.0)
         if not (fb and _any_open(snap[r - r0], lb - tol, hb + tol, spans, even, step)):
+            continue
+        if not _may_prove_or_seed(r, lb, hb, spans, proven, seed_score, tol, rho, exclude):
             continue
         fe, le, he = polygon_pair(tp0, tu, a, ip0, iu, b, -shrink, c, u, w, best, origins, sl, sh, 0)
         if not fe:
@@ -369,6 +423,9 @@ def node_pass(r_p0, r_u, n_p0, n_u, rows_thumb, ii, uu, spans, even, step, tol, 
         a, b = (r, g) if rows_thumb else (g, r)
         fb, lb, hb = bounds_pair(tp0, tu, a, ip0, iu, b, relax)
         if not (fb and _any_open(snap[r - r0], lb - relax, hb + relax, spans, even, step)):
+            continue
+        if not _may_mark_or_seed(r, snap[r - r0], before[r - r0], lb, hb, spans, proven, possible, provable,
+                                 count, cap, seed_score, relax):
             continue
         fr, lr, hr = polygon_pair(tp0, tu, a, ip0, iu, b, relax, c, u, w, best, origins, sl, sh, 0)
         if not fr:
