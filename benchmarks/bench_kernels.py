@@ -132,7 +132,8 @@ def bench_tip_bound(case4, repeat: int) -> None:
 
 def bench_lateral_pruning(case4, repeat: int) -> None:
     """Case 4's lateral search from the index's grid samples (every 8th) against the thumb's grid:
-    with the screen's tree and the segments searched once, and without either."""
+    with the screen's tree and the segments searched once, and without either; and with the
+    tree, each row walking it on every node chunk rather than when its open spans changed."""
     thumb, index = chain_model(case4, "thumb"), chain_model(case4, "index")
     q = grid_samples(JointGrid.for_digit(case4.digit("index"))).angles[::8]
     nodes = grid_samples(JointGrid.for_digit(case4.digit("thumb"))).angles
@@ -143,18 +144,24 @@ def bench_lateral_pruning(case4, repeat: int) -> None:
 
     fast = run()
     pruned = _best(run, repeat)
-    saved = _lateral_search.TREE_MIN, lateral._once
+    saved = _lateral_search.TREE_MIN, lateral._once, _lateral_search._WALKS
     try:
+        _lateral_search._WALKS = 0
+        again = run()
+        walking = _best(run, repeat)
         _lateral_search.TREE_MIN = 2**62
         lateral._once = lambda segs: (np.arange(segs.p0.shape[0]),) * 2
         slow = run()
-        _same((fast.proven, fast.possible, fast.partner_q), (slow.proven, slow.possible, slow.partner_q))
+        for other in (again, slow):
+            _same((fast.proven, fast.possible, fast.partner_q), (other.proven, other.possible, other.partner_q))
         every = _best(run, repeat)
     finally:
-        _lateral_search.TREE_MIN, lateral._once = saved
-    print(f"search: lateral case4 ({q.shape[0]:,} index grid samples x {nodes.shape[0]:,} thumb nodes): "
-          f"every pair screened and every sample searched {every:.2f} s, pruned by the tree and "
+        _lateral_search.TREE_MIN, lateral._once, _lateral_search._WALKS = saved
+    head = f"search: lateral case4 ({q.shape[0]:,} index grid samples x {nodes.shape[0]:,} thumb nodes): "
+    print(f"{head}every pair screened and every sample searched {every:.2f} s, pruned by the tree and "
           f"segments searched once {pruned:.2f} s, {every / pruned:.2f}x", flush=True)
+    print(f"{head}the tree walked on every node chunk {walking:.2f} s, again only when a row's open "
+          f"spans changed {pruned:.2f} s, {walking / pruned:.2f}x", flush=True)
 
 
 def _searches(case1):
