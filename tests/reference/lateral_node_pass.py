@@ -1,6 +1,6 @@
 """The numpy node pass of the converged lateral search, on the numpy polygon, and its numpy
-screen: the definitions the compiled pass and screen (``handpinch.measure._lateral_nodes``) must
-match bit for bit. Tests swap them in for ``_lateral_search._pairs`` and ``_candidates``."""
+screen: the definitions the compiled pass and screen (``handpinch.measure._lateral_nodes``,
+``_lateral_screen``) must match bit for bit. Tests swap them in for ``_lateral_search._pairs`` and ``_candidates``."""
 
 from __future__ import annotations
 

@@ -117,7 +117,8 @@ class Problem:
         mid, half, box, order = self.visits
         child, bound, leaf, member_leaf, slack = self.tree
         view = gather(mid, half, box)
-        out, start, width = [], 0, _FIRST
+        out: list[tuple[np.ndarray, tuple[np.ndarray, ...]]] = []
+        start, width = 0, _FIRST
         while start < order.size:
             nid = order[start:start + width]
             start, width = start + width, 2 * width
@@ -187,19 +188,20 @@ def _chunk(p: Problem, rows: Segs, state: Open, live: np.ndarray, nid: np.ndarra
 
 def _candidates(p: Problem, live: np.ndarray, nid: np.ndarray, screen_r, screen_g, open_e: np.ndarray,
                 open_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(row, node) pairs of ``live`` x ``nid`` that pass the screen (``_lateral_nodes.screen_pairs``,
+    """(row, node) pairs of ``live`` x ``nid`` that pass the screen (``_lateral_screen.screen_pairs``,
     compiled): x ranges and y extremes first, then the midpoint distances against the spans open
     at the row, exactly for the spans to prove, relaxed for those to make possible."""
-    from ._lateral_nodes import screen_pairs
+    from ._lateral_screen import screen_pairs
 
     (mid_r, half_r, box_r, walks), (_, _, _, (gx, runs, at, child, bound, leaf, slack)) = screen_r, screen_g
     out_i = np.empty(live.size * nid.size, dtype=np.intp)
     out_u = np.empty_like(out_i)
     even, step = p.grid
     c = np.ascontiguousarray
+    walked_e, walked_r, marks, n_marks = walks
     n = screen_pairs(c(live), c(nid), gx, runs, at, mid_r, half_r, box_r, p.rows_thumb, c(open_e), c(open_r),
-                     p.exclude, p.spans, even, step, p.tol, p.rho + p.tol, child, bound, leaf, slack, *walks,
-                     out_i, out_u)
+                     p.exclude, p.spans, even, step, p.tol, p.rho + p.tol, child, bound, leaf, slack, walked_e,
+                     walked_r, marks, n_marks, out_i, out_u)
     return out_i[:n], out_u[:n]
 
 

@@ -1,5 +1,5 @@
 """A bounding-volume hierarchy over the partner's segments, so that the lateral screen
-(``_lateral_nodes.screen_pairs``) skips whole groups of nodes a sample cannot pair with.
+(``_lateral_screen.screen_pairs``) skips whole groups of nodes a sample cannot pair with.
 
 Late in a node pass most (sample, span) pairs are decided, and the few spans still open at a
 sample lie in a thin shell of distances that most partner segments miss. The screen tests each
