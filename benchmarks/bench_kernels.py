@@ -9,7 +9,9 @@ Then whole converged searches (Case 1, thumb samples against the index) with the
 and with every numpy twin swapped in; and Case 4's lateral search at Res 1, by the index's own
 grid samples against the thumb's grid (the searches ``handpinch evaluate case4`` runs), with the
 lateral screen's tree of partner segments and each distinct segment searched once, against the
-search without either (``search:`` lines, same arrays). Peak memory is the process's maximum RSS.
+search without either, and with the tree walked on every node chunk instead of only when a
+row's open spans changed (``search:`` lines, same arrays). Peak memory is the process's maximum
+RSS.
 
     python benchmarks/bench_kernels.py [--repeat N]
 """

@@ -185,7 +185,7 @@ def test_compiled_screen_equals_the_numpy_screen(case1, monkeypatch, sample_is_t
     def both(p, *args):  # the numpy screen's pairs, checked against the compiled screen's on the way
         got, want = original(p, *args), candidates(p, *args)
         seen.append(got[0].size)
-        pruned.append(p.tree[0].shape[0] > 0)
+        pruned.append(p.tree is not None)
         assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
         return want
 

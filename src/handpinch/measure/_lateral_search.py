@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._lateral_polygon import Segs
-from ._lateral_tree import LEAF, build, gather
+from ._lateral_tree import LEAF, Tree, build, gather
 
 _SCREEN = 1 << 19  # row x node pairs screened at once (a few 4 MB arrays)
 _PAIRS = 1 << 12  # pairs per call of the compiled node pass (a row's pairs are never split)
@@ -17,8 +17,8 @@ _FIRST = 1024  # nodes in the first chunk; each next chunk is twice as wide
 _WALKS = 1 << 26  # bytes of leaves kept per call of ``scan`` (``_walks``)
 # When the screen prunes by a tree (``_candidates``), and the tree's leaves.
 TREE_MIN, TREE_WORTH, TREE_LEAF = 4 * LEAF, 1.0, LEAF
-_NO_TREE = (np.zeros((0, 2), dtype=np.int64), np.zeros((0, 8)), np.zeros(0, dtype=np.int64),
-            np.zeros(1, dtype=np.int64), np.float64(0.0))
+# What the compiled screen reads for "no tree": no groups (``child``, ``bound``, ``leaf``, ``slack``).
+_NO_TREE = (np.zeros((0, 2), dtype=np.int64), np.zeros((0, 8)), np.zeros(0, dtype=np.int64), np.float64(0.0))
 
 
 def span_grid(spans: np.ndarray) -> tuple[bool, float]:
@@ -100,13 +100,9 @@ class Problem:
         return mid, half, box, order
 
     @functools.cached_property
-    def tree(self) -> tuple[np.ndarray, ...]:
-        """The screen's ``_lateral_tree`` over the nodes, as the compiled screen reads it
-        (``child`` empty: no tree, below ``TREE_MIN`` nodes)."""
-        if self.nodes.p0.shape[0] < TREE_MIN:
-            return _NO_TREE
-        t = build(self.nodes, TREE_LEAF)
-        return t.child, t.bound, t.leaf, t.member_leaf, np.float64(t.slack)
+    def tree(self) -> Tree | None:
+        """The screen's ``_lateral_tree`` over the nodes (None below ``TREE_MIN`` nodes)."""
+        return build(self.nodes, TREE_LEAF) if self.nodes.p0.shape[0] >= TREE_MIN else None
 
     @functools.cached_property
     def chunks(self) -> list[tuple[np.ndarray, tuple[np.ndarray, ...]]]:
@@ -115,21 +111,20 @@ class Problem:
         the tree's groups ``TREE_WORTH`` times) its nodes grouped by leaf, so a sample meets the
         nodes of the leaves it marks without a look at the others."""
         mid, half, box, order = self.visits
-        child, bound, leaf, member_leaf, slack = self.tree
+        t = self.tree
         view = gather(mid, half, box)
         out: list[tuple[np.ndarray, tuple[np.ndarray, ...]]] = []
         start, width = 0, _FIRST
         while start < order.size:
             nid = order[start:start + width]
             start, width = start + width, 2 * width
-            if child.shape[0] and nid.size >= TREE_WORTH * child.shape[0]:
-                of = member_leaf[nid]
+            if t is not None and nid.size >= TREE_WORTH * t.child.shape[0]:
+                of = t.member_leaf[nid]
                 at = np.argsort(of, kind="stable")  # by leaf, in visiting order within one
-                runs = np.searchsorted(of[at], np.arange(leaf.max() + 2))
-                out.append((nid, (view[nid[at]], runs, at, child, bound, leaf, slack)))
+                runs = np.searchsorted(of[at], np.arange(t.leaves + 1))
+                out.append((nid, (view[nid[at]], runs, at, t.child, t.bound, t.leaf, np.float64(t.slack))))
             else:
-                none = _NO_TREE[0], _NO_TREE[1], _NO_TREE[2], _NO_TREE[4]
-                out.append((nid, (view[nid], np.array([0, nid.size]), np.arange(nid.size), *none)))
+                out.append((nid, (view[nid], np.array([0, nid.size]), np.arange(nid.size), *_NO_TREE)))
         return out
 
 
@@ -163,7 +158,7 @@ def _walks(p: Problem, n: int) -> tuple[np.ndarray, ...]:
     a row walks again only when its spans changed: late in a pass, chunk after chunk, they
     seldom do. Left out (every chunk walks) when the leaves would take more than ``_WALKS``
     bytes."""
-    leaves = int(p.tree[2].max(initial=-1)) + 1
+    leaves = 0 if p.tree is None else p.tree.leaves
     if leaves == 0 or n * leaves * 4 > _WALKS:
         leaves = n = 0
     s = p.spans.size
