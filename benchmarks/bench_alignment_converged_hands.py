@@ -38,7 +38,7 @@ def _run(hand_ref: str, pinch: str, stride: int, cells: bool):
     if not cells:
         _align_cells._BALL = 0  # no sample tested: the whole-cell bound alone
     hand = load_hand(hand_ref)
-    settings = Settings().with_options(resolution="res1", measure="converged")
+    settings = Settings().with_options(resolution="res1", measure="converged", samples=None)
     ws = Workspace(hand, settings)
     m, opts = settings.measure, settings.for_pinch(pinch)
     reference = "thumb" if pinch == "alignment" else paper.NO_THUMB_REFERENCE

@@ -7,7 +7,7 @@ input, checks that they agree bit for bit, and prints both with their ratio:
 
 Then whole converged searches (Case 1, thumb samples against the index) with the compiled parts
 and with every numpy twin swapped in; and Case 4's lateral search at Res 1, by the index's own
-grid samples against the thumb's grid (the searches ``handpinch evaluate case4`` runs), with the
+grid samples against the thumb's grid (the searches ``handpinch evaluate case4 --samples grid`` runs), with the
 lateral screen's tree of partner segments and each distinct segment searched once, against the
 search without either, and with the tree walked on every node chunk instead of only when a
 row's open spans changed (``search:`` lines, same arrays). Peak memory is the process's maximum

@@ -33,7 +33,7 @@ from handpinch.settings import Settings  # noqa: E402
 
 def _run(hand_ref: str, a: str, b: str, stride: int):
     hand = load_hand(hand_ref)
-    settings = Settings().with_options(resolution="res1", measure="converged")
+    settings = Settings().with_options(resolution="res1", measure="converged", samples=None)
     ws = Workspace(hand, settings)
     m, spans = settings.measure, np.asarray(settings.lateral.spans_hl, dtype=float)
     rows = slice(0, None, stride)

@@ -1,9 +1,10 @@
-"""Time ``handpinch evaluate HAND --res res1 --pinch tip`` (converged measure) before and after a
-change, on the paper's hands and the shared real hands, and compare what each run proved.
+"""Time ``handpinch evaluate HAND --res res1 --samples grid --pinch tip`` (converged measure, each
+digit's Res 1 grid as its sample set) before and after a change, on the paper's hands and the shared real hands, and compare what each run proved.
 
 Run: ``python benchmarks/bench_tip_hands.py --before DIR [--jobs 1] [HAND ...]`` where DIR is the
 ``src`` folder of an earlier checkout (``git archive REV | tar -x -C /tmp/before``, then
-``--before /tmp/before/src``). Each run is a fresh process; one line per hand::
+``--before /tmp/before/src``; a checkout from before ``--samples grid`` existed has the grid as
+its default sample set, so give it ``--before-default``). Each run is a fresh process; one line per hand::
 
     tip HAND: CPU before B s, after A s (B/A x), wall before b s, after a s
 
@@ -32,13 +33,15 @@ HANDS = ("case1", "case4", "shadow_hand_dexurdf/shadow_hand_right.urdf",
          "allegro_hand_menagerie/right_hand.xml", "leap_hand_dexurdf/leap_hand_right.urdf")
 
 
-def _run(src: Path, hand: str, jobs: int, out: Path) -> tuple[float, float]:
-    """CPU and wall seconds of one evaluation in a fresh process, results written to ``out``."""
+def _run(src: Path, hand: str, jobs: int, out: Path, grid: bool = True) -> tuple[float, float]:
+    """CPU and wall seconds of one evaluation in a fresh process, results written to ``out``
+    (``grid``: ask for the grid sample set, which the code's default is otherwise)."""
     env = dict(os.environ, PYTHONPATH=str(src))
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "handpinch.cli", "evaluate", hand, "--res", "res1",
-                    "--pinch", "tip", "--jobs", str(jobs), "--quiet", "--out", str(out)],
+                    "--pinch", "tip", "--jobs", str(jobs), "--quiet", "--out", str(out),
+                    *(["--samples", "grid"] if grid else [])],
                    env=env, cwd=src.parent, check=True, stdout=subprocess.DEVNULL)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -67,6 +70,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", type=Path, required=True, help="src folder of the earlier code")
     parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--before-default", action="store_true",
+                        help="the earlier code samples each digit's grid by default (no --samples grid)")
     parser.add_argument("hands", nargs="*", default=list(HANDS))
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -78,7 +83,8 @@ def main() -> None:
             runs = {}
             for label, src in (("before", args.before.resolve()), ("after", ROOT / "src")):
                 out = Path(tmp) / f"{label}-{Path(hand).stem}"
-                runs[label] = (*_run(src, path, args.jobs, out), out)
+                grid = not (label == "before" and args.before_default)
+                runs[label] = (*_run(src, path, args.jobs, out, grid), out)
             (cb, wb, ob), (ca, wa, oa) = runs["before"], runs["after"]
             print(f"tip {Path(hand).stem}: CPU before {cb:.1f} s, after {ca:.1f} s ({cb / ca:.2f} x), "
                   f"wall before {wb:.1f} s, after {wa:.1f} s (--jobs {args.jobs})")

@@ -202,7 +202,7 @@ def compiled_kernels() -> None:
     from handpinch import load_hand
     from handpinch.evaluate import evaluate
 
-    evaluate(load_hand(SOURCES["case1"]), pinches=("alignment", "tip"), step_deg=45.0)
+    evaluate(load_hand(SOURCES["case1"]), pinches=("alignment", "tip"), step_deg=45.0, samples=None)
 
 
 @pytest.fixture(scope="session")
@@ -302,7 +302,7 @@ def test_damaged_model(case: Case, mirrors, capfd):
     if case.index % INFO_EVERY == 0:
         _check_cli(["info", str(path)], capfd)
     if case.index % EVALUATE_EVERY == 0:
-        _check_cli(["evaluate", str(path), "--step", "45", "--pinch", "alignment,tip", "--quiet"], capfd)
+        _check_cli(["evaluate", str(path), "--step", "45", "--samples", "grid", "--pinch", "alignment,tip", "--quiet"], capfd)
 
 
 def test_cases_cover_every_model_and_mutation():

@@ -183,7 +183,8 @@ def test_format3_file_loads_and_matches_a_fresh_evaluation(case1):
     with np.load(path, allow_pickle=False) as npz:
         assert npz["alignment/thumb/mask"].dtype == bool  # stored unpacked
     old = load_results(path)
-    fresh = evaluate(case1, pinches=("alignment", "tip"), resolution="res1", measure="paper")
+    # The file records the sample-set default of its time (None, the grid), unread by the paper measure.
+    fresh = evaluate(case1, pinches=("alignment", "tip"), resolution="res1", measure="paper", samples=None)
     assert_same(old, fresh, seconds=False)
     assert old.to_dict()["results"] == fresh.to_dict()["results"]
 

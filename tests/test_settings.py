@@ -45,7 +45,7 @@ def test_defaults_are_the_papers():
     assert s.tip.spans_hl == paper.TIP.spans_hl and s.tip.eps_hl == paper.TIP.eps_hl
     assert s.tip.finger_ranges == {} and s.tip.full_denominator is paper.TIP_FULL_DENOMINATOR
     assert s.for_pinch("no_thumb").reference == paper.NO_THUMB_REFERENCE
-    assert s.measure == MeasureSettings(paper.MEASURE, None, paper.CONVERGED_SEED, paper.CONVERGED_REPLICATES,
+    assert s.measure == MeasureSettings(paper.MEASURE, paper.CONVERGED_DEFAULT_SAMPLES, paper.CONVERGED_SEED, paper.CONVERGED_REPLICATES,
                                         paper.CONVERGED_ANGLE_TOL, paper.CONVERGED_CONTACT_TOL_HL,
                                         paper.CONVERGED_SEEDS)
     assert s.measure.kind == "paper" and paper.MEASURES == ("paper", "converged")
@@ -70,6 +70,7 @@ paper.LATERAL_SAMPLES = 5
 paper.TIP = paper.SpanSweep("res2", eps_hl=9e-4, span_max_hl=0.5, span_step_hl=0.25)
 paper.TIP_FULL_DENOMINATOR = False
 paper.MEASURE = "converged"
+paper.CONVERGED_DEFAULT_SAMPLES = 512
 paper.CONVERGED_SEED = 5
 paper.CONVERGED_REPLICATES = 8
 paper.CONVERGED_ANGLE_TOL = 2e-6
@@ -112,7 +113,7 @@ def test_each_default_is_defined_once_in_paper():
         "resolution": "res2", "step_deg": None, "eps": 3e-4, "overlap": "closed",
         "lateral": {"eps_hl": 7e-4, "spans_hl": [0.0, 0.2, 0.4], "samples": 5},
         "tip": {"eps_hl": 9e-4, "spans_hl": [0.0, 0.25, 0.5], "finger_ranges": {}, "full_denominator": False},
-        "measure": {"kind": "converged", "samples": None, "seed": 5, "replicates": 8, "angle_tol": 2e-6,
+        "measure": {"kind": "converged", "samples": 512, "seed": 5, "replicates": 8, "angle_tol": 2e-6,
                     "contact_tol_hl": 3e-9, "seeds": 2},
     }
     assert got["no_thumb"]["reference"] == "middle"

@@ -113,6 +113,11 @@ MEASURE = "paper"
 #: value, chosen for a standard error of a ratio of about 0.3 points (plain Monte Carlo would
 #: give sqrt(0.25 / 16384) = 0.39 points at a ratio of 50 %).
 CONVERGED_SAMPLES = 16384
+#: Scrambled-Sobol samples of each digit's box when no sample set is asked for. The standard
+#: error of a ratio is then about half a point at most, below the bias a coarse grid as sample
+#: set has at the joint limits (one or two points at Res 1, docs/measures.md), and the cost is
+#: set by the samples, not by the size of the hand's grid.
+CONVERGED_DEFAULT_SAMPLES = 4096
 #: Independent scrambles the samples are split into (the standard error is taken over them).
 CONVERGED_REPLICATES = 16
 #: Seed of the scrambles.

@@ -229,6 +229,11 @@ class TipSettings(_Family):
         self._set("finger_ranges", ranges)
 
 
+#: What ``--samples`` (and a sweep's ``evaluate.samples``) say for ``samples=None``: each digit's
+#: own grid is its sample set.
+GRID_SAMPLES = "grid"
+
+
 @dataclass(frozen=True)
 class MeasureSettings(_Family):
     """What a ratio measures: the paper's grid counts, or the converged measure (beyond the paper).
@@ -238,7 +243,8 @@ class MeasureSettings(_Family):
     kind : ``paper`` (Algorithms 1-3 on the grids) or ``converged`` (the fraction of a digit's joint
         box from which the pinch forms with some partner configuration in the partner's continuous
         box: proven lower and upper bounds and a standard error).
-    samples : scrambled-Sobol samples of each digit's box; None: the digit's own grid is the sample set.
+    samples : scrambled-Sobol samples of each digit's box (default ``paper.CONVERGED_DEFAULT_SAMPLES``);
+        None: the digit's own grid is the sample set.
     seed : seed of the scrambles; replicates : independent scrambles (at most ``samples``).
     angle_tol, contact_tol_hl : the solver's tolerances: parallel (radians) and contact (HL).
     seeds : partner starting configurations searched from per sample.
@@ -250,7 +256,7 @@ class MeasureSettings(_Family):
     MAX_ANGLE_TOL: ClassVar[float] = 0.1
 
     kind: str = paper.MEASURE
-    samples: int | None = None
+    samples: int | None = paper.CONVERGED_DEFAULT_SAMPLES
     seed: int = paper.CONVERGED_SEED
     replicates: int = paper.CONVERGED_REPLICATES
     angle_tol: float = paper.CONVERGED_ANGLE_TOL

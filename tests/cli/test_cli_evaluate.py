@@ -113,7 +113,8 @@ def test_the_command_defaults_to_the_converged_measure():
 
     m = Settings().with_options(**options).measure
     assert (m.samples, m.seed, m.angle_tol, m.contact_tol_hl) == (
-        None, paper.CONVERGED_SEED, paper.CONVERGED_ANGLE_TOL, paper.CONVERGED_CONTACT_TOL_HL)
+        paper.CONVERGED_DEFAULT_SAMPLES, paper.CONVERGED_SEED, paper.CONVERGED_ANGLE_TOL,
+        paper.CONVERGED_CONTACT_TOL_HL)
     assert "--measure" not in {a.option_strings[0] for a in _subparser("reproduce")._actions if a.option_strings}
 
 
@@ -128,6 +129,17 @@ def test_samples_with_and_without_a_value():
     assert _options("--samples")["samples"] == paper.CONVERGED_SAMPLES
     assert _options("--samples", "256")["samples"] == 256
     assert _options("--samples", "512", "--pinch", "tip") == {**_options("--samples", "512"), "samples": 512}
+    # 'grid': each digit's own grid is its sample set (the settings' None).
+    from handpinch.settings import Settings
+
+    grid = _options("--samples", "grid", "--res", "res2")
+    assert grid["samples"] is None and Settings().with_options(**grid).measure.samples is None
+
+
+def test_samples_that_are_neither_a_number_nor_grid_exit_with_the_flag(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["evaluate", "case1", "--samples", "grids"])
+    assert exc.value.code == 2 and "--samples" in capsys.readouterr().err
 
 
 def test_angle_tol_means_the_solvers_tolerance_under_the_converged_measure():
@@ -148,6 +160,7 @@ def test_angle_tol_means_the_solvers_tolerance_under_the_converged_measure():
     (["--angle-tol", "10"], "--angle-tol", "parallel tolerance"),
     (["--angle-tol", "0"], "--angle-tol", "parallel tolerance"),
     (["--measure", "paper", "--samples", "64"], "--samples", "applies to --measure converged"),
+    (["--measure", "paper", "--samples", "grid"], "--samples", "applies to --measure converged"),
     (["--measure", "paper", "--seed", "1"], "--seed", "applies to --measure converged"),
     (["--measure", "paper", "--contact-tol", "1e-6"], "--contact-tol", "applies to --measure converged"),
     (["--measure", "paper", "--angle-tol", "95"], "--angle-tol", "90 degrees"),

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from handpinch import load_hand
+from handpinch import load_hand, paper
 from handpinch.evaluate import evaluate
 from handpinch.kinematics import frame_positions
 from handpinch.results_io import load_results, save_results
@@ -66,10 +66,17 @@ def test_the_same_seed_gives_the_same_answer_and_another_seed_other_samples(case
     assert not np.array_equal(a.samples, c.samples)
 
 
-def test_without_samples_the_grid_is_the_sample_set(case1):
-    ev = evaluate(case1, pinches=["alignment"], measure="converged", step_deg=30)
+def test_samples_none_makes_the_grid_the_sample_set(case1):
+    ev = evaluate(case1, pinches=["alignment"], measure="converged", step_deg=30, samples=None)
     r = ev.pinches["alignment"].digits["thumb"]
     assert r.samples is None and r.evaluated == r.grid.size and np.isnan(r.stderr)
+
+
+def test_without_samples_each_digit_gets_the_default_sobol_set(case1):
+    ev = evaluate(case1, pinches=["alignment"], measure="converged", step_deg=30)
+    r = ev.pinches["alignment"].digits["thumb"]
+    assert r.samples is not None and r.evaluated == paper.CONVERGED_DEFAULT_SAMPLES
+    assert ev.settings.measure.samples == paper.CONVERGED_DEFAULT_SAMPLES and np.isfinite(r.stderr)
 
 
 def test_digits_sharing_a_driver_pair_only_at_its_value():

@@ -29,6 +29,10 @@ CASES = {
     "unknown measure": (GOOD.replace("step: 45", "step: 45, measure: exact"), "evaluate.measure"),
     "converged option under the paper measure": (GOOD.replace("step: 45", "step: 45, measure: paper, samples: 64"),
                                                  "evaluate.samples"),
+    "grid samples under the paper measure": (GOOD.replace("step: 45", "step: 45, samples: grid"),
+                                             "evaluate.samples"),
+    "samples neither a number nor grid": (GOOD.replace("step: 45", "step: 45, measure: converged, samples: grids"),
+                                          "evaluate.samples"),
     "bad option value": (GOOD.replace("step: 45", "step: -3"), "evaluate.step"),
     "bad pinch": (GOOD.replace("[tip]", "[grip]"), "evaluate.pinches"),
     "grid range without samples": (GOOD.replace(", samples: 3", ""), "parameters.finger_a3.samples"),
@@ -86,6 +90,14 @@ def test_a_good_file_reads_with_its_defaults(tmp_path):
     assert spec.options == {"step_deg": 45, "resolution": None, "measure": "paper"}
     assert [o.name for o in spec.objectives] == ["tip"]  # by default each pinch's thumb ratio
     assert len(candidates(spec)) == 3 * 2
+
+
+def test_converged_samples_default_to_sobol_and_grid_names_the_grid(tmp_path):
+    path = tmp_path / "good.yaml"
+    path.write_text(GOOD.replace("step: 45", "step: 45, measure: converged"), encoding="utf-8")
+    assert "samples" not in read_sweep(path).options  # the settings' default: Sobol samples
+    path.write_text(GOOD.replace("step: 45", "step: 45, measure: converged, samples: grid"), encoding="utf-8")
+    assert read_sweep(path).options["samples"] is None  # each digit's own grid
 
 
 def test_an_error_is_a_spec_error_naming_the_key(tmp_path):

@@ -19,7 +19,7 @@ from .. import paper
 from ..errors import OptionError
 from ..grid import JointGrid
 from ..hand import Hand
-from ..settings import MeasureSettings, Settings
+from ..settings import GRID_SAMPLES, MeasureSettings, Settings
 
 #: A progress factory: ``(description, total) -> (advance(n_done), close())`` (as in evaluate).
 ProgressFactory = Callable[[str, int], tuple[Callable[[int], None], Callable[[], None]]]
@@ -123,7 +123,7 @@ def evaluate_options(args: argparse.Namespace) -> dict[str, Any]:
     """``evaluate``'s flat options from the command line, checked.
 
     ``--res``/``--step`` set the grid (under the converged measure, the partners' seed grid and,
-    without ``--samples``, the sample set); ``--eps``/``--distance-tol`` the paper measure's
+    with ``--samples grid``, the sample set); ``--eps``/``--distance-tol`` the paper measure's
     tolerances. ``--angle-tol DEG`` is, under ``--measure paper``, alignment's tolerance as an
     angle (``eps = 1 - cos DEG``) and, under ``--measure converged``, the solver's parallel
     tolerance (in radians in the settings). ``--samples``, ``--seed`` and ``--contact-tol``
@@ -146,7 +146,7 @@ def evaluate_options(args: argparse.Namespace) -> dict[str, Any]:
         if value is not None and not converged:
             raise OptionError(flag, f"applies to --measure converged, not --measure {measure}")
         if value is not None:
-            options[name] = value
+            options[name] = None if name == "samples" and value == GRID_SAMPLES else value
     if converged and angle is not None:
         largest = math.degrees(MeasureSettings.MAX_ANGLE_TOL)
         if not (math.isfinite(angle) and 0 < angle < largest):

@@ -8,6 +8,7 @@ import math
 from .. import paper
 from ..grid import RESOLUTIONS
 from ..results import PINCHES
+from ..settings import GRID_SAMPLES
 from .sweep import add_parser as _add_sweep
 from .view import VIEW_SAMPLES
 
@@ -67,14 +68,26 @@ def _add_tolerance_arguments(p: argparse._ActionsContainer) -> None:
                         f"{paper.CONVERGED_ANGLE_TOL:g} rad)")
 
 
-def _add_measure_arguments(p: argparse._ActionsContainer, absent: str = "the digit's own grid (--res/--step) is the sample set") -> None:
+def sample_count(text: str) -> int | str:
+    """``--samples``'s value: a whole number of Sobol samples, or ``grid`` (the digit's own grid)."""
+    if text == GRID_SAMPLES:
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number or '{GRID_SAMPLES}', got {text!r}") from None
+
+
+def _add_measure_arguments(p: argparse._ActionsContainer,
+                           absent: str = f"{paper.CONVERGED_DEFAULT_SAMPLES} per digit") -> None:
     p.add_argument("--measure", choices=sorted(paper.MEASURES), default=CLI_MEASURE,
                    help=f"converged: the fraction of each digit's continuous joint box from which a pinch "
                         f"forms with some partner configuration, as a proven lower bound (the ratio), an "
                         f"upper bound and a standard error; paper: the paper's grid counts (default {CLI_MEASURE})")
-    p.add_argument("--samples", type=int, nargs="?", const=paper.CONVERGED_SAMPLES, metavar="N",
+    p.add_argument("--samples", type=sample_count, nargs="?", const=paper.CONVERGED_SAMPLES, metavar="N|grid",
                    help=f"--measure converged: N scrambled-Sobol samples of each digit's joint box "
-                        f"(given without N: {paper.CONVERGED_SAMPLES}; give it after HAND); absent, {absent}")
+                        f"(given without N: {paper.CONVERGED_SAMPLES}; give it after HAND), or '{GRID_SAMPLES}': "
+                        f"each digit's own grid (--res/--step) is its sample set; absent, {absent}")
     p.add_argument("--seed", type=int, metavar="N",
                    help=f"--measure converged: seed of the Sobol scrambles (default {paper.CONVERGED_SEED})")
     p.add_argument("--contact-tol", type=float, metavar="HL",

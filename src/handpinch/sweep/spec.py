@@ -20,7 +20,7 @@ from ..errors import HandpinchError, SpecError
 from ..loaders.xmlsafe import parse_xml_text
 from ..paper import MEASURES, data_dir
 from ..results import PINCHES
-from ..settings import Settings
+from ..settings import GRID_SAMPLES, Settings
 
 TOP_KEYS = ("model", "args", "parameters", "design", "evaluate", "objectives", "pareto")
 DESIGNS = ("grid", "sobol", "random")
@@ -311,6 +311,8 @@ def _evaluate(path: Path, value: dict) -> tuple[tuple[str, ...], dict[str, Any],
     for p in pinches:
         if p not in PINCHES:
             raise SpecError(path, "evaluate.pinches", f"no pinch type {p!r}; valid: {', '.join(PINCHES)}")
+    if value.get("samples") == GRID_SAMPLES:  # each digit's own grid as its sample set
+        value = {**value, "samples": None}
     for key in CONVERGED_ONLY:
         if key in value and measure != "converged":
             raise SpecError(path, f"evaluate.{key}", f"is an option of the converged measure, not of '{measure}'")
