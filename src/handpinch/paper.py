@@ -115,8 +115,8 @@ MEASURE = "paper"
 CONVERGED_SAMPLES = 16384
 #: Scrambled-Sobol samples of each digit's box when no sample set is asked for. The standard
 #: error of a ratio is then about half a point at most, below the bias a coarse grid as sample
-#: set has at the joint limits (one or two points at Res 1, docs/measures.md), and the cost is
-#: set by the samples, not by the size of the hand's grid.
+#: set has at the joint limits (several points at Res 1, docs/measures.md), and the cost is set
+#: by the samples, not by the size of the hand's grid.
 CONVERGED_DEFAULT_SAMPLES = 4096
 #: Independent scrambles the samples are split into (the standard error is taken over them).
 CONVERGED_REPLICATES = 16
