@@ -3,6 +3,7 @@
 Usage::
 
     python benchmarks/bench_sample_sets.py [--res res1] [--reference 16384] [HAND ...]
+    python benchmarks/bench_sample_sets.py --grids res1,res2,res3 [--case case1]
 
 For each hand it runs ``handpinch evaluate HAND --res R`` (every pinch, the converged measure) in
 fresh processes, three ways: each digit's own grid as its sample set (``--samples grid``), the
@@ -17,6 +18,12 @@ the default's largest difference in units of the combined standard errors. The g
 no error bar; an endpoint-inclusive grid weighs the joint limits more than their share of the box
 (``docs/measures.md``, *Sample sets and error bars*). Hands default to the paper's Case 1 and 4 and
 the robot hands under ``../shared/hands`` (skipped when absent).
+
+``--grids`` shows that bias shrinking as the grid sample set is refined while the partner's seed
+grid stays Res 1: converged alignment of the thumb against the index and of the index against
+the thumb, one line per sample set::
+
+    grids CASE SET: thumb T %, index I %  (N_thumb / N_index samples, S s)
 """
 
 from __future__ import annotations
@@ -53,6 +60,35 @@ def _points(x: float | None) -> float:
     return 0.0 if x is None or not math.isfinite(x) else 100.0 * x
 
 
+def _grids(case: str, resolutions: list[str], sobol: tuple[int, ...]) -> None:
+    """Alignment, thumb against the index and back, on Sobol and grid sample sets, seeds Res 1."""
+    from handpinch import load_hand, paper
+    from handpinch.grid import JointGrid
+    from handpinch.measure.alignment import search_alignment
+    from handpinch.measure.chain import chain_model
+    from handpinch.measure.samples import grid_samples, sobol_samples
+    from handpinch.results import replicate_stderr
+
+    hand = load_hand(case)
+    models = {d: chain_model(hand, d) for d in ("thumb", "index")}
+    seeds = {d: grid_samples(JointGrid.for_digit(hand.digit(d), "res1")).angles for d in models}
+    sets = [(f"Sobol {n}", {d: sobol_samples(m.lower, m.upper, n, seed=1) for d, m in models.items()})
+            for n in sobol]
+    sets += [(f"own grid {r}", {d: grid_samples(JointGrid.for_digit(hand.digit(d), r)) for d in models})
+             for r in resolutions]
+    for label, samples in sets:
+        t0, found = time.perf_counter(), {}
+        for a, b in (("thumb", "index"), ("index", "thumb")):
+            s = samples[a]
+            proven = search_alignment(s.angles, models[a], models[b], seeds[b],
+                                      angle_tol=paper.CONVERGED_ANGLE_TOL).proven
+            err = "" if s.replicate is None else f" ± {100 * replicate_stderr(proven, s.replicate):.2f}"
+            found[a] = (f"{100 * proven.mean():.2f}{err} %", s.size)
+        print(f"grids {case} {label}: thumb {found['thumb'][0]}, index {found['index'][0]}  "
+              f"({found['thumb'][1]:,} / {found['index'][1]:,} samples, {time.perf_counter() - t0:.1f} s)",
+              flush=True)
+
+
 def main() -> None:
     sys.path.insert(0, str(SRC))
     from handpinch import paper
@@ -61,9 +97,14 @@ def main() -> None:
     parser.add_argument("--res", default="res1", help="the partners' seed grid, and the grid sample set")
     parser.add_argument("--reference", type=int, default=paper.CONVERGED_SAMPLES,
                         help=f"Sobol samples of the reference estimate (default {paper.CONVERGED_SAMPLES})")
+    parser.add_argument("--grids", help="comma-separated grid sample sets for the alignment table (res1,res2,...)")
+    parser.add_argument("--case", default="case1", help="the paper hand of --grids (default case1)")
     parser.add_argument("hands", nargs="*", default=list(HANDS))
     args = parser.parse_args()
     default = paper.CONVERGED_DEFAULT_SAMPLES
+    if args.grids:
+        _grids(args.case, args.grids.split(","), (default, args.reference))
+        return
     with tempfile.TemporaryDirectory() as tmp:
         for hand in args.hands:
             path = hand if hand.startswith("case") or Path(hand).exists() else str(SHARED / hand)
