@@ -111,7 +111,7 @@ def main() -> None:
             if not (hand.startswith("case") or Path(path).exists()):
                 print(f"samples {hand}: skipped (not found)")
                 continue
-            name = hand if hand.startswith("case") else Path(hand).parent.name or Path(hand).stem
+            name = hand if hand.startswith("case") else f"{Path(hand).parts[0]}/{Path(hand).stem}"
             runs = {label: _run(path, args.res, flags, Path(tmp) / f"{name}-{label}")
                     for label, flags in (("grid", ["--samples", "grid"]), ("default", []),
                                          ("reference", ["--samples", str(args.reference)]))}
