@@ -1,10 +1,13 @@
-"""Time ``handpinch evaluate HAND --res res1 --samples grid --pinch tip`` (converged measure, each
-digit's Res 1 grid as its sample set) before and after a change, on the paper's hands and the shared real hands, and compare what each run proved.
+"""Time ``handpinch evaluate HAND --res res1 --samples grid --pinch tip`` before and after a change.
+
+The converged measure, each digit's Res 1 grid as its sample set, on the paper's hands and the
+shared real hands; it compares what each run proved.
 
 Run: ``python benchmarks/bench_tip_hands.py --before DIR [--jobs 1] [HAND ...]`` where DIR is the
 ``src`` folder of an earlier checkout (``git archive REV | tar -x -C /tmp/before``, then
 ``--before /tmp/before/src``; a checkout from before ``--samples grid`` existed has the grid as
-its default sample set, so give it ``--before-default``). Each run is a fresh process; one line per hand::
+its default sample set, so give it ``--before-default``). Each run is a fresh process; one line
+per hand::
 
     tip HAND: CPU before B s, after A s (B/A x), wall before b s, after a s
 
